@@ -1,0 +1,61 @@
+"""Grouping instances into instanced draws, vectorised (no wgpu).
+
+Instances are sorted once per scene version by (alpha mode, double-sided, material, mesh), so that each
+(material, mesh) pair is one contiguous group. Per frame, a visibility mask per view (camera, or one
+shadow-cascade layer) selects instances; the survivors' ids go into one ``draw_ids`` array and each
+non-empty group becomes one ``draw_indexed`` with ``first_instance`` pointing into it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DrawGroups", "Draw", "build_groups"]
+
+
+@dataclass(frozen=True)
+class Draw:
+    group: int
+    first: int  # index into draw_ids (first_instance of the draw)
+    count: int  # instance count
+
+
+@dataclass(frozen=True)
+class DrawGroups:
+    order: np.ndarray  # (K,) instance ids sorted by group
+    group_of_sorted: np.ndarray  # (K,) group index of order[i]
+    mesh: np.ndarray  # (G,) mesh id per group
+    material: np.ndarray  # (G,) material id per group
+
+    @property
+    def count(self) -> int:
+        return len(self.mesh)
+
+    def select(self, visible: np.ndarray, ids_out: np.ndarray, start: int) -> tuple[list[Draw], int]:
+        """Append the ids of visible instances (grouped) to ``ids_out`` at ``start``; return draws and the new end."""
+        keep = visible[self.order]
+        ids = self.order[keep]
+        n = len(ids)
+        ids_out[start : start + n] = ids
+        counts = np.bincount(self.group_of_sorted[keep], minlength=self.count)
+        firsts = start + np.concatenate([[0], np.cumsum(counts)[:-1]])
+        draws = [Draw(int(g), int(firsts[g]), int(counts[g])) for g in np.flatnonzero(counts)]
+        return draws, start + n
+
+
+def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, material_sort_key: np.ndarray) -> DrawGroups:
+    """``material_sort_key[m]`` orders materials (alpha mode and double-sidedness first)."""
+    mesh_ids = np.asarray(mesh_ids, np.int64)
+    material_ids = np.asarray(material_ids, np.int64)
+    if len(mesh_ids) == 0:
+        empty = np.zeros(0, np.int64)
+        return DrawGroups(empty, empty, empty, empty)
+    keys = np.stack([material_sort_key[material_ids], material_ids, mesh_ids], axis=1)
+    order = np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
+    sk = keys[order]
+    new_group = np.concatenate([[True], np.any(sk[1:] != sk[:-1], axis=1)])
+    group_of_sorted = np.cumsum(new_group) - 1
+    starts = np.flatnonzero(new_group)
+    return DrawGroups(order, group_of_sorted, sk[starts, 2], sk[starts, 1])

@@ -1,0 +1,1 @@
+"""GPU plumbing shared by the passes: device choice, WGSL composition, formats."""

@@ -1,0 +1,132 @@
+"""GPU copies of a Scene: vertex/index buffers per mesh, material textures and records, instance records.
+
+Built once per scene; instance and material records are re-uploaded only when ``Scene.version`` changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import wgpu
+from PIL import Image
+
+from ..drawlist import DrawGroups, build_groups
+from ..layouts import ALPHA_MODE_CODES, INSTANCE, MATERIAL, MAX_LAYERS, column_major
+from ..scene import Scene
+
+__all__ = ["SceneGpu", "create_buffer", "mip_chain"]
+
+BU = wgpu.BufferUsage
+
+
+def create_buffer(device, label: str, size: int, usage) -> wgpu.GPUBuffer:
+    return device.create_buffer(label=label, size=max(int(size), 16), usage=usage)
+
+
+def mip_chain(image: np.ndarray) -> list[np.ndarray]:
+    """Box-filtered mip levels of an RGBA8 image down to 1x1 (done once at upload time)."""
+    levels = [image]
+    h, w = image.shape[:2]
+    pil = Image.fromarray(image, "RGBA")
+    while w > 1 or h > 1:
+        w, h = max(1, w // 2), max(1, h // 2)
+        pil = pil.resize((w, h), Image.Resampling.BOX)
+        levels.append(np.asarray(pil))
+    return levels
+
+
+class SceneGpu:
+    """Everything the passes need to draw one Scene."""
+
+    def __init__(self, device, scene: Scene, material_layout, sampler) -> None:
+        self.device = device
+        self.meshes = []
+        for mesh in scene.meshes:
+            vb = device.create_buffer_with_data(data=mesh.interleaved(), usage=BU.VERTEX)
+            ib = device.create_buffer_with_data(data=mesh.indices, usage=BU.INDEX)
+            self.meshes.append((vb, ib, len(mesh.indices)))
+        white = np.full((1, 1, 4), 255, np.uint8)
+        self._white = self._texture(white, "white")
+        self.material_bind_groups = []
+        for mat in scene.materials:
+            view = self._white if mat.base_color_texture is None else self._texture(mat.base_color_texture, mat.name)
+            self.material_bind_groups.append(
+                device.create_bind_group(
+                    layout=material_layout,
+                    entries=[{"binding": 0, "resource": view}, {"binding": 1, "resource": sampler}],
+                )
+            )
+        k = max(scene.instance_count, 1)
+        self.instance_buffer = create_buffer(device, "instances", k * INSTANCE.itemsize, BU.STORAGE | BU.COPY_DST)
+        self.material_buffer = create_buffer(
+            device, "materials", max(len(scene.materials), 1) * MATERIAL.itemsize, BU.STORAGE | BU.COPY_DST
+        )
+        # Camera list + one list per shadow layer, each at most every instance.
+        self.draw_capacity = k * (1 + MAX_LAYERS)
+        self.draw_ids_buffer = create_buffer(device, "draw_ids", self.draw_capacity * 4, BU.STORAGE | BU.COPY_DST)
+        self.draw_ids = np.zeros(self.draw_capacity, np.uint32)
+        self._instances = np.zeros(k, INSTANCE)
+        self.version = -1
+        self.groups: DrawGroups | None = None
+        self.material_alpha = np.zeros(0, np.int64)
+        self.material_double_sided = np.zeros(0, bool)
+        self.casts_shadow = np.zeros(0, bool)
+        self.update(scene)
+
+    def _texture(self, image: np.ndarray, label: str):
+        levels = mip_chain(image)
+        h, w = image.shape[:2]
+        tex = self.device.create_texture(
+            label=f"base_color:{label}",
+            size=(w, h, 1),
+            mip_level_count=len(levels),
+            format=wgpu.TextureFormat.rgba8unorm_srgb,
+            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST,
+        )
+        for level, data in enumerate(levels):
+            lh, lw = data.shape[:2]
+            self.device.queue.write_texture(
+                {"texture": tex, "mip_level": level},
+                np.ascontiguousarray(data),
+                {"bytes_per_row": lw * 4, "rows_per_image": lh},
+                (lw, lh, 1),
+            )
+        return tex.create_view()
+
+    def update(self, scene: Scene) -> None:
+        """Re-upload instance and material records if the scene changed since the last upload."""
+        if scene.version == self.version:
+            return
+        if len(scene.meshes) != len(self.meshes) or len(scene.materials) != len(self.material_bind_groups):
+            raise RuntimeError("scene gained meshes or materials after upload; the renderer re-uploads it")
+        k = scene.instance_count
+        if k > len(self._instances):
+            raise RuntimeError("scene gained instances beyond the uploaded capacity")
+        mats = np.zeros(max(len(scene.materials), 1), MATERIAL)
+        for i, m in enumerate(scene.materials):
+            mats[i]["base_color"] = m.base_color
+            mats[i]["emissive"] = m.emissive
+            mats[i]["alpha_cutoff"] = m.alpha_cutoff
+            mats[i]["metallic"] = m.metallic
+            mats[i]["roughness"] = m.roughness
+            mats[i]["alpha_mode"] = ALPHA_MODE_CODES[m.alpha_mode]
+            mats[i]["double_sided"] = int(m.double_sided)
+        self.device.queue.write_buffer(self.material_buffer, 0, mats)
+        self.material_alpha = mats["alpha_mode"][: len(scene.materials)].astype(np.int64)
+        self.material_double_sided = mats["double_sided"][: len(scene.materials)].astype(bool)
+        if k:
+            t = scene.transforms
+            inst = self._instances[:k]
+            inst["model"] = column_major(t)
+            normal = np.linalg.inv(t[:, :3, :3]).transpose(0, 2, 1)  # inverse-transpose, row-major
+            cols = np.zeros((k, 3, 4), np.float32)
+            cols[:, :, :3] = np.swapaxes(normal, 1, 2)  # column j of the matrix in cols[:, j]
+            inst["normal_matrix"] = cols
+            inst["material"] = scene.material_ids
+            self.device.queue.write_buffer(self.instance_buffer, 0, inst)
+            sort_key = self.material_alpha * 2 + self.material_double_sided
+            self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key)
+            self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
+        else:
+            self.groups = build_groups(np.zeros(0), np.zeros(0), np.zeros(0))
+            self.casts_shadow = np.zeros(0, bool)
+        self.version = scene.version

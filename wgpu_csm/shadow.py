@@ -1,0 +1,413 @@
+"""Cascaded shadow map configuration and cascade math (spec "Cascade Computation", digest 4 and 8).
+
+Pure numpy: this module never imports wgpu. ``compute_shadow_cascades`` follows himalaya's
+``compute_shadow_cascades()`` step by step (PSSM splits, per-slice light view centred on the slice, tight XY
+fit, Z extended to the scene, reverse-Z orthographic projection, texel snapping) and adds two options:
+
+- ``fit="stable"``: a fixed-size square from the slice's bounding sphere, so camera rotation changes neither
+  a cascade's texel size nor its grid alignment (no shimmer under rotation either);
+- ``clip_to_scene`` (tight fit only): the XY box is intersected with the scene's light-space box, so a
+  cascade never spends texels on empty space beyond the scene (long streets, far cascades over a small model).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .bounds import AABB
+
+__all__ = [
+    "ShadowMode",
+    "PcssQuality",
+    "CascadeFit",
+    "ShadowConfig",
+    "ShadowCascades",
+    "compute_shadow_cascades",
+    "pssm_splits",
+    "light_basis",
+    "select_cascade",
+    "distance_fade",
+    "frustum_planes",
+    "aabbs_outside_planes",
+    "MAX_CASCADES",
+    "MAX_SHADOW_LIGHTS",
+]
+
+MAX_CASCADES = 4
+MAX_SHADOW_LIGHTS = 4
+DEFAULT_MAX_DISTANCE = 100.0
+
+
+class ShadowMode(str, enum.Enum):
+    """Shadow filtering: one comparison tap, a (2r+1)^2 PCF grid, or PCSS (soft, contact-hardening)."""
+
+    HARD = "hard"
+    PCF = "pcf"
+    PCSS = "pcss"
+
+
+class PcssQuality(str, enum.Enum):
+    """PCSS sample-count preset: blocker-search + filter samples = 16+16 / 16+25 / 32+49."""
+
+    LOW = "low"
+    MEDIUM = "medium"
+    HIGH = "high"
+
+
+class CascadeFit(str, enum.Enum):
+    """How a cascade's orthographic box is fitted to its slice of the view frustum."""
+
+    TIGHT = "tight"
+    STABLE = "stable"
+
+
+class CasterCull(str, enum.Enum):
+    """Face culling of shadow casters: 'none' (both faces block light, as for a ray tracer) or 'material'
+    (back faces culled unless the material is double-sided; cheaper, but open single-sided surfaces facing
+    away from the light then cast nothing)."""
+
+    NONE = "none"
+    MATERIAL = "material"
+
+
+def _enum(cls):
+    def check(name, v):
+        try:
+            return cls(v.value if isinstance(v, enum.Enum) else v)
+        except ValueError:
+            choices = ", ".join(repr(m.value) for m in cls)
+            raise ValueError(f"{name} must be one of {choices}, got {v!r}") from None
+
+    return check
+
+
+def _number(lo, hi, *, integer=False, lo_open=False, allow_none=False):
+    def check(name, v):
+        if v is None and allow_none:
+            return None
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_open)}, got {v!r}")
+        if integer and float(v) != int(v):
+            raise ValueError(f"{name} must be an integer in {_range_text(lo, hi, lo_open)}, got {v!r}")
+        x = int(v) if integer else float(v)
+        bad_lo = x <= lo if lo_open else x < lo
+        if not math.isfinite(float(x)) or bad_lo or x > hi:
+            raise ValueError(f"{name} must be in {_range_text(lo, hi, lo_open)}, got {v!r}")
+        return x
+
+    return check
+
+
+def _range_text(lo, hi, lo_open):
+    return f"{'(' if lo_open else '['}{lo}, {hi}]"
+
+
+def _resolution(name, v):
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 512 or v > 4096 or v & (v - 1):
+        raise ValueError(f"{name} must be a power of two in [512, 4096], got {v!r}")
+    return int(v)
+
+
+def _bool(name, v):
+    if not isinstance(v, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {v!r}")
+    return bool(v)
+
+
+_VALIDATORS = {
+    "cascade_count": _number(1, MAX_CASCADES, integer=True),
+    "split_lambda": _number(0.0, 1.0),
+    "max_distance": _number(0.0, 1e7, lo_open=True, allow_none=True),
+    "resolution": _resolution,
+    "pcf_radius": _number(0, 5, integer=True),
+    "shadow_mode": _enum(ShadowMode),
+    "slope_bias": _number(0.0, 10.0),
+    "normal_offset": _number(0.0, 5.0),
+    "blend_width": _number(0.0, 0.5),
+    "distance_fade_width": _number(0.0, 1.0),
+    "light_angular_diameter": _number(0.0, 0.2, lo_open=True),
+    "pcss_quality": _enum(PcssQuality),
+    "fit": _enum(CascadeFit),
+    "clip_to_scene": _bool,
+    "caster_cull": _enum(CasterCull),
+}
+
+
+@dataclass
+class ShadowConfig:
+    """Cascaded shadow settings, validated on construction and on every assignment.
+
+    A bad value raises ``ValueError`` naming the field and its valid range, and leaves the config unchanged.
+
+    Attributes:
+        cascade_count: number of cascades, 1-4.
+        split_lambda: PSSM blend, 0 = linear splits, 1 = logarithmic.
+        max_distance: shadow coverage in metres of view depth; ``None`` = 1.5 x the scene's diagonal
+            (100 m for an empty scene), always capped by the camera's far plane.
+        resolution: shadow map size per cascade layer, a power of two in [512, 4096].
+        pcf_radius: PCF kernel radius r: a (2r+1)^2 grid of hardware 2x2 comparison taps, 0-5.
+        shadow_mode: 'hard', 'pcf' or 'pcss' (``ShadowMode``).
+        slope_bias: slope-scaled depth bias of the caster pass, in the rasterizer's slope units, 0-10.
+        normal_offset: receiver offset along its normal, in cascade texels, 0-5.
+        blend_width: fraction of each split distance over which a cascade blends into the next, 0-0.5.
+        distance_fade_width: fraction of max_distance over which shadows fade out, 0-1.
+        light_angular_diameter: angular size of the light in radians for PCSS, (0, 0.2]; the sun is 0.00925.
+        pcss_quality: 'low', 'medium' or 'high' (``PcssQuality``).
+        fit: 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
+        clip_to_scene: with the tight fit, clip each cascade's XY box to the scene's light-space box.
+        caster_cull: 'none' (default; both faces cast) or 'material' (``CasterCull``).
+    """
+
+    cascade_count: int = 4
+    split_lambda: float = 0.75
+    max_distance: float | None = None
+    resolution: int = 2048
+    pcf_radius: int = 1
+    shadow_mode: ShadowMode = ShadowMode.PCF
+    slope_bias: float = 1.5
+    normal_offset: float = 1.0
+    blend_width: float = 0.1
+    distance_fade_width: float = 0.1
+    light_angular_diameter: float = 0.00925
+    pcss_quality: PcssQuality = PcssQuality.MEDIUM
+    fit: CascadeFit = CascadeFit.TIGHT
+    clip_to_scene: bool = True
+    caster_cull: CasterCull = CasterCull.NONE
+    _version: int = field(default=0, init=False, repr=False, compare=False)
+
+    def __setattr__(self, name: str, value) -> None:
+        if name == "_version":
+            object.__setattr__(self, name, value)
+            return
+        check = _VALIDATORS.get(name)
+        if check is None:
+            valid = ", ".join(_VALIDATORS)
+            raise AttributeError(f"ShadowConfig has no field {name!r}; fields are: {valid}")
+        object.__setattr__(self, name, check(name, value))
+        object.__setattr__(self, "_version", getattr(self, "_version", 0) + 1)
+
+    def replace(self, **changes) -> ShadowConfig:
+        """A validated copy with some fields changed."""
+        values = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        values.update(changes)
+        return ShadowConfig(**values)
+
+    def effective_max_distance(self, scene_aabb: AABB | None, camera_far: float) -> float:
+        """max_distance, or 1.5 x the scene diagonal when unset; capped by the camera's far plane."""
+        md = self.max_distance
+        if md is None:
+            diag = 0.0 if scene_aabb is None else scene_aabb.diagonal
+            md = 1.5 * diag if diag > 1e-4 else DEFAULT_MAX_DISTANCE
+        return min(md, camera_far)
+
+    @property
+    def pcss_samples(self) -> tuple[int, int]:
+        """(blocker-search samples, filter samples) for pcss_quality."""
+        return {PcssQuality.LOW: (16, 16), PcssQuality.MEDIUM: (16, 25), PcssQuality.HIGH: (32, 49)}[
+            self.pcss_quality
+        ]
+
+
+@dataclass(frozen=True)
+class ShadowCascades:
+    """Per-cascade results for one light (arrays have one entry per active cascade)."""
+
+    count: int
+    max_distance: float
+    near: np.ndarray  # (n,) near boundary of each slice (planar view depth)
+    splits: np.ndarray  # (n,) far boundary of each slice; splits[-1] == max_distance
+    view: np.ndarray  # (n, 4, 4) light view, centred on the slice
+    projection: np.ndarray  # (n, 4, 4) reverse-Z orthographic, texel-snapped translation folded into view_proj
+    view_proj: np.ndarray  # (n, 4, 4) snapped light view-projection (world -> NDC, depth 1 nearest the light)
+    width_x: np.ndarray  # (n,) light-space extent in metres along light_right
+    width_y: np.ndarray  # (n,) ... along light_up
+    depth_range: np.ndarray  # (n,) metres between depth 1 and depth 0
+    texel_world_size: np.ndarray  # (n,) max(width_x, width_y) / resolution
+    light_size_uv: np.ndarray  # (n,) 2 tan(theta/2) / width_x (PCSS)
+    pcss_scale: np.ndarray  # (n,) depth_range * 2 tan(theta/2) / width_x (PCSS, NDC depth -> U penumbra)
+    uv_scale_y: np.ndarray  # (n,) width_x / width_y
+
+
+def pssm_splits(near: float, far: float, count: int, lam: float) -> np.ndarray:
+    """Far boundary of each cascade: lambda * C_log + (1 - lambda) * C_lin, i = 1..count (digest 4.3)."""
+    t = np.arange(1, count + 1, dtype=np.float64) / count
+    c_log = near * (far / near) ** t
+    c_lin = near + (far - near) * t
+    return lam * c_log + (1.0 - lam) * c_lin
+
+
+def light_basis(light_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(right, up, dir) for a light travelling along ``light_dir``; +X is the reference when nearly vertical."""
+    d = np.asarray(light_dir, dtype=np.float64).reshape(3)
+    n = np.linalg.norm(d)
+    if not np.isfinite(n) or n < 1e-12:
+        raise ValueError(f"light_dir must be a finite non-zero vector, got {light_dir!r}")
+    d = d / n
+    ref = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    r = np.cross(d, ref)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, d)
+    return r, u, d
+
+
+def _slice_corners(camera, c_near: float, c_far: float) -> np.ndarray:
+    fwd, rgt, up = camera.forward(), camera.right(), camera.up()
+    tan_half = math.tan(camera.fov / 2.0)
+    pos = camera.position
+    out = []
+    for dist in (c_near, c_far):
+        h = dist * tan_half
+        w = h * camera.aspect
+        c = pos + fwd * dist
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                out.append(c + rgt * (sx * w) + up * (sy * h))
+    return np.array(out)
+
+
+def compute_shadow_cascades(
+    camera,
+    light_dir,
+    config: ShadowConfig,
+    scene_aabb: AABB | None,
+) -> ShadowCascades:
+    """Cascade view-projections for one directional light (digest 4, steps 1-6).
+
+    ``light_dir`` is the light's direction of travel (toward the scene). An empty or zero-size ``scene_aabb``
+    is fine: the cascades then cover only the frustum slices.
+    """
+    n = config.cascade_count
+    res = config.resolution
+    near = camera.near
+    shadow_far = max(config.effective_max_distance(scene_aabb, camera.far), near * 1.001)
+    splits = pssm_splits(near, shadow_far, n, config.split_lambda)
+    nears = np.concatenate([[near], splits[:-1]])
+    lr, lu, ld = light_basis(light_dir)
+    rot = np.stack([lr, lu, -ld])  # light view rotation rows
+
+    scene_ok = scene_aabb is not None and not scene_aabb.is_empty
+    scene_corners = scene_aabb.corners() if scene_ok else np.zeros((0, 3))
+    k = 2.0 * math.tan(config.light_angular_diameter / 2.0)
+
+    views, projs, vps = [], [], []
+    wx_l, wy_l, dr_l = [], [], []
+    for c in range(n):
+        corners = _slice_corners(camera, nears[c], splits[c])
+        center = corners.mean(axis=0)
+        view = np.eye(4)
+        view[:3, :3] = rot
+        view[:3, 3] = -rot @ center
+        ls = corners @ rot.T - rot @ center
+        if config.fit == CascadeFit.STABLE:
+            # Bounding sphere of the slice: rotation-invariant radius, rounded up so float noise never changes it.
+            radius = float(np.max(np.linalg.norm(corners - center, axis=1)))
+            radius = math.ceil(radius * 64.0) / 64.0
+            lo_xy, hi_xy = np.array([-radius, -radius]), np.array([radius, radius])
+        else:
+            lo_xy, hi_xy = ls[:, :2].min(axis=0), ls[:, :2].max(axis=0)
+        zmin, zmax = float(ls[:, 2].min()), float(ls[:, 2].max())
+        if scene_ok:
+            ls_scene = scene_corners @ rot.T - rot @ center
+            if config.fit == CascadeFit.TIGHT and config.clip_to_scene:
+                s_lo, s_hi = ls_scene[:, :2].min(axis=0), ls_scene[:, :2].max(axis=0)
+                c_lo, c_hi = np.maximum(lo_xy, s_lo), np.minimum(hi_xy, s_hi)
+                if np.all(c_hi > c_lo):  # the slice sees part of the scene: spend texels only there
+                    lo_xy, hi_xy = c_lo, c_hi
+            zmin = min(zmin, float(ls_scene[:, 2].min()))
+            zmax = max(zmax, float(ls_scene[:, 2].max()))
+        # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre.
+        span = np.maximum(hi_xy - lo_xy, 1e-3)
+        mid = (hi_xy + lo_xy) / 2.0
+        lo_xy, hi_xy = mid - span / 2.0, mid + span / 2.0
+        if zmax - zmin < 1e-3:
+            zmid = (zmax + zmin) / 2.0
+            zmin, zmax = zmid - 5e-4, zmid + 5e-4
+        # A little margin toward the light so casters exactly on the boundary are not clipped.
+        zmax += 1e-3 * (zmax - zmin) + 1e-4
+        wx, wy = float(hi_xy[0] - lo_xy[0]), float(hi_xy[1] - lo_xy[1])
+        dz = zmax - zmin
+        proj = np.array(
+            [
+                [2.0 / wx, 0.0, 0.0, -(hi_xy[0] + lo_xy[0]) / wx],
+                [0.0, 2.0 / wy, 0.0, -(hi_xy[1] + lo_xy[1]) / wy],
+                [0.0, 0.0, 1.0 / dz, -zmin / dz],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+        vp = proj @ view
+        # Texel snapping: put the world origin on a texel corner so translation moves the grid by whole texels.
+        half = res / 2.0
+        for axis in (0, 1):
+            s = vp[axis, 3] * half
+            vp[axis, 3] += (round(s) - s) / half
+        views.append(view)
+        projs.append(proj)
+        vps.append(vp)
+        wx_l.append(wx)
+        wy_l.append(wy)
+        dr_l.append(dz)
+
+    wx_a, wy_a, dr_a = np.array(wx_l), np.array(wy_l), np.array(dr_l)
+    return ShadowCascades(
+        count=n,
+        max_distance=float(shadow_far),
+        near=nears,
+        splits=splits,
+        view=np.array(views),
+        projection=np.array(projs),
+        view_proj=np.array(vps),
+        width_x=wx_a,
+        width_y=wy_a,
+        depth_range=dr_a,
+        texel_world_size=np.maximum(wx_a, wy_a) / res,
+        light_size_uv=k / np.maximum(wx_a, 1e-6),
+        pcss_scale=dr_a * k / np.maximum(wx_a, 1e-6),
+        uv_scale_y=wx_a / np.maximum(wy_a, 1e-6),
+    )
+
+
+def select_cascade(view_depth, splits, count: int, blend_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """CPU mirror of WGSL ``select_cascade``: (cascade index, blend factor toward the next cascade).
+
+    The index is the first i < count-1 with view_depth < splits[i], else count-1. In the band
+    [splits[i] * (1 - blend_width), splits[i]) the blend ramps linearly 0 -> 1; the last cascade never blends.
+    """
+    d = np.asarray(view_depth, dtype=np.float64)
+    s = np.asarray(splits, dtype=np.float64)[:count]
+    idx = np.full(d.shape, count - 1, dtype=np.int64)
+    for i in range(count - 2, -1, -1):
+        idx = np.where(d < s[i], i, idx)
+    blend = np.zeros(d.shape)
+    if count > 1 and blend_width > 0:
+        split = s[np.minimum(idx, count - 1)]
+        start = split * (1.0 - blend_width)
+        ramp = np.clip((d - start) / np.maximum(split - start, 1e-12), 0.0, 1.0)
+        blend = np.where((idx < count - 1) & (d > start), ramp, 0.0)
+    return idx, blend
+
+
+def distance_fade(view_depth, max_distance: float, fade_width: float) -> np.ndarray:
+    """1 - smoothstep(max_distance (1 - fade_width), max_distance, view_depth): 1 = full shadow strength."""
+    d = np.asarray(view_depth, dtype=np.float64)
+    e0 = max_distance * (1.0 - fade_width)
+    t = np.clip((d - e0) / max(max_distance - e0, 1e-12), 0.0, 1.0)
+    return 1.0 - t * t * (3.0 - 2.0 * t)
+
+
+def frustum_planes(view_proj: np.ndarray) -> np.ndarray:
+    """Gribb-Hartmann planes (6, 4) of a clip volume with z in [0, 1]; inside means n.p + d >= 0."""
+    m = np.asarray(view_proj, dtype=np.float64)
+    r0, r1, r2, r3 = m[0], m[1], m[2], m[3]
+    return np.stack([r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2])
+
+
+def aabbs_outside_planes(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """For boxes (K, 3) lo/hi: True where a box lies fully outside any plane (p-vertex test)."""
+    n = planes[:, :3]  # (P, 3)
+    p = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])  # (K, P, 3)
+    dist = np.einsum("kpi,pi->kp", p, n) + planes[None, :, 3]
+    return np.any(dist < 0, axis=1)

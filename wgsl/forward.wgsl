@@ -1,0 +1,132 @@
+// Forward pass: Cook-Torrance direct light from every light in the storage buffer, cascaded shadows per
+// shadow-casting light (blend_cascade_shadow), hemisphere ambient, exposure + ACES into an sRGB target.
+//!include bindings.wgsl
+//!include brdf.wgsl
+//!include shadow.wgsl
+
+struct VsIn {
+    @location(0) position: vec3f,
+    @location(1) normal: vec3f,
+    @location(2) uv: vec2f,
+}
+
+struct VsOut {
+    @builtin(position) clip: vec4f,
+    @location(0) world_pos: vec3f,
+    @location(1) normal: vec3f,
+    @location(2) uv: vec2f,
+    @location(3) @interpolate(flat) material: u32,
+    @location(4) view_depth: f32,
+}
+
+@vertex
+fn vs_main(v: VsIn, @builtin(instance_index) draw: u32) -> VsOut {
+    let inst = instances[draw_ids[draw]];
+    let world = inst.model * vec4f(v.position, 1.0);
+    var out: VsOut;
+    out.clip = frame.view_proj * world;
+    out.world_pos = world.xyz;
+    out.normal = inst.normal_matrix * v.normal;
+    out.uv = v.uv;
+    out.material = inst.material;
+    out.view_depth = -(frame.view * world).z;
+    return out;
+}
+
+// Everything the fragment stage can output. The entry point `fs_main` and its output struct are generated per
+// set of render targets by passes/forward_pass.py (WGSL outputs need one attachment each).
+struct Shaded {
+    color: vec4f,          // tone-mapped, written to an sRGB target
+    normal_depth: vec4f,   // xyz world shading normal, w linear view depth
+    visibility: vec4f,     // one lane per shadow slot: 1 lit, 0 shadowed
+    cascade: i32,          // cascade of shadow slot 0, -1 beyond max_distance
+    hdr: vec4f,            // linear radiance before exposure and tone map
+}
+
+fn cascade_debug_color(c: i32) -> vec3f {
+    switch c {
+        case 0: { return vec3f(1.0, 0.2, 0.2); }
+        case 1: { return vec3f(0.2, 1.0, 0.2); }
+        case 2: { return vec3f(0.2, 0.2, 1.0); }
+        case 3: { return vec3f(1.0, 1.0, 0.2); }
+        default: { return vec3f(0.5); }
+    }
+}
+
+fn shade(in: VsOut) -> Shaded {
+    // Everything that needs derivatives or implicit LOD comes first, in uniform control flow.
+    let tex = textureSample(base_color_tex, base_color_sampler, in.uv);
+    let dpx = dpdx(in.world_pos);
+    let dpy = dpdy(in.world_pos);
+
+    let mat = materials[in.material];
+    let base = tex * mat.base_color;
+    if (mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff) {
+        discard;
+    }
+
+    let to_camera = frame.camera_pos_exposure.xyz - in.world_pos;
+    let v = normalize(to_camera);
+    // Geometric normal of the visible face, oriented toward the camera.
+    var gn = cross(dpy, dpx);
+    let gn_len = length(gn);
+    gn = select(normalize(in.normal), gn / max(gn_len, 1e-30), gn_len > 1e-12);
+    gn = select(gn, -gn, dot(gn, to_camera) < 0.0);
+    var n = normalize(in.normal);
+    n = select(n, -n, dot(n, gn) < 0.0);  // back faces of double-sided surfaces, flipped normals
+
+    // Shadows for every shadow slot, before the light loop.
+    var vis = vec4f(1.0);
+    for (var s = 0u; s < frame.shadow_light_count; s++) {
+        vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth);
+    }
+
+    let roughness = clamp(mat.roughness, MIN_ROUGHNESS, 1.0);
+    let metallic = clamp(mat.metallic, 0.0, 1.0);
+    let f0 = mix(vec3f(0.04), base.rgb, metallic);
+    let diffuse_color = base.rgb * (1.0 - metallic);
+
+    var direct = vec3f(0.0);
+    var vis_out = vec4f(1.0);
+    var slot = 0u;
+    for (var i = 0u; i < frame.light_count; i++) {
+        let light = lights[i];
+        let l = -light.direction_and_intensity.xyz;
+        var shadow_factor = 1.0;
+        if (light.color_and_shadow.w > 0.5 && slot < frame.shadow_light_count) {
+            shadow_factor = vis[slot];
+            // A face turned away from the light cannot see it, whatever the map says.
+            vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= 0.0);
+            slot++;
+        }
+        let radiance = light.color_and_shadow.rgb * light.direction_and_intensity.w * shadow_factor;
+        direct += cook_torrance(n, v, l, diffuse_color, f0, roughness) * radiance;
+    }
+
+    let hemi = mix(frame.ambient_ground.rgb, frame.ambient_sky.rgb, n.y * 0.5 + 0.5);
+    let ambient = hemi * (diffuse_color + f0 * 0.25);
+    let hdr = direct + ambient + mat.emissive;
+
+    var cascade = -1;
+    if (frame.shadow_light_count > 0u && in.view_depth < shadow.max_distance) {
+        cascade = i32(select_cascade(in.view_depth).index);
+    }
+
+    var mapped = aces(hdr * frame.camera_pos_exposure.w);
+    if (frame.debug_mode == 1u) {
+        mapped = mix(mapped, cascade_debug_color(cascade), 0.5);
+    } else if (frame.debug_mode == 3u) {
+        mapped = vec3f(vis_out.x);
+    } else if (frame.debug_mode == 4u) {
+        mapped = n * 0.5 + 0.5;
+    }
+    let alpha = select(1.0, base.a, mat.alpha_mode == ALPHA_BLEND);
+
+    var out: Shaded;
+    out.color = vec4f(mapped, alpha);
+    out.normal_depth = vec4f(n, in.view_depth);
+    out.visibility = vis_out;
+    out.cascade = cascade;
+    out.hdr = vec4f(hdr, alpha);
+    return out;
+}

@@ -1,0 +1,142 @@
+// Cascaded shadow sampling library (spec "Shadow Sampling and Filtering", digest 6).
+// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map`, `shadow_cmp_linear`, `shadow_cmp_nearest`.
+//
+// Receiver-plane depth bias: the reference solves screen-space derivatives of the shadow UV and depth. Because
+// every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the
+// surface's world normal (n_q = M^-T n), so we get the same gradients without derivatives: no uniformity
+// constraint and no garbage band where a pixel quad straddles two cascades.
+
+const SHADOW_MODE_HARD: u32 = 0u;
+const SHADOW_MODE_PCF: u32 = 1u;
+const SHADOW_MODE_PCSS: u32 = 2u;
+// Largest receiver slope (depth metres per lateral metre) trusted by the receiver-plane bias: ~3 degrees
+// between the surface and the light rays. Steeper receivers clamp; slope bias and normal offset cover the rest.
+const MAX_RECEIVER_SLOPE: f32 = 20.0;
+
+struct ShadowProj {
+    uv: vec2f,          // shadow-map UV, v down (row 0 = NDC y +1)
+    depth: f32,         // receiver's reverse-Z light depth (1 nearest the light)
+    dz_duv: vec2f,      // receiver-plane depth gradient per unit UV
+    layer: i32,
+    inside: bool,       // the receiver projects inside this cascade's map
+}
+
+struct CascadeSelection {
+    index: u32,
+    blend: f32,         // 0 -> this cascade only, 1 -> fully the next one
+}
+
+fn cascade_layer(slot: u32, c: u32) -> i32 {
+    return i32(slot * shadow.cascade_count + c);
+}
+
+fn cascade_lane(v: vec4f, c: u32) -> f32 {
+    // Dynamic vec4 indexing of a uniform value.
+    var lanes = v;
+    return lanes[c];
+}
+
+fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
+    let m = shadow.view_proj[slot * 4u + c];
+    let texel_world = cascade_lane(shadow.texel_world_size[slot], c);
+    // Normal offset, in cascade texels (digest 6.3), along the receiver's geometric normal.
+    let p = world_pos + n * (shadow.normal_offset * texel_world);
+    let ndc = (m * vec4f(p, 1.0)).xyz;  // orthographic: w == 1
+    var out: ShadowProj;
+    out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
+    out.depth = ndc.z;
+    out.layer = cascade_layer(slot, c);
+    out.inside = all(out.uv >= vec2f(0.0)) && all(out.uv <= vec2f(1.0)) && ndc.z <= 1.0;
+    // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal).
+    let r0 = vec3f(m[0][0], m[1][0], m[2][0]);
+    let r1 = vec3f(m[0][1], m[1][1], m[2][1]);
+    let r2 = vec3f(m[0][2], m[1][2], m[2][2]);
+    let nq = vec3f(dot(r0, n) / dot(r0, r0), dot(r1, n) / dot(r1, r1), dot(r2, n) / dot(r2, r2));
+    let nz = select(nq.z, select(-1e-7, 1e-7, nq.z >= 0.0), abs(nq.z) < 1e-7);
+    // u = x/2 + 1/2 and v = 1/2 - y/2, so dz/du = -2 nq.x / nq.z and dz/dv = 2 nq.y / nq.z.
+    let limit_u = MAX_RECEIVER_SLOPE * cascade_lane(shadow.slope_scale[slot], c);
+    let limit_v = limit_u / cascade_lane(shadow.uv_scale_y[slot], c);
+    out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
+    return out;
+}
+
+// One hardware comparison at a UV offset, with the receiver plane carried to that offset.
+fn shadow_tap(p: ShadowProj, offset: vec2f) -> f32 {
+    let ref_depth = p.depth + dot(p.dz_duv, offset);
+    return textureSampleCompareLevel(shadow_map, shadow_cmp_linear, p.uv + offset, p.layer, ref_depth);
+}
+
+fn sample_shadow_hard(p: ShadowProj) -> f32 {
+    return textureSampleCompareLevel(shadow_map, shadow_cmp_nearest, p.uv, p.layer, p.depth);
+}
+
+// (2r+1)^2 grid of hardware 2x2 comparison taps with box weights (digest 6.5), plus receiver-plane bias.
+fn sample_shadow_pcf(p: ShadowProj) -> f32 {
+    let r = i32(shadow.pcf_radius);
+    var sum = 0.0;
+    for (var y = -r; y <= r; y++) {
+        for (var x = -r; x <= r; x++) {
+            sum += shadow_tap(p, vec2f(f32(x), f32(y)) * shadow.texel_size);
+        }
+    }
+    let taps = f32((2 * r + 1) * (2 * r + 1));
+    return sum / taps;
+}
+
+fn sample_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> f32 {
+    let p = project_to_cascade(slot, c, world_pos, n);
+    if (!p.inside) {
+        return 1.0;
+    }
+    if (shadow.mode == SHADOW_MODE_HARD) {
+        return sample_shadow_hard(p);
+    }
+    return sample_shadow_pcf(p);
+}
+
+// First cascade whose far split lies beyond view_depth; blend ramps over split * (1 - blend_width) .. split.
+fn select_cascade(view_depth: f32) -> CascadeSelection {
+    var sel: CascadeSelection;
+    let count = shadow.cascade_count;
+    sel.index = count - 1u;
+    sel.blend = 0.0;
+    for (var i = 0u; i + 1u < count; i++) {
+        let split = cascade_lane(shadow.splits, i);
+        if (view_depth < split) {
+            sel.index = i;
+            let start = split * (1.0 - shadow.blend_width);
+            if (shadow.blend_width > 0.0 && view_depth > start) {
+                sel.blend = clamp((view_depth - start) / max(split - start, 1e-12), 0.0, 1.0);
+            }
+            break;
+        }
+    }
+    return sel;
+}
+
+// 1 = full shadow strength, 0 beyond max_distance (smoothstep over the last fade_width of the range).
+fn shadow_distance_fade(view_depth: f32) -> f32 {
+    let end = shadow.max_distance;
+    let start = end * (1.0 - shadow.fade_width);
+    if (view_depth >= end) {
+        return 0.0;
+    }
+    if (view_depth <= start) {
+        return 1.0;
+    }
+    return 1.0 - smoothstep(start, end, view_depth);
+}
+
+// The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed.
+fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32) -> f32 {
+    let fade = shadow_distance_fade(view_depth);
+    if (fade <= 0.0) {
+        return 1.0;
+    }
+    let sel = select_cascade(view_depth);
+    var s = sample_cascade(slot, sel.index, world_pos, n);
+    if (sel.blend > 0.0 && sel.index + 1u < shadow.cascade_count) {
+        s = mix(s, sample_cascade(slot, sel.index + 1u, world_pos, n), sel.blend);
+    }
+    return mix(1.0, s, fade);
+}

@@ -1,0 +1,36 @@
+// Shadow caster pass (spec "Shadow Map Rendering"): depth only into one layer of the reverse-Z
+// depth32float array. vs_main serves the opaque pipeline (no fragment stage) and the masked one;
+// fs_masked discards where texture alpha x factor alpha is below the material's cutoff.
+//!include structs.wgsl
+
+@group(0) @binding(0) var<uniform> cascade: CascadeSlot;   // dynamic offset: one slot per layer
+@group(0) @binding(1) var<storage, read> instances: array<Instance>;
+@group(0) @binding(2) var<storage, read> draw_ids: array<u32>;
+@group(0) @binding(3) var<storage, read> materials: array<Material>;
+
+@group(1) @binding(0) var base_color_tex: texture_2d<f32>;
+@group(1) @binding(1) var base_color_sampler: sampler;
+
+struct VsOut {
+    @builtin(position) clip: vec4f,
+    @location(0) uv: vec2f,
+    @location(1) @interpolate(flat) material: u32,
+}
+
+@vertex
+fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f, @builtin(instance_index) draw: u32) -> VsOut {
+    let inst = instances[draw_ids[draw]];
+    var out: VsOut;
+    out.clip = cascade.view_proj * (inst.model * vec4f(position, 1.0));
+    out.uv = uv;
+    out.material = inst.material;
+    return out;
+}
+
+@fragment
+fn fs_masked(in: VsOut) {
+    let alpha = textureSample(base_color_tex, base_color_sampler, in.uv).a * materials[in.material].base_color.a;
+    if (alpha < materials[in.material].alpha_cutoff) {
+        discard;
+    }
+}

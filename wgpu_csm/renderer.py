@@ -28,7 +28,7 @@ from .layouts import (
 from .light import GPU_DIRECTIONAL_LIGHT, DirectionalLight, pack_lights
 from .passes.common import material_bind_group_layout
 from .passes.forward_pass import TARGETS, ForwardPass
-from .passes.shadow_pass import ShadowPass
+from .passes.shadow_pass import ShadowPass, bias_clamp_exponent
 from .scene import Scene
 from .shadow import (
     MAX_SHADOW_LIGHTS,
@@ -161,12 +161,7 @@ class Renderer:
             address_mode_u="repeat", address_mode_v="repeat", mag_filter="linear", min_filter="linear",
             mipmap_filter="linear", max_anisotropy=1,
         )
-        self.cmp_linear = dev.create_sampler(
-            mag_filter="linear", min_filter="linear", compare=wgpu.CompareFunction.greater_equal,
-        )
-        self.cmp_nearest = dev.create_sampler(
-            mag_filter="nearest", min_filter="nearest", compare=wgpu.CompareFunction.greater_equal,
-        )
+        self.gather_sampler = dev.create_sampler(mag_filter="nearest", min_filter="nearest")
         self.frame_buffer = create_buffer(dev, "frame", FRAME_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
         self.shadow_buffer = create_buffer(dev, "shadow", SHADOW_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
         self._frame = np.zeros(1, FRAME_UNIFORMS)
@@ -266,8 +261,7 @@ class Renderer:
                     {"binding": 4, "resource": {"buffer": sg.material_buffer}},
                     {"binding": 5, "resource": {"buffer": self.shadow_buffer}},
                     {"binding": 6, "resource": shadow_view},
-                    {"binding": 7, "resource": self.cmp_linear},
-                    {"binding": 8, "resource": self.cmp_nearest},
+                    {"binding": 7, "resource": self.gather_sampler},
                 ],
             )
             self._bind_group_key = key
@@ -420,7 +414,12 @@ class Renderer:
         wanted = {_OUTPUT_TARGET[o] for o in outputs} | {"color"}
         encoder = self.device.create_command_encoder(label="frame")
         if layer_draws:
-            self.shadow_pass.record(encoder, sg, layer_draws, config.slope_bias,
+            clamp_exps = [
+                bias_clamp_exponent(float(tw), float(dr))
+                for sc in cascades_per_light if sc is not None
+                for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
+            ]
+            self.shadow_pass.record(encoder, sg, layer_draws, config.slope_bias, clamp_exps,
                                     cull_by_material=config.caster_cull.value == "material")
         bg0 = self._forward_bind_group(sg, shadow_view)
         views = {name: self._targets[name][1] for name in wanted}

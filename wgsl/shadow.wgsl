@@ -1,5 +1,5 @@
 // Cascaded shadow sampling library (spec "Shadow Sampling and Filtering", digest 6).
-// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map`, `shadow_cmp_linear`, `shadow_cmp_nearest`.
+// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map` and `shadow_gather` (a nearest sampler).
 //
 // Receiver-plane depth bias: the reference solves screen-space derivatives of the shadow UV and depth. Because
 // every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the
@@ -9,9 +9,11 @@
 const SHADOW_MODE_HARD: u32 = 0u;
 const SHADOW_MODE_PCF: u32 = 1u;
 const SHADOW_MODE_PCSS: u32 = 2u;
-// Largest receiver slope (depth metres per lateral metre) trusted by the receiver-plane bias: ~3 degrees
-// between the surface and the light rays. Steeper receivers clamp; slope bias and normal offset cover the rest.
-const MAX_RECEIVER_SLOPE: f32 = 20.0;
+// Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
+// ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
+const MAX_RECEIVER_SLOPE: f32 = 100.0;
+// The receiver offset grows as 1 / N.L; capping it here bounds the light leak at contacts (5 texels).
+const MIN_OFFSET_N_DOT_L: f32 = 0.2;
 
 struct ShadowProj {
     uv: vec2f,          // shadow-map UV, v down (row 0 = NDC y +1)
@@ -39,8 +41,13 @@ fn cascade_lane(v: vec4f, c: u32) -> f32 {
 fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
     let m = shadow.view_proj[slot * 4u + c];
     let texel_world = cascade_lane(shadow.texel_world_size[slot], c);
-    // Normal offset, in cascade texels (digest 6.3), along the receiver's geometric normal.
-    let p = world_pos + n * (shadow.normal_offset * texel_world);
+    // Receiver offset (digest 6.3's normal offset, in cascade texels), applied along the light direction:
+    // lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing
+    // receivers free of acne; the lateral part of a normal offset would only move the shadow edge, by
+    // d / (N.L) on the receiver (centimetres on a grazing wall). So we keep the depth part alone.
+    let to_light = -shadow.light_dir[slot].xyz;
+    let n_dot_l = max(dot(n, to_light), MIN_OFFSET_N_DOT_L);
+    let p = world_pos + to_light * (shadow.normal_offset * texel_world / n_dot_l);
     let ndc = (m * vec4f(p, 1.0)).xyz;  // orthographic: w == 1
     var out: ShadowProj;
     out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
@@ -60,17 +67,41 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowPr
     return out;
 }
 
-// One hardware comparison at a UV offset, with the receiver plane carried to that offset.
+// Bilinear 2x2 comparison where each of the four texels is compared with the receiver plane at that
+// texel's own centre (textureGather + ALU compares): a planar receiver never shadows itself, whatever its
+// slope, so no slope-proportional bias (and none of its light leaking) is needed.
 fn shadow_tap(p: ShadowProj, offset: vec2f) -> f32 {
-    let ref_depth = p.depth + dot(p.dz_duv, offset);
-    return textureSampleCompareLevel(shadow_map, shadow_cmp_linear, p.uv + offset, p.layer, ref_depth);
+    let res = f32(shadow.resolution);
+    let uv = p.uv + offset;
+    let st = uv * res - 0.5;
+    let base = floor(st);
+    let f = st - base;
+    let d = textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer);
+    // Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).
+    let c00 = (base + 0.5) / res - p.uv;
+    let t = shadow.texel_size;
+    let r00 = p.depth + dot(p.dz_duv, c00);
+    let du = p.dz_duv.x * t;
+    let dv = p.dz_duv.y * t;
+    let lit = vec4f(
+        select(0.0, 1.0, r00 + dv >= d.x),
+        select(0.0, 1.0, r00 + du + dv >= d.y),
+        select(0.0, 1.0, r00 + du >= d.z),
+        select(0.0, 1.0, r00 >= d.w),
+    );
+    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
 
 fn sample_shadow_hard(p: ShadowProj) -> f32 {
-    return textureSampleCompareLevel(shadow_map, shadow_cmp_nearest, p.uv, p.layer, p.depth);
+    // The nearest texel, compared with the receiver plane at that texel's centre.
+    let res = f32(shadow.resolution);
+    let texel = floor(p.uv * res);
+    let centre = (texel + 0.5) / res;
+    let d = textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer).w;
+    return select(0.0, 1.0, p.depth + dot(p.dz_duv, centre - p.uv) >= d);
 }
 
-// (2r+1)^2 grid of hardware 2x2 comparison taps with box weights (digest 6.5), plus receiver-plane bias.
+// (2r+1)^2 grid of bilinear 2x2 comparison taps with box weights (digest 6.5), receiver plane per texel.
 fn sample_shadow_pcf(p: ShadowProj) -> f32 {
     let r = i32(shadow.pcf_radius);
     var sum = 0.0;

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from dataclasses import dataclass
 
 import wgpu
@@ -54,8 +55,23 @@ _instance_configured = False
 _contexts: dict[str, GpuContext] = {}
 
 
+def _quiet_headless_wsi() -> None:
+    # Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid" on headless machines (their Wayland
+    # WSI looks for it). Offscreen rendering never uses it; give them a private directory so users are not
+    # alarmed by an error that is none. An existing setting is left alone.
+    if os.environ.get("XDG_RUNTIME_DIR") or not hasattr(os, "getuid"):
+        return
+    path = os.path.join(tempfile.gettempdir(), f"wgpu-csm-runtime-{os.getuid()}")
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = path
+    except OSError:
+        pass
+
+
 def _configure_instance() -> str:
     global _instance_configured
+    _quiet_headless_wsi()
     backend = os.environ.get("WGPU_CSM_BACKEND", "Vulkan").strip() or "Vulkan"
     names = {"vulkan": "Vulkan", "metal": "Metal", "d3d12": "DX12", "dx12": "DX12", "gl": "GL", "all": "All"}
     if backend.lower() not in names:

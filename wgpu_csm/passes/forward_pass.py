@@ -60,8 +60,7 @@ class ForwardPass:
                 uniform_entry(5, SS.FRAGMENT),
                 {"binding": 6, "visibility": SS.FRAGMENT,
                  "texture": {"sample_type": wgpu.TextureSampleType.depth, "view_dimension": "2d-array"}},
-                {"binding": 7, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.comparison}},
-                {"binding": 8, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.comparison}},
+                {"binding": 7, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.non_filtering}},
             ],
         )
         self.pipeline_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])

@@ -14,7 +14,18 @@ from ..layouts import ALPHA_MODE_CODES, CASCADE_SLOT_STRIDE, MAX_LAYERS, column_
 from .common import SS, storage_entry, uniform_entry, vertex_layout
 
 DEPTH_FORMAT = wgpu.TextureFormat.depth32float
-DEPTH_BIAS_CLAMP = -0.005  # digest 5: reverse-Z pushes caster depth toward 0, away from the light
+# The slope-scaled bias is capped per cascade at this many texels' world size of depth. The reference caps it
+# at 0.005 in NDC depth, which is 0.5 m for a 100 m deep cascade: enough peter-panning to lose the contact
+# shadows of small features. Receivers at grazing angles get their margin from the normal offset instead
+# (an offset of d along the normal is d / (N.L) of light depth), so a small cap costs no acne.
+SLOPE_BIAS_CLAMP_TEXELS = 2.0
+
+
+def bias_clamp_exponent(texel_world_size: float, depth_range: float) -> int:
+    """log2 of the depth-bias clamp for a cascade, rounded down to a power of two so that pipelines (which
+    hold the clamp as fixed state) come from a small cache instead of being rebuilt as cascades change."""
+    clamp = SLOPE_BIAS_CLAMP_TEXELS * texel_world_size / max(depth_range, 1e-9)
+    return int(np.clip(np.floor(np.log2(max(clamp, 2.0**-40))), -40, -1))
 
 
 class ShadowPass:
@@ -34,9 +45,8 @@ class ShadowPass:
         self.opaque_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0])
         self.masked_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])
         self.module = create_shader_module(device, "shadow_depth.wgsl")
-        self.cascade_buffer = create_buffer(
-            device, "cascade_slots", MAX_LAYERS * CASCADE_SLOT_STRIDE, wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST
-        )
+        usage = wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST
+        self.cascade_buffer = create_buffer(device, "cascade_slots", MAX_LAYERS * CASCADE_SLOT_STRIDE, usage)
         self._slots = np.zeros((MAX_LAYERS, CASCADE_SLOT_STRIDE // 4), np.float32)
         self._pipelines: dict[tuple, wgpu.GPURenderPipeline] = {}
         self._bind_groups: dict[int, tuple] = {}
@@ -68,8 +78,8 @@ class ShadowPass:
         self.resolution, self.layers = resolution, layers
         self.generation += 1
 
-    def _pipeline(self, masked: bool, cull: str, slope_bias: float) -> wgpu.GPURenderPipeline:
-        key = (masked, cull, float(slope_bias))
+    def _pipeline(self, masked: bool, cull: str, slope_bias: float, clamp_exp: int) -> wgpu.GPURenderPipeline:
+        key = (masked, cull, float(slope_bias), clamp_exp)
         pipe = self._pipelines.get(key)
         if pipe is None:
             fragment = None
@@ -86,7 +96,8 @@ class ShadowPass:
                     "depth_compare": wgpu.CompareFunction.greater,
                     "depth_bias": 0,
                     "depth_bias_slope_scale": -float(slope_bias),
-                    "depth_bias_clamp": DEPTH_BIAS_CLAMP,
+                    # Negative: reverse-Z pushes caster depth toward 0, away from the light.
+                    "depth_bias_clamp": -(2.0**clamp_exp),
                 },
                 fragment=fragment,
             )
@@ -117,7 +128,7 @@ class ShadowPass:
         self.device.queue.write_buffer(self.cascade_buffer, 0, self._slots[:n])
 
     def record(self, encoder, scene_gpu: SceneGpu, layer_draws: list[list[Draw]], slope_bias: float,
-               cull_by_material: bool) -> None:
+               clamp_exps: list[int], cull_by_material: bool) -> None:
         bg0 = self._bind_group0(scene_gpu)
         groups = scene_gpu.groups
         for layer, draws in enumerate(layer_draws):
@@ -136,7 +147,7 @@ class ShadowPass:
                 mat = int(groups.material[d.group])
                 masked = scene_gpu.material_alpha[mat] == ALPHA_MODE_CODES["MASK"]
                 cull = "back" if cull_by_material and not scene_gpu.material_double_sided[mat] else "none"
-                pipe = self._pipeline(bool(masked), cull, slope_bias)
+                pipe = self._pipeline(bool(masked), cull, slope_bias, clamp_exps[layer])
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     rp.set_bind_group(0, bg0, [layer * CASCADE_SLOT_STRIDE])

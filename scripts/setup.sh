@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Sets up wgpu-csm on this machine, idempotently and quickly when already done:
+#   - a virtual environment in .venv with the package installed (editable; --test adds the test extra,
+#     --bench the benchmark extra),
+#   - Mesa's Vulkan driver (lavapipe) through apt when no Vulkan adapter is found and apt is available.
+# Usage: bash scripts/setup.sh [--test] [--bench]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+extras=""
+for arg in "$@"; do
+  case "$arg" in
+    --test) extras="${extras:+$extras,}test" ;;
+    --bench) extras="${extras:+$extras,}bench" ;;
+    *) echo "setup.sh: unknown option $arg (use --test and/or --bench)" >&2; exit 2 ;;
+  esac
+done
+
+PY=${PYTHON:-python3}
+as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo "$@"; else return 1; fi; }
+apt_install() {
+  command -v apt-get >/dev/null || return 1
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null &&
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "$@" >/dev/null
+}
+
+# 1. Virtual environment (Debian's own python3 needs python3-venv for this).
+if [ ! -x .venv/bin/python ]; then
+  if ! "$PY" -m venv .venv 2>/dev/null; then
+    rm -rf .venv
+    echo "setup: installing python3-venv" >&2
+    apt_install python3-venv || { echo "setup: '$PY -m venv' failed; install the venv module" >&2; exit 1; }
+    "$PY" -m venv .venv
+  fi
+fi
+
+# 2. The package, reinstalled only when pyproject.toml or the extras changed.
+stamp=".venv/.wgpu-csm-installed"
+want="$(cat pyproject.toml | sha1sum | cut -c1-16) [$extras]"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  echo "setup: installing wgpu-csm${extras:+ [$extras]} into .venv" >&2
+  .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
+  .venv/bin/python -m pip install -q --disable-pip-version-check -e ".${extras:+[$extras]}"
+  echo "$want" > "$stamp"
+fi
+
+# 3. A Vulkan adapter; lavapipe from apt when there is none.
+probe() { .venv/bin/python -c "from wgpu_csm.gpu.device import get_context; print(get_context().summary())" 2>/dev/null; }
+if ! adapter=$(probe); then
+  echo "setup: no Vulkan adapter found; installing Mesa's Vulkan driver (mesa-vulkan-drivers)" >&2
+  if apt_install mesa-vulkan-drivers libvulkan1 && adapter=$(probe); then :; else
+    echo "setup: still no Vulkan adapter. Install a Vulkan driver (Debian/Ubuntu: apt-get install mesa-vulkan-drivers)." >&2
+    exit 1
+  fi
+fi
+echo "setup: ready (adapter: $adapter)" >&2

@@ -91,7 +91,8 @@ class Camera:
     ) -> None:
         self._position = _finite_vec3(position, "position")
         self._yaw = _finite_float(yaw, "yaw")
-        self._pitch = _finite_float(pitch, "pitch")
+        self._pitch = 0.0
+        self.pitch = pitch
         self._fov = math.radians(60.0)
         self._near, self._far = 0.1, 1000.0
         self._aspect = 16.0 / 9.0
@@ -297,10 +298,12 @@ class Camera:
 
     def focus_on(self, aabb: AABB) -> None:
         """Move the camera so that the whole box is in view (the F key). Orientation is kept."""
+        if aabb.is_empty:
+            return
         self.position = self.focus_position(aabb)
         # Keep the far plane beyond the box so framing never clips it.
         needed = float(np.linalg.norm(aabb.center - self._position) + np.linalg.norm(aabb.size))
-        if not aabb.is_empty and needed > self._far:
+        if needed > self._far:
             self.set_projection(far=needed * 1.5)
 
     def copy(self) -> Camera:

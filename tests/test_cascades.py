@@ -1,0 +1,187 @@
+"""compute_shadow_cascades (pure math, no GPU): PSSM splits, fit, Z extension, snapping, stable fit, edge cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import wgpu_csm as wc
+from wgpu_csm.shadow import _slice_corners, distance_fade, pssm_splits, select_cascade
+
+BIG = wc.AABB(np.array([-500.0, -5.0, -500.0]), np.array([500.0, 30.0, 500.0]))
+
+
+def ndc(vp, p):
+    p = np.atleast_2d(p)
+    h = np.hstack([p, np.ones((len(p), 1))]) @ vp.T
+    return h[:, :3] / h[:, 3:4]
+
+
+def test_pssm_splits_closed_forms():
+    near, far, n = 0.1, 100.0, 4
+    i = np.arange(1, n + 1)
+    np.testing.assert_allclose(pssm_splits(near, far, n, 0.0), near + (far - near) * i / n, rtol=1e-12)
+    np.testing.assert_allclose(pssm_splits(near, far, n, 1.0), near * (far / near) ** (i / n), rtol=1e-12)
+    # The reference's worked examples (digest 4.3), lambda 0.75
+    np.testing.assert_allclose(pssm_splits(0.1, 55.0, 4, 0.75), [3.82, 8.65, 18.84, 55.0], atol=0.006)
+    np.testing.assert_allclose(pssm_splits(0.1, 100.0, 4, 0.75), [6.69, 14.88, 32.09, 100.0], atol=0.006)
+
+
+def test_cascades_use_config_splits_and_max_distance():
+    cam = wc.Camera(near=0.1, far=1000.0)
+    cfg = wc.ShadowConfig(max_distance=55.0, split_lambda=0.75)
+    sc = wc.compute_shadow_cascades(cam, (0.3, -1, 0.2), cfg, BIG)
+    np.testing.assert_allclose(sc.splits, pssm_splits(0.1, 55.0, 4, 0.75))
+    np.testing.assert_allclose(sc.near, [0.1, *sc.splits[:-1]])
+    # max_distance is capped by the far plane; None derives 1.5 x the scene diagonal
+    cam.far = 40.0
+    assert wc.compute_shadow_cascades(cam, (0, -1, 0), cfg, BIG).max_distance == 40.0
+    small = wc.AABB(np.zeros(3), np.array([3.0, 4.0, 0.0]))
+    assert wc.ShadowConfig().effective_max_distance(small, 1000.0) == pytest.approx(7.5)
+
+
+CAMERAS = [
+    wc.Camera(position=(0, 2, 5), yaw=0.0, pitch=-0.3, aspect=16 / 9),
+    wc.Camera(position=(10, 1, -3), yaw=2.1, pitch=0.2, aspect=1.0, fov=math.radians(90)),
+    wc.Camera(position=(-4, 8, 2), yaw=-0.8, pitch=-1.2, aspect=0.6, fov=math.radians(35)),
+]
+LIGHTS = [(0.3, -1.0, 0.2), (-1.0, -0.2, 0.1), (0.0, -1.0, 0.0), (0.0, 1.0, 0.0), (0.7, -0.05, -0.7)]
+
+
+@pytest.mark.parametrize("fit", ["tight", "stable"])
+@pytest.mark.parametrize("cam_i", range(len(CAMERAS)))
+@pytest.mark.parametrize("light", LIGHTS)
+def test_slice_corners_inside_their_cascade_and_scene_inside_depth_range(fit, cam_i, light):
+    cam = CAMERAS[cam_i]
+    cfg = wc.ShadowConfig(max_distance=80.0, fit=fit, clip_to_scene=False)
+    sc = wc.compute_shadow_cascades(cam, light, cfg, BIG)
+    assert np.all(np.isfinite(sc.view_proj))
+    eps = 1e-9
+    for c in range(sc.count):
+        p = ndc(sc.view_proj[c], _slice_corners(cam, sc.near[c], sc.splits[c]))
+        # Snapping moves the box by at most half a texel (1/res in NDC); the fit keeps corners inside that.
+        slack = 1.0 / cfg.resolution + eps
+        assert np.all(np.abs(p[:, :2]) <= 1.0 + slack), (c, np.abs(p[:, :2]).max())
+        assert np.all((p[:, 2] >= -eps) & (p[:, 2] <= 1 + eps))
+        s = ndc(sc.view_proj[c], BIG.corners())
+        assert np.all((s[:, 2] >= -eps) & (s[:, 2] <= 1 + eps)), "casters anywhere in the scene must fit in Z"
+        assert sc.texel_world_size[c] == pytest.approx(max(sc.width_x[c], sc.width_y[c]) / cfg.resolution)
+
+
+def test_clip_to_scene_keeps_every_scene_point_of_the_slice_inside():
+    rng = np.random.default_rng(3)
+    scene = wc.AABB(np.array([-3.0, 0.0, -20.0]), np.array([3.0, 5.0, 2.0]))  # a narrow street
+    cam = wc.Camera(position=(0, 1.7, 1.0), pitch=-0.1)
+    tight = wc.compute_shadow_cascades(cam, (0.4, -1, -0.3), wc.ShadowConfig(clip_to_scene=False), scene)
+    clip = wc.compute_shadow_cascades(cam, (0.4, -1, -0.3), wc.ShadowConfig(), scene)
+    assert np.all(clip.width_x <= tight.width_x + 1e-9) and np.all(clip.width_y <= tight.width_y + 1e-9)
+    assert clip.texel_world_size[-1] < 0.5 * tight.texel_world_size[-1], "the far cascade should shrink a lot"
+    for c in range(clip.count):
+        corners = _slice_corners(cam, clip.near[c], clip.splits[c])
+        lo, hi = corners.min(0), corners.max(0)
+        pts = rng.uniform(lo, hi, size=(4000, 3))
+        inside_scene = np.all((pts >= scene.min) & (pts <= scene.max), axis=1)
+        view = ((pts - cam.position) @ cam.forward())
+        in_view = np.all(np.abs(ndc(cam.view_projection, pts)[:, :2]) <= 1.0, axis=1)
+        in_slice = (view >= clip.near[c]) & (view <= clip.splits[c]) & in_view
+        q = ndc(clip.view_proj[c], pts[inside_scene & in_slice])
+        assert np.all(np.abs(q[:, :2]) <= 1.0 + 1.0 / 2048 + 1e-9)
+
+
+def _texel_phase(vp, p, res):
+    """Sub-texel position of world point p in the cascade's texel grid (0..1 in x and y)."""
+    t = ndc(vp, p)[0, :2] * res / 2.0
+    return np.mod(t, 1.0)
+
+
+@pytest.mark.parametrize("fit", ["tight", "stable"])
+def test_translation_moves_the_texel_grid_by_whole_texels(fit):
+    rng = np.random.default_rng(7)
+    cfg = wc.ShadowConfig(max_distance=60.0, fit=fit, clip_to_scene=False)
+    cam = wc.Camera(position=(0.3, 2.0, 4.0), yaw=0.4, pitch=-0.35)
+    light = (0.35, -1.0, 0.25)
+    base = wc.compute_shadow_cascades(cam, light, cfg, BIG)
+    probe = np.array([[1.234, 0.5, -2.71]])
+    for _ in range(12):
+        moved = cam.copy()
+        moved.position = cam.position + rng.uniform(-40, 40, 3)
+        sc = wc.compute_shadow_cascades(moved, light, cfg, BIG)
+        for c in range(sc.count):
+            np.testing.assert_allclose(sc.texel_world_size[c], base.texel_world_size[c], rtol=1e-9)
+            # Same texel size and the origin snapped to a texel corner: every world point keeps its sub-texel phase.
+            d = np.abs(_texel_phase(sc.view_proj[c], probe, cfg.resolution)
+                       - _texel_phase(base.view_proj[c], probe, cfg.resolution))
+            d = np.minimum(d, 1.0 - d)
+            assert np.all(d < 2e-3), (c, d)  # 1/500 texel: float64 round-off over 40 m moves
+
+
+def test_stable_fit_is_invariant_under_camera_rotation():
+    cfg = wc.ShadowConfig(max_distance=60.0, fit="stable")
+    light = (0.35, -1.0, 0.25)
+    cam = wc.Camera(position=(0.3, 2.0, 4.0), yaw=0.0, pitch=-0.3)
+    base = wc.compute_shadow_cascades(cam, light, cfg, BIG)
+    probe = np.array([[1.234, 0.5, -2.71]])
+    for yaw, pitch in ((0.7, -0.3), (2.5, 0.1), (-1.9, -0.8), (3.1, 0.5)):
+        rot = cam.copy()
+        rot.yaw, rot.pitch = yaw, pitch
+        sc = wc.compute_shadow_cascades(rot, light, cfg, BIG)
+        np.testing.assert_allclose(sc.texel_world_size, base.texel_world_size, rtol=1e-12)
+        for c in range(sc.count):
+            d = np.abs(_texel_phase(sc.view_proj[c], probe, cfg.resolution)
+                       - _texel_phase(base.view_proj[c], probe, cfg.resolution))
+            d = np.minimum(d, 1.0 - d)
+            assert np.all(d < 1e-4), (yaw, c, d)
+    # ...whereas the tight fit's texel size follows the rotation (the reference's known limitation).
+    tight = wc.compute_shadow_cascades(cam, light, cfg.replace(fit="tight", clip_to_scene=False), BIG)
+    cam2 = cam.copy()
+    cam2.yaw = 0.7
+    tight2 = wc.compute_shadow_cascades(cam2, light, cfg.replace(fit="tight", clip_to_scene=False), BIG)
+    assert not np.allclose(tight.texel_world_size, tight2.texel_world_size)
+
+
+@pytest.mark.parametrize("light", [(0, -1, 0), (0, 1, 0), (1e-4, -1, 0)])
+def test_vertical_light_uses_the_fallback_up_vector(light):
+    sc = wc.compute_shadow_cascades(CAMERAS[0], light, wc.ShadowConfig(), BIG)
+    assert np.all(np.isfinite(sc.view_proj))
+    for c in range(sc.count):
+        assert np.linalg.matrix_rank(sc.view_proj[c][:3, :3]) == 3
+
+
+@pytest.mark.parametrize("box", [None, wc.AABB.empty(), wc.AABB(np.ones(3), np.ones(3))])
+def test_empty_or_zero_size_scene_gives_a_sane_default(box):
+    cfg = wc.ShadowConfig()
+    sc = wc.compute_shadow_cascades(CAMERAS[0], (0.2, -1, 0.1), cfg, box)
+    for arr in (sc.view_proj, sc.splits, sc.texel_world_size, sc.width_x, sc.depth_range, sc.pcss_scale):
+        assert np.all(np.isfinite(arr)) and not np.any(np.isnan(arr))
+    assert np.all(sc.texel_world_size > 0)
+    expected = 100.0 if box is None or box.is_empty or box.diagonal < 1e-4 else None
+    assert sc.max_distance == expected
+
+
+def test_bad_light_direction():
+    with pytest.raises(ValueError, match="light_dir"):
+        wc.compute_shadow_cascades(CAMERAS[0], (0, 0, 0), wc.ShadowConfig(), BIG)
+
+
+def test_pcss_extents_follow_the_digest():
+    cfg = wc.ShadowConfig(light_angular_diameter=0.01)
+    sc = wc.compute_shadow_cascades(CAMERAS[0], (0.3, -1, 0.2), cfg, BIG)
+    k = 2 * math.tan(0.005)
+    np.testing.assert_allclose(sc.light_size_uv, k / sc.width_x)
+    np.testing.assert_allclose(sc.pcss_scale, sc.depth_range * k / sc.width_x)
+    np.testing.assert_allclose(sc.uv_scale_y, sc.width_x / sc.width_y)
+
+
+def test_select_cascade_and_fade_cpu_mirror():
+    splits = np.array([2.0, 5.0, 10.0, 20.0])
+    idx, blend = select_cascade([0.5, 1.9, 1.85, 2.0, 4.9, 10.0, 19.9, 30.0], splits, 4, 0.1)
+    np.testing.assert_array_equal(idx, [0, 0, 0, 1, 1, 3, 3, 3])
+    # band of cascade 0 is [1.8, 2.0): 1.9 is halfway, 1.85 a quarter
+    np.testing.assert_allclose(blend, [0, 0.5, 0.25, 0, 0.8, 0, 0, 0], atol=1e-12)
+    idx1, blend1 = select_cascade([0.5, 50.0], splits, 1, 0.1)
+    np.testing.assert_array_equal(idx1, [0, 0])
+    np.testing.assert_array_equal(blend1, [0, 0])
+    f = distance_fade([10.0, 90.0, 95.0, 100.0, 120.0], 100.0, 0.1)
+    np.testing.assert_allclose(f, [1.0, 1.0, 0.5, 0.0, 0.0], atol=1e-12)

@@ -1,0 +1,161 @@
+"""The numpy dtypes that fill GPU buffers match the WGSL structs: sizes and every field offset, computed from the
+WGSL source with WGSL's layout rules, then checked on the GPU by a compute shader that reads every field back."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from wgpu_csm import layouts
+from wgpu_csm.gpu.shaders import shader_dir
+
+SCALARS = {"f32": (4, 4), "u32": (4, 4), "i32": (4, 4)}
+VECS = {"vec2f": (8, 8, 2), "vec3f": (12, 16, 3), "vec4f": (16, 16, 4)}
+MATS = {"mat3x3f": (48, 16, 3, 3), "mat4x4f": (64, 16, 4, 4)}
+
+DTYPES = {
+    "Frame": layouts.FRAME_UNIFORMS,
+    "DirectionalLight": layouts.GPU_DIRECTIONAL_LIGHT,
+    "ShadowData": layouts.SHADOW_UNIFORMS,
+    "Instance": layouts.INSTANCE,
+    "Material": layouts.MATERIAL,
+    "CascadeSlot": layouts.CASCADE_SLOT,
+}
+UNIFORM = {"Frame", "ShadowData", "CascadeSlot"}
+
+
+def parse_structs() -> dict[str, list[tuple[str, str]]]:
+    text = (shader_dir() / "structs.wgsl").read_text()
+    structs = {}
+    for name, body in re.findall(r"struct\s+(\w+)\s*\{(.*?)\}", text, re.S):
+        fields = []
+        for line in body.splitlines():
+            line = line.split("//")[0].strip()
+            if line:
+                fname, ftype = (part.strip() for part in line.rstrip(",").split(":", 1))
+                fields.append((fname, ftype))
+        structs[name] = fields
+    return structs
+
+
+def size_align(t: str) -> tuple[int, int]:
+    if t in SCALARS:
+        return SCALARS[t]
+    if t in VECS:
+        return VECS[t][:2]
+    if t in MATS:
+        return MATS[t][:2]
+    m = re.fullmatch(r"array<(\w+),\s*(\d+)>", t)
+    if m:
+        size, align = size_align(m.group(1))
+        stride = -(-size // align) * align
+        return stride * int(m.group(2)), align
+    raise AssertionError(f"unhandled WGSL type {t}")
+
+
+def wgsl_layout(fields, uniform: bool) -> tuple[dict[str, int], int]:
+    offsets, offset, struct_align = {}, 0, 1
+    for name, t in fields:
+        size, align = size_align(t)
+        if uniform and t.startswith("array<"):
+            assert size_align(re.match(r"array<(\w+)", t).group(1))[1] >= 16, "uniform array stride must be 16n"
+        offset = -(-offset // align) * align
+        offsets[name] = offset
+        offset += size
+        struct_align = max(struct_align, align)
+    if uniform:
+        struct_align = max(struct_align, 16)
+    return offsets, -(-offset // struct_align) * struct_align
+
+
+@pytest.mark.parametrize("name", sorted(DTYPES))
+def test_dtype_matches_wgsl_layout(name):
+    fields = parse_structs()[name]
+    offsets, size = wgsl_layout(fields, name in UNIFORM)
+    dt = DTYPES[name]
+    assert dt.itemsize == size, f"{name}: numpy {dt.itemsize} B vs WGSL {size} B"
+    assert list(dt.names) == [f for f, _ in fields], f"{name}: field order differs"
+    for fname, _ in fields:
+        assert dt.fields[fname][1] == offsets[fname], f"{name}.{fname}: numpy {dt.fields[fname][1]} vs {offsets[fname]}"
+
+
+def test_light_struct_is_32_bytes_as_the_spec_says():
+    assert layouts.GPU_DIRECTIONAL_LIGHT.itemsize == 32
+
+
+def _reads(fields) -> list[str]:
+    """WGSL expressions reading every scalar of a struct value ``v``, in memory order."""
+    out = []
+    for fname, t in fields:
+        elems = [f"v.{fname}"]
+        inner = t
+        m = re.fullmatch(r"array<(\w+),\s*(\d+)>", t)
+        if m:
+            inner = m.group(1)
+            elems = [f"v.{fname}[{i}]" for i in range(int(m.group(2)))]
+        for e in elems:
+            if inner in SCALARS:
+                out.append(e)
+            elif inner in VECS:
+                out += [f"{e}[{k}]" for k in range(VECS[inner][2])]
+            else:
+                cols, rows = MATS[inner][2:]
+                out += [f"{e}[{c}][{r}]" for c in range(cols) for r in range(rows)]
+    return out
+
+
+def _expected(record: np.ndarray, fields) -> np.ndarray:
+    vals = []
+    for fname, t in fields:
+        a = np.ascontiguousarray(record[fname])
+        if "mat3x3f" in t:
+            a = a[..., :3]  # the padding lane of each column is not a field
+        vals.append(a.reshape(-1).view(np.uint32) if a.dtype.itemsize == 4 else a.astype("<u4").reshape(-1))
+    return np.concatenate(vals)
+
+
+@pytest.mark.parametrize("name", ["Frame", "ShadowData", "Instance", "Material", "DirectionalLight"])
+def test_gpu_reads_every_field_where_numpy_wrote_it(name):
+    import wgpu
+
+    from wgpu_csm.gpu.device import get_context
+
+    device = get_context().device
+    structs = parse_structs()
+    fields = structs[name]
+    dt = DTYPES[name]
+    record = np.zeros(1, dt)
+    raw = record.view(np.uint8)
+    # Distinct bit patterns everywhere (small integers stay exact whether read as f32 or u32).
+    words = np.arange(1, dt.itemsize // 4 + 1, dtype=np.uint32) * 7 + 3
+    raw[:] = words.view(np.uint8)
+    reads = _reads(fields)
+    space = "uniform" if name in UNIFORM else "storage, read"
+    struct_src = (shader_dir() / "structs.wgsl").read_text()
+    body = "\n".join(f"    out[{i}] = bitcast<u32>({e});" for i, e in enumerate(reads))
+    code = (
+        f"{struct_src}\n@group(0) @binding(0) var<{space}> src: {name};\n"
+        "@group(0) @binding(1) var<storage, read_write> out: array<u32>;\n"
+        f"@compute @workgroup_size(1) fn main() {{\n    let v = src;\n{body}\n}}\n"
+    )
+    module = device.create_shader_module(code=code)
+    pipe = device.create_compute_pipeline(layout="auto", compute={"module": module, "entry_point": "main"})
+    usage = wgpu.BufferUsage.UNIFORM if name in UNIFORM else wgpu.BufferUsage.STORAGE
+    src = device.create_buffer_with_data(data=record.tobytes(), usage=usage)
+    n = len(reads)
+    out = device.create_buffer(size=n * 4, usage=wgpu.BufferUsage.STORAGE | wgpu.BufferUsage.COPY_SRC)
+    bg = device.create_bind_group(
+        layout=pipe.get_bind_group_layout(0),
+        entries=[{"binding": 0, "resource": {"buffer": src}}, {"binding": 1, "resource": {"buffer": out}}],
+    )
+    enc = device.create_command_encoder()
+    cp = enc.begin_compute_pass()
+    cp.set_pipeline(pipe)
+    cp.set_bind_group(0, bg)
+    cp.dispatch_workgroups(1)
+    cp.end()
+    device.queue.submit([enc.finish()])
+    got = np.frombuffer(device.queue.read_buffer(out), np.uint32)
+    np.testing.assert_array_equal(got, _expected(record, fields))

@@ -1,0 +1,132 @@
+"""Scene: meshes, materials, instances, bounds, loading through trimesh (hierarchy, textures), bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import asset, translate
+from PIL import Image
+
+import wgpu_csm as wc
+
+
+def test_mesh_computes_missing_normals_and_validates():
+    m = wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 0, -1]], [0, 1, 2])
+    np.testing.assert_allclose(m.normals, [[0, 1, 0]] * 3, atol=1e-6)
+    assert m.uvs.shape == (3, 2)
+    with pytest.raises(ValueError, match="non-finite"):
+        wc.Mesh([[0, 0, 0], [1, np.nan, 0], [0, 0, 1]], [0, 1, 2])
+    with pytest.raises(ValueError, match="indices"):
+        wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [0, 1, 3])
+    with pytest.raises(ValueError, match="multiple of 3"):
+        wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [0, 1])
+    with pytest.raises(ValueError, match="uvs"):
+        wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [0, 1, 2], uvs=[[0, 0]])
+
+
+@pytest.mark.parametrize("mesh", [wc.box(1.0), wc.box((0.5, 2, 1)), wc.sphere(0.7), wc.plane(3.0)])
+def test_builders_wind_counter_clockwise_outward(mesh):
+    t = mesh.indices.reshape(-1, 3)
+    p = mesh.positions
+    face_n = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+    vertex_n = mesh.normals[t].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", face_n, vertex_n) > 0)
+
+
+def test_material_validation():
+    with pytest.raises(ValueError, match="alpha_mode"):
+        wc.Material(alpha_mode="CUTOUT")
+    with pytest.raises(ValueError, match="roughness"):
+        wc.Material(roughness=1.5)
+    with pytest.raises(ValueError, match="base_color"):
+        wc.Material(base_color=(1, 0))
+    assert wc.Material(alpha_mode="mask").alpha_mode == "MASK"
+    tex = wc.Material(base_color_texture=np.zeros((4, 4, 3), np.uint8)).base_color_texture
+    assert tex.shape == (4, 4, 4) and tex.dtype == np.uint8 and np.all(tex[..., 3] == 255)
+
+
+def test_instances_share_meshes_and_bounds_cover_them():
+    s = wc.Scene()
+    cube = wc.box(1.0)
+    for i in range(5):
+        s.add(cube, None, translate(i * 2.0, 0, 0))
+    assert len(s.meshes) == 1 and s.instance_count == 5
+    np.testing.assert_allclose(s.aabb.min, [-0.5, -0.5, -0.5])
+    np.testing.assert_allclose(s.aabb.max, [8.5, 0.5, 0.5])
+    v = s.version
+    s.set_transform(4, translate(20, 0, 0))
+    assert s.version > v
+    np.testing.assert_allclose(s.aabb.max, [20.5, 0.5, 0.5])
+    with pytest.raises(IndexError):
+        s.set_transform(5, np.eye(4))
+    with pytest.raises(ValueError, match="transform"):
+        s.add(cube, None, np.full((4, 4), np.nan))
+    with pytest.raises(ValueError, match="singular"):
+        s.add(cube, None, np.diag([1.0, 0.0, 1.0, 1.0]))
+
+
+def test_empty_scene_has_empty_bounds():
+    s = wc.Scene()
+    assert s.aabb.is_empty and s.instance_count == 0
+
+
+def _textured_quad(size=1.0) -> trimesh.Trimesh:
+    h = size / 2
+    verts = np.array([[-h, 0, -h], [-h, 0, h], [h, 0, h], [h, 0, -h]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0, 1], [0, 0], [1, 0], [1, 1]], float)
+    img = Image.fromarray(np.dstack([np.full((8, 8), 255, np.uint8), np.zeros((8, 8), np.uint8),
+                                     np.zeros((8, 8), np.uint8), np.full((8, 8), 255, np.uint8)]), "RGBA")
+    mat = trimesh.visual.material.PBRMaterial(baseColorTexture=img, metallicFactor=0.0, roughnessFactor=0.7)
+    return trimesh.Trimesh(verts, faces, visual=trimesh.visual.TextureVisuals(uv=uv, material=mat), process=False)
+
+
+def test_gltf_round_trip_keeps_hierarchy_transforms_and_texture(tmp_path):
+    ts = trimesh.Scene()
+    quad = _textured_quad()
+    parent = translate(5, 0, 0)
+    ts.add_geometry(quad, node_name="a", geom_name="quad", transform=parent)
+    # "b" is a child of "a" drawing the same mesh: world transform = parent @ local
+    ts.graph.update(frame_from="a", frame_to="b", matrix=translate(0, 2, 0), geometry="quad")
+    path = tmp_path / "two.glb"
+    ts.export(path)
+    s = wc.load(path)
+    assert s.instance_count == 2 and len(s.meshes) == 1, "one shared mesh, two instances"
+    np.testing.assert_allclose(sorted(t[1, 3] for t in s.transforms), [0.0, 2.0])
+    np.testing.assert_allclose([t[0, 3] for t in s.transforms], [5.0, 5.0])
+    mat = s.materials[0]
+    assert mat.base_color_texture is not None and mat.base_color_texture.shape == (8, 8, 4)
+    assert mat.base_color_texture[0, 0, 0] == 255 and mat.base_color_texture[0, 0, 1] == 0
+    assert mat.roughness == pytest.approx(0.7)
+
+
+def test_obj_and_ply_load(tmp_path):
+    box = trimesh.creation.box((1, 2, 3))
+    for ext in ("obj", "ply"):
+        path = tmp_path / f"box.{ext}"
+        box.export(path)
+        s = wc.load(path)
+        np.testing.assert_allclose(s.aabb.size, (1, 2, 3), atol=1e-6)
+
+
+def test_bad_files_give_clear_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not found"):
+        wc.load(tmp_path / "missing.glb")
+    junk = tmp_path / "junk.glb"
+    junk.write_bytes(b"glTF\x02\x00\x00\x00garbage")
+    with pytest.raises(wc.SceneLoadError, match="junk.glb"):
+        wc.load(junk)
+    empty = tmp_path / "empty.obj"
+    empty.write_text("# nothing\n")
+    with pytest.raises(wc.SceneLoadError):
+        wc.load(empty)
+
+
+def test_shared_assets_load():
+    truck = wc.load(asset("CesiumMilkTruck.glb"))
+    assert truck.instance_count >= 4 and any(m.base_color_texture is not None for m in truck.materials)
+    alpha = wc.load(asset("AlphaBlendModeTest.glb"))
+    modes = {m.alpha_mode for m in alpha.materials}
+    assert modes == {"OPAQUE", "MASK", "BLEND"}
+    assert {m.alpha_cutoff for m in alpha.materials if m.alpha_mode == "MASK"} >= {0.25, 0.75}

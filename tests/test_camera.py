@@ -2,9 +2,9 @@
 
 import math
 
-from pyglm import glm
 import numpy as np
 import pytest
+from pyglm import glm
 
 import wgpu_csm as wc
 

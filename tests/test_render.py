@@ -247,7 +247,7 @@ def test_many_frames_keep_gpu_objects_and_memory_flat(renderers):
     gc.collect()
     counts = wgpu.diagnostics.object_counts.get_dict()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    for i in range(200):
+    for _i in range(200):
         cam.yaw += 0.001  # a moving camera changes cascades every frame
         r.render(s, cam, [sun], outputs=outs)
     gc.collect()

@@ -114,11 +114,7 @@ fn sample_shadow_pcf(p: ShadowProj) -> f32 {
     return sum / taps;
 }
 
-fn sample_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> f32 {
-    let p = project_to_cascade(slot, c, world_pos, n);
-    if (!p.inside) {
-        return 1.0;
-    }
+fn sample_projected(p: ShadowProj) -> f32 {
     if (shadow.mode == SHADOW_MODE_HARD) {
         return sample_shadow_hard(p);
     }
@@ -165,9 +161,17 @@ fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32) 
         return 1.0;
     }
     let sel = select_cascade(view_depth);
-    var s = sample_cascade(slot, sel.index, world_pos, n);
+    let p = project_to_cascade(slot, sel.index, world_pos, n);
+    if (!p.inside) {
+        return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
+    }
+    var s = sample_projected(p);
     if (sel.blend > 0.0 && sel.index + 1u < shadow.cascade_count) {
-        s = mix(s, sample_cascade(slot, sel.index + 1u, world_pos, n), sel.blend);
+        // Tight fits need not cover the previous slice's blend band: blend only where the next map does.
+        let q = project_to_cascade(slot, sel.index + 1u, world_pos, n);
+        if (q.inside) {
+            s = mix(s, sample_projected(q), sel.blend);
+        }
     }
     return mix(1.0, s, fade);
 }

@@ -1,0 +1,214 @@
+"""Cascaded shadows on the GPU, judged by trimesh ray casting from the same camera.
+
+Metrics (tests/reference.py): over pixels that both the renderer and the ray caster see, ``wrong_rate`` is the
+share whose visibility differs by more than 0.5 and ``iou`` the intersection over union of the shadowed sets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import translate
+from reference import RayReference, compare
+
+import wgpu_csm as wc
+from wgpu_csm.shadow import distance_fade, select_cascade
+
+W, H = 160, 120
+
+
+def caster_scene() -> wc.Scene:
+    s = wc.Scene()
+    grey = wc.Material(base_color=(0.5, 0.5, 0.5, 1.0), roughness=0.9)
+    s.add(wc.plane(40.0), grey)
+    s.add(wc.box(1.0), grey, translate(0, 0.5, 0))
+    s.add(wc.box((0.1, 3.0, 0.1)), grey, translate(2.0, 1.5, -1.0))  # a thin pole
+    s.add(wc.sphere(0.6), grey, translate(-2.0, 0.6, 1.0))
+    return s
+
+
+def view_camera() -> wc.Camera:
+    cam = wc.Camera(position=(0, 3, 7), aspect=W / H)
+    cam.look_at((0, 0.5, 0))
+    return cam
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return RayReference(caster_scene(), view_camera(), W, H)
+
+
+@pytest.mark.parametrize("mode", ["hard", "pcf"])
+@pytest.mark.parametrize(("azimuth", "elevation"), [(30, 70), (120, 40), (200, 15), (300, 5)])
+def test_visibility_matches_ray_casting(renderers, ref, mode, azimuth, elevation):
+    r = renderers(W, H)
+    d = wc.sun_direction(math.radians(azimuth), math.radians(elevation))
+    cfg = wc.ShadowConfig(shadow_mode=mode)
+    f = r.render(caster_scene(), view_camera(), [wc.DirectionalLight(direction=d)], shadows=cfg,
+                 outputs=("visibility",))
+    c = compare(f.visibility[0], ref.visibility(d))
+    # Disagreement is confined to shadow edges, where a 160x120 pixel is a few shadow texels wide:
+    # measured 0.0-0.3 %; the bound leaves room for rasterisation differences between Mesa releases.
+    assert c["wrong_rate"] < 0.01, c
+    assert c["iou"] > 0.95, c
+
+
+def test_no_acne_on_lit_surfaces_at_any_sun_height(renderers):
+    """Surfaces the ray caster finds lit, away from shadow edges, must be lit: no self-shadowing stripes."""
+    r = renderers(W, H)
+    s = wc.Scene()
+    s.add(wc.plane(60.0), wc.Material())
+    s.add(wc.sphere(1.0, 48, 24), wc.Material(), translate(0, 1.0, 0))
+    cam = wc.Camera(position=(0, 4, 9), aspect=W / H)
+    cam.look_at((0, 0.5, 0))
+    ref = RayReference(s, cam, W, H)
+    for elevation in (80, 30, 10, 3, 1.5):
+        d = wc.sun_direction(math.radians(40), math.radians(elevation))
+        vis_ref = ref.visibility(d)
+        f = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
+        lit = vis_ref == 1.0
+        # Away from shadow boundaries: erode the lit set by 2 pixels.
+        core = lit.copy()
+        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0)):
+            core &= np.roll(lit, (dy, dx), axis=(0, 1))
+        false_shadow = np.count_nonzero(core & (f.visibility[0] < 0.5))
+        assert false_shadow <= max(2, 0.001 * core.sum()), (elevation, false_shadow, core.sum())
+
+
+def _alpha_quad_scene(mode: str) -> wc.Scene:
+    s = wc.Scene()
+    s.add(wc.plane(20.0), wc.Material())
+    tex = np.full((8, 8, 4), 255, np.uint8)
+    tex[:, :4, 3] = 40  # u < 0.5 (world x < 0 for this quad): alpha 0.16, below the cutoff
+    quad = wc.Material(base_color_texture=tex, alpha_mode=mode, alpha_cutoff=0.5, double_sided=True)
+    s.add(wc.plane(2.0), quad, translate(0, 1.0, 0))
+    return s
+
+
+@pytest.mark.parametrize(("mode", "holes", "solid"), [("MASK", True, True), ("OPAQUE", False, True),
+                                                       ("BLEND", True, False)])
+def test_alpha_modes_of_shadow_casters(renderers, mode, holes, solid):
+    """A 2x2 m quad 1 m above the ground, its x < 0 half transparent (alpha 0.16 < cutoff 0.5)."""
+    r = renderers(W, H)
+    s = _alpha_quad_scene(mode)
+    cam = wc.Camera(position=(0, 6, 0.01), pitch=-math.pi / 2 + 0.01, aspect=W / H, fov=math.radians(50))
+    sun = wc.DirectionalLight(direction=(0.0, -1.0, -1.0))  # the shadow lands 1 m toward -z, beside the quad
+    f = r.render(s, cam, [sun], outputs=("visibility",))
+    ref = RayReference(s, cam, W, H)  # used for world positions of the pixels only
+    p = ref.points.reshape(H, W, 3)
+    ground = ref.hit_mask & (np.abs(p[..., 1]) < 1e-3)
+    # Ground points whose ray to the sun crosses the quad at z in [-0.9, -0.4], x well inside one half.
+    band = ground & (p[..., 2] > -1.9) & (p[..., 2] < -1.4)
+    left = band & (p[..., 0] > -0.8) & (p[..., 0] < -0.2)
+    right = band & (p[..., 0] > 0.2) & (p[..., 0] < 0.8)
+    assert left.sum() > 20 and right.sum() > 20
+    v = f.visibility[0]
+    assert bool(v[left].mean() > 0.95) == holes, f"{mode}: light through the transparent half: {v[left].mean()}"
+    assert bool(v[right].mean() < 0.05) == solid, f"{mode}: shadow of the opaque half: {v[right].mean()}"
+
+
+def test_cascade_output_matches_cpu_select_cascade(renderers):
+    r = renderers(W, H)
+    s = caster_scene()
+    cam = wc.Camera(position=(0, 1.5, 12), pitch=-0.12, aspect=W / H)
+    cfg = wc.ShadowConfig(max_distance=30.0, blend_width=0.1)
+    f = r.render(s, cam, [wc.DirectionalLight(direction=(0.3, -1, -0.2))], shadows=cfg,
+                 outputs=("cascade", "depth"))
+    sc = f.cascades[0]
+    d = f.depth
+    seen = np.isfinite(d)
+    idx, _ = select_cascade(d, sc.splits, cfg.cascade_count, cfg.blend_width)
+    expected = np.where(seen & (d < sc.max_distance), idx, -1)
+    # Pixels within 0.1 % of a boundary may round either way in float32.
+    bounds = np.concatenate([sc.splits, [sc.max_distance]])
+    near_boundary = np.any(np.abs(d[..., None] - bounds) < 1e-3 * bounds, axis=-1)
+    ok = ~near_boundary
+    np.testing.assert_array_equal(f.cascade[ok], expected[ok])
+    assert set(np.unique(f.cascade[seen])) >= {0, 1, 2, 3}, "this view spans all four cascades"
+    assert np.all(f.cascade[~seen] == -1)
+
+
+def test_distance_fade_scales_shadows_out_at_max_distance(renderers):
+    r = renderers(W, H)
+    s = wc.Scene()
+    s.add(wc.plane((6.0, 80.0)), wc.Material(), translate(0, 0, -35))
+    s.add(wc.box((8.0, 0.2, 80.0)), wc.Material(), translate(0, 3.0, -35))  # a roof shading the whole strip
+    cam = wc.Camera(position=(0, 1.0, 2.0), pitch=-0.05, aspect=W / H, far=200.0)
+    cfg = wc.ShadowConfig(max_distance=40.0, distance_fade_width=0.25, shadow_mode="hard")
+    f = r.render(s, cam, [wc.DirectionalLight(direction=(0, -1, 0))], shadows=cfg, outputs=("visibility", "depth"))
+    ground = np.isfinite(f.depth) & (f.depth > 1.0)
+    ref = RayReference(s, cam, W, H)
+    ground &= ref.hit_mask & (np.abs(ref.points.reshape(H, W, 3)[..., 1]) < 1e-3)
+    d, v = f.depth[ground], f.visibility[0][ground]
+    expected = 1.0 - distance_fade(d, 40.0, 0.25)  # umbra everywhere: visibility = 1 - fade
+    np.testing.assert_allclose(v, expected, atol=0.02)  # float16 output (1e-3) plus smoothstep slope x depth
+    assert np.all(v[d > 40.0] == 1.0) and np.all(v[d < 29.0] < 0.01)
+
+
+@pytest.mark.parametrize("count", [1, 2, 3, 4])
+def test_every_cascade_count_renders_correct_shadows(renderers, ref, count):
+    r = renderers(W, H)
+    d = wc.sun_direction(math.radians(120), math.radians(35))
+    f = r.render(caster_scene(), view_camera(), [wc.DirectionalLight(direction=d)],
+                 shadows=wc.ShadowConfig(cascade_count=count), outputs=("visibility", "cascade"))
+    c = compare(f.visibility[0], ref.visibility(d))
+    assert c["wrong_rate"] < 0.01 and c["iou"] > 0.95, (count, c)
+    assert f.cascade.max() <= count - 1 and (count == 1 or f.cascade.max() >= 1)
+
+
+def test_two_lights_each_match_their_own_reference(renderers, ref):
+    r = renderers(W, H)
+    d1 = wc.sun_direction(math.radians(60), math.radians(35))
+    d2 = wc.sun_direction(math.radians(250), math.radians(25))
+    a, b = wc.DirectionalLight(direction=d1), wc.DirectionalLight(direction=d2, color=(0.4, 0.5, 1.0))
+    f = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",))
+    for plane, d in zip(f.visibility, (d1, d2), strict=True):
+        c = compare(plane, ref.visibility(d))
+        assert c["wrong_rate"] < 0.01 and c["iou"] > 0.95, c
+    b.cast_shadows = False
+    g = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",))
+    assert np.all(g.visibility[1] == 1.0), "a light without shadows is fully visible"
+    np.testing.assert_array_equal(g.visibility[0], f.visibility[0])
+    assert g.cascades[1] is None
+
+
+def test_up_to_four_lights_cast_shadows(renderers, ref):
+    r = renderers(W, H)
+    dirs = [wc.sun_direction(math.radians(az), math.radians(40)) for az in (0, 70, 140, 210, 280)]
+    lights = [wc.DirectionalLight(direction=d, intensity=0.5) for d in dirs]
+    f = r.render(caster_scene(), view_camera(), lights, outputs=("visibility",))
+    for i in range(4):
+        assert compare(f.visibility[i], ref.visibility(dirs[i]))["wrong_rate"] < 0.01
+    assert np.all(f.visibility[4] == 1.0) and f.cascades[4] is None, "the fifth caster has no shadow slot"
+
+
+def test_shadow_map_layers_and_rebuild_only_on_change(renderers):
+    r = renderers(W, H)
+    s, cam = caster_scene(), view_camera()
+    sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
+    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024))
+    tex = r.shadow_pass.texture
+    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024, pcf_radius=3))
+    assert r.shadow_pass.texture is tex, "changing a filter setting must not rebuild the shadow map"
+    layer = r.shadow_map_layer(0)
+    assert layer.shape == (1024, 1024) and 0.0 <= layer.min() and layer.max() <= 1.0
+    assert (layer > 0).mean() > 0.5, "cascade 0 sees the ground plane everywhere"
+    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=512))
+    assert r.shadow_pass.texture is not tex and r.shadow_map_layer(3).shape == (512, 512)
+    with pytest.raises(ValueError, match="layer"):
+        r.shadow_map_layer(4)
+
+
+def test_cascade_debug_view_tints_by_cascade(renderers):
+    r = renderers(W, H)
+    s = caster_scene()
+    cam = wc.Camera(position=(0, 1.5, 12), pitch=-0.12, aspect=W / H)
+    cfg = wc.ShadowConfig(max_distance=30.0)
+    f = r.render(s, cam, [wc.DirectionalLight(direction=(0.3, -1, -0.2))], shadows=cfg,
+                 outputs=("color", "cascade"), debug_view="cascades")
+    c = f.color[..., :3].astype(int)
+    red = (f.cascade == 0) & (c[..., 0] > c[..., 1] + 20)
+    green = (f.cascade == 1) & (c[..., 1] > c[..., 0] + 20)
+    assert red.sum() > 0.5 * (f.cascade == 0).sum() and green.sum() > 0.5 * (f.cascade == 1).sum()

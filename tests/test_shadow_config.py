@@ -34,7 +34,7 @@ BAD = [
     ("pcss_quality", "ultra", "'low', 'medium', 'high'"),
     ("fit", "loose", "'tight', 'stable'"),
     ("clip_to_scene", "yes", "True or False"),
-    ("caster_cull", "back", "'none', 'material'"),
+    ("caster_cull", "back", "'auto', 'none', 'material'"),
     ("split_lambda", "0.5", "split_lambda"),
 ]
 

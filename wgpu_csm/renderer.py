@@ -8,6 +8,7 @@ few numpy records, culls instances with vectorised AABB tests and records one co
 from __future__ import annotations
 
 import math
+import time
 import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -180,6 +181,7 @@ class Renderer:
         self._bind_group0 = None
         self._targets: dict[str, tuple] = {}
         self.frame_index = 0
+        self.last_timings: dict[str, float] = {}
         self._allocate_targets()
 
     # ---- properties ---------------------------------------------------------------------------------------
@@ -312,6 +314,7 @@ class Renderer:
         config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
         if config is not None and not isinstance(config, ShadowConfig):
             raise TypeError(f"shadows must be a ShadowConfig or None, got {type(config).__name__}")
+        t_start = time.perf_counter()
         if frame_index is None:
             frame_index = self.frame_index
         self.frame_index = int(frame_index) + 1
@@ -420,7 +423,7 @@ class Renderer:
                 for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
             ]
             self.shadow_pass.record(encoder, sg, layer_draws, config.slope_bias, clamp_exps,
-                                    cull_by_material=config.caster_cull.value == "material")
+                                    caster_cull=config.caster_cull.value)
         bg0 = self._forward_bind_group(sg, shadow_view)
         views = {name: self._targets[name][1] for name in wanted}
         self.forward_pass.record(encoder, views, self.depth_view, bg0, sg, draws, self.background)
@@ -432,9 +435,11 @@ class Renderer:
                 (self.width, self.height, 1),
             )
         queue.submit([encoder.finish()])
+        t_submit = time.perf_counter()
 
         # -- read back
         raw = {name: self._read(name) for name in wanted}
+        t_read = time.perf_counter()
         frame = Frame(self.width, self.height, cascades=cascades_per_light)
         if "color" in outputs:
             frame.color = raw["color"]
@@ -456,6 +461,11 @@ class Renderer:
             frame.cascade = raw["cascade"][..., 0].astype(np.int8)
         if "hdr" in outputs:
             frame.hdr = raw["hdr"][..., :3].astype(np.float32)
+        self.last_timings = {
+            "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
+            "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
+            "convert_s": time.perf_counter() - t_read,
+        }
         return frame
 
     def _read(self, name: str) -> np.ndarray:

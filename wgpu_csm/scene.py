@@ -108,6 +108,30 @@ class Mesh:
         self.aabb = AABB.from_points(pos)
 
     @property
+    def is_closed(self) -> bool:
+        """True if the surface is closed and consistently wound once vertices at equal positions are merged:
+        every directed edge a->b is matched by exactly one b->a. Light then always meets a front face of a
+        closed mesh first, so its back faces can be culled from the shadow pass without changing a shadow."""
+        cached = getattr(self, "_is_closed", None)
+        if cached is None:
+            scale = max(float(np.max(self.aabb.size)), 1e-12)
+            key = np.round(self.positions / (scale * 1e-6)).astype(np.int64)
+            _, remap = np.unique(key, axis=0, return_inverse=True)
+            tri = remap.reshape(-1)[self.indices].reshape(-1, 3)
+            a = tri.reshape(-1)
+            b = tri[:, [1, 2, 0]].reshape(-1)
+            nondegenerate = a != b
+            edges = np.stack([a, b], axis=1)[nondegenerate]
+            n = int(remap.max()) + 1
+            fwd = edges[:, 0] * n + edges[:, 1]
+            rev = edges[:, 1] * n + edges[:, 0]
+            fwd_sorted = np.sort(fwd)
+            unique_fwd = len(np.unique(fwd_sorted)) == len(fwd_sorted)
+            cached = bool(unique_fwd and np.array_equal(fwd_sorted, np.sort(rev)))
+            self._is_closed = cached
+        return cached
+
+    @property
     def vertex_count(self) -> int:
         return len(self.positions)
 

@@ -66,10 +66,15 @@ class CascadeFit(str, enum.Enum):
 
 
 class CasterCull(str, enum.Enum):
-    """Face culling of shadow casters: 'none' (both faces block light, as for a ray tracer) or 'material'
-    (back faces culled unless the material is double-sided; cheaper, but open single-sided surfaces facing
-    away from the light then cast nothing)."""
+    """Face culling of shadow casters.
 
+    'auto' (default): back faces are culled for closed, consistently wound meshes (exact: light meets a front
+    face of a closed surface first) and kept for open ones, so every surface blocks light as it does for a ray
+    tracer. 'none': never cull. 'material': cull back faces unless the material is double-sided (the reference
+    renderer's rule; open single-sided surfaces facing away from the light then cast nothing).
+    """
+
+    AUTO = "auto"
     NONE = "none"
     MATERIAL = "material"
 
@@ -159,7 +164,7 @@ class ShadowConfig:
         pcss_quality: 'low', 'medium' or 'high' (``PcssQuality``).
         fit: 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
         clip_to_scene: with the tight fit, clip each cascade's XY box to the scene's light-space box.
-        caster_cull: 'none' (default; both faces cast) or 'material' (``CasterCull``).
+        caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
     """
 
     cascade_count: int = 4
@@ -176,7 +181,7 @@ class ShadowConfig:
     pcss_quality: PcssQuality = PcssQuality.MEDIUM
     fit: CascadeFit = CascadeFit.TIGHT
     clip_to_scene: bool = True
-    caster_cull: CasterCull = CasterCull.NONE
+    caster_cull: CasterCull = CasterCull.AUTO
     _version: int = field(default=0, init=False, repr=False, compare=False)
 
     def __setattr__(self, name: str, value) -> None:

@@ -40,6 +40,7 @@ class SceneGpu:
     def __init__(self, device, scene: Scene, material_layout, sampler) -> None:
         self.device = device
         self.meshes = []
+        self.mesh_closed = np.array([m.is_closed for m in scene.meshes], dtype=bool)
         for mesh in scene.meshes:
             vb = device.create_buffer_with_data(data=mesh.interleaved(), usage=BU.VERTEX)
             ib = device.create_buffer_with_data(data=mesh.indices, usage=BU.INDEX)

@@ -28,6 +28,15 @@ def bias_clamp_exponent(texel_world_size: float, depth_range: float) -> int:
     return int(np.clip(np.floor(np.log2(max(clamp, 2.0**-40))), -40, -1))
 
 
+def caster_cull_mode(policy: str, scene_gpu: SceneGpu, material: int, mesh: int) -> str:
+    """The shadow pipeline's cull mode for one draw under a ShadowConfig.caster_cull policy."""
+    if policy == "auto":
+        return "back" if scene_gpu.mesh_closed[mesh] else "none"
+    if policy == "material":
+        return "none" if scene_gpu.material_double_sided[material] else "back"
+    return "none"
+
+
 class ShadowPass:
     def __init__(self, device, material_layout) -> None:
         self.device = device
@@ -128,7 +137,7 @@ class ShadowPass:
         self.device.queue.write_buffer(self.cascade_buffer, 0, self._slots[:n])
 
     def record(self, encoder, scene_gpu: SceneGpu, layer_draws: list[list[Draw]], slope_bias: float,
-               clamp_exps: list[int], cull_by_material: bool) -> None:
+               clamp_exps: list[int], caster_cull: str) -> None:
         bg0 = self._bind_group0(scene_gpu)
         groups = scene_gpu.groups
         for layer, draws in enumerate(layer_draws):
@@ -146,7 +155,7 @@ class ShadowPass:
             for d in draws:
                 mat = int(groups.material[d.group])
                 masked = scene_gpu.material_alpha[mat] == ALPHA_MODE_CODES["MASK"]
-                cull = "back" if cull_by_material and not scene_gpu.material_double_sided[mat] else "none"
+                cull = caster_cull_mode(caster_cull, scene_gpu, mat, int(groups.mesh[d.group]))
                 pipe = self._pipeline(bool(masked), cull, slope_bias, clamp_exps[layer])
                 if pipe is not current:
                     rp.set_pipeline(pipe)

@@ -1,0 +1,185 @@
+"""Frame-time benchmark: wgpu-csm against itself (shadow settings, instance counts) and against pygfx.
+
+Every figure is a ratio to a baseline measured in the same run, on the same device:
+
+- time to first image: a fresh process, from its start to a rendered, read-back frame;
+- steady state: median of N frames of ``Renderer.render`` with colour readback at 1280x720;
+- shadow settings: off / hard / PCF r=1 / PCF r=3 and 1-4 cascades, as ratios to shadows off;
+- instances: 1 to 10,000 instances of one mesh, as ratios to 1 instance;
+- pygfx (``pip install -e .[bench]``): the same scene, camera, light and size with its directional-light shadow
+  (one map) and readback, against our 4 cascades.
+
+Run: ``.venv/bin/python benchmarks/bench_frame.py [--frames 20] [--size 1280x720] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import wgpu_csm as wc
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def demo_view(w: int, h: int) -> tuple[wc.Scene, wc.Camera, wc.DirectionalLight]:
+    scene = wc.demo_scene()
+    cam = wc.Camera(position=(-4.5, 4.5, 7.5), aspect=w / h)
+    cam.look_at((0.0, 0.6, -0.5))
+    sun = wc.DirectionalLight(direction=wc.sun_direction(cam.yaw + math.radians(140), math.radians(38)))
+    return scene, cam, sun
+
+
+def instances_scene(n: int) -> wc.Scene:
+    """n instances of one box on a grid over a ground plane (one instanced draw)."""
+    scene = wc.Scene()
+    scene.add(wc.plane(60.0), wc.Material(base_color=(0.4, 0.4, 0.38, 1.0)))
+    side = max(1, math.ceil(math.sqrt(n)))
+    cube = wc.box(0.4)
+    mat = wc.Material(base_color=(0.8, 0.3, 0.2, 1.0))
+    spacing = 40.0 / side
+    for i in range(n):
+        t = np.eye(4)
+        t[:3, 3] = ((i % side - side / 2) * spacing, 0.2, (i // side - side / 2) * spacing)
+        scene.add(cube, mat, t)
+    return scene
+
+
+def timed(fn, frames: int) -> float:
+    for _ in range(3):
+        fn()
+    samples = []
+    for _ in range(frames):
+        t = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t)
+    return statistics.median(samples)
+
+
+def first_image_seconds(w: int, h: int) -> float:
+    """From just before a fresh interpreter starts to its first read-back frame."""
+    code = (
+        f"import time, sys; sys.path.insert(0, {HERE!r}); import bench_frame as b; import wgpu_csm as wc; "
+        f"s, c, l = b.demo_view({w}, {h}); r = wc.Renderer({w}, {h}); r.render(s, c, [l]); print(time.time())"
+    )
+    t0 = time.time()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1]) - t0
+
+
+def pygfx_frame_seconds(scene: wc.Scene, cam: wc.Camera, sun: wc.DirectionalLight, w: int, h: int,
+                        frames: int, pixel_ratio: float | None) -> float | None:
+    try:
+        import pygfx as gfx
+        from rendercanvas.offscreen import RenderCanvas
+    except ImportError:
+        return None
+    canvas = RenderCanvas(size=(w, h), pixel_ratio=1)
+    renderer = gfx.WgpuRenderer(canvas)
+    if pixel_ratio is not None:
+        renderer.pixel_ratio = pixel_ratio
+    root = gfx.Scene()
+    for mi, ma, t in zip(scene.mesh_ids, scene.material_ids, scene.transforms, strict=True):
+        mesh, mat = scene.meshes[mi], scene.materials[ma]
+        geo = gfx.Geometry(positions=mesh.positions, normals=mesh.normals, indices=mesh.indices.reshape(-1, 3))
+        obj = gfx.Mesh(geo, gfx.MeshStandardMaterial(color=mat.base_color, roughness=mat.roughness,
+                                                     metalness=mat.metallic))
+        obj.local.matrix = t
+        obj.cast_shadow = obj.receive_shadow = True
+        root.add(obj)
+    box = scene.aabb
+    light = gfx.DirectionalLight(intensity=sun.intensity)
+    light.local.position = box.center - sun.direction * box.diagonal
+    light.target.local.position = box.center
+    light.cast_shadow = True
+    light.shadow.camera.width = light.shadow.camera.height = box.diagonal
+    root.add(light, light.target, gfx.AmbientLight(intensity=0.3))
+    camera = gfx.PerspectiveCamera(math.degrees(cam.fov), w / h, depth_range=(cam.near, cam.far))
+    camera.local.matrix = cam.inv_view
+    canvas.request_draw(lambda: renderer.render(root, camera))
+
+    def frame():
+        img = np.asarray(canvas.draw())
+        assert img.shape[:2] == (h, w)
+
+    return timed(frame, frames)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--size", default="1280x720")
+    ap.add_argument("--quick", action="store_true", help="fewer frames and settings (a smoke run)")
+    ap.add_argument("--json", help="also write the results to this JSON file")
+    args = ap.parse_args(argv)
+    w, h = (int(v) for v in args.size.split("x"))
+    frames = 5 if args.quick else args.frames
+    results: dict[str, float] = {}
+
+    results["first_image_s"] = first_image_seconds(w, h)
+    scene, cam, sun = demo_view(w, h)
+    r = wc.Renderer(w, h)
+    print(f"device: {r.adapter_summary}; {w}x{h}; median of {frames} frames with colour readback")
+    print(f"time to first image (fresh process): {results['first_image_s']:.2f} s")
+
+    def run(cfg, sc=scene):
+        return lambda: r.render(sc, cam, [sun], shadows=cfg)
+
+    base = timed(run(None), frames)
+    results["demo_no_shadows_s"] = base
+    rows = [("shadows off", base)]
+    settings = [("hard, 4 cascades", wc.ShadowConfig(shadow_mode="hard")),
+                ("PCF r=1, 4 cascades", wc.ShadowConfig(pcf_radius=1)),
+                ("PCF r=3, 4 cascades", wc.ShadowConfig(pcf_radius=3))]
+    if not args.quick:
+        settings += [(f"PCF r=1, {n} cascade{'s' if n > 1 else ''}", wc.ShadowConfig(cascade_count=n))
+                     for n in (1, 2, 3)]
+    for name, cfg in settings:
+        t = timed(run(cfg), frames)
+        rows.append((name, t))
+        results[f"demo {name}"] = t
+    print("\ndemo scene                      ms/frame   ratio to shadows off")
+    for name, t in rows:
+        print(f"  {name:28s} {t * 1e3:8.1f}   {t / base:6.2f}")
+
+    counts = (1, 100, 1000) if args.quick else (1, 100, 1000, 10000)
+    inst_rows = []
+    for n in counts:
+        sc = instances_scene(n)
+        c = wc.Camera(position=(0, 18, 30), aspect=w / h)
+        c.look_at((0, 0, 0))
+        t = timed(lambda sc=sc, c=c: r.render(sc, c, [sun], shadows=wc.ShadowConfig()), frames)
+        inst_rows.append((n, t, r.last_timings["cpu_record_s"]))
+        results[f"instances_{n}_s"] = t
+    print("\ninstances of one mesh (PCF r=1)  ms/frame   ratio to 1 instance   CPU recording ms (ratio)")
+    for n, t, cpu in inst_rows:
+        print(f"  {n:>6d}                       {t * 1e3:8.1f}   {t / inst_rows[0][1]:6.2f}"
+              f"                {cpu * 1e3:6.2f} ({cpu / inst_rows[0][2]:.2f})")
+
+    ours = timed(run(wc.ShadowConfig()), frames)
+    results["demo_pcf_4_cascades_s"] = ours
+    print("\npeer: pygfx, same scene, camera, sun and size, its single shadow map, readback included")
+    for label, ratio in (("pygfx defaults", None), ("pygfx pixel_ratio=1", 1.0)):
+        t = pygfx_frame_seconds(scene, cam, sun, w, h, frames, ratio)
+        if t is None:
+            print("  pygfx not installed (pip install -e '.[bench]')")
+            break
+        results[label] = t
+        print(f"  {label:28s} {t * 1e3:8.1f} ms   wgpu-csm PCF 4 cascades {ours * 1e3:.1f} ms = "
+              f"{ours / t:.2f} x pygfx's time")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -251,8 +251,11 @@ class Renderer:
         return sg
 
     def _forward_bind_group(self, sg: SceneGpu, shadow_view):
-        key = (id(sg), id(self.light_buffer), id(shadow_view))
-        if key != self._bind_group_key:
+        # Keyed by the objects themselves (held here), not their id(): a freed SceneGpu's id can be reused by
+        # the next one, and a bind group of the old buffers would then be drawn with.
+        key = (sg, self.light_buffer, shadow_view)
+        cached = self._bind_group_key
+        if cached is None or any(a is not b for a, b in zip(cached, key, strict=True)):
             self._bind_group0 = self.device.create_bind_group(
                 layout=self.forward_pass.layout0,
                 entries=[

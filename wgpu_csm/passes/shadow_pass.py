@@ -58,7 +58,7 @@ class ShadowPass:
         self.cascade_buffer = create_buffer(device, "cascade_slots", MAX_LAYERS * CASCADE_SLOT_STRIDE, usage)
         self._slots = np.zeros((MAX_LAYERS, CASCADE_SLOT_STRIDE // 4), np.float32)
         self._pipelines: dict[tuple, wgpu.GPURenderPipeline] = {}
-        self._bind_groups: dict[int, tuple] = {}
+        self._bind_group: tuple | None = None  # (scene_gpu, bind group) of the last scene drawn
         self.texture: wgpu.GPUTexture | None = None
         self.array_view = None
         self.layer_views: list = []
@@ -114,8 +114,7 @@ class ShadowPass:
         return pipe
 
     def _bind_group0(self, scene_gpu: SceneGpu):
-        cached = self._bind_groups.get(id(scene_gpu))
-        if cached is None or cached[0] is not scene_gpu:
+        if self._bind_group is None or self._bind_group[0] is not scene_gpu:
             bg = self.device.create_bind_group(
                 layout=self.layout0,
                 entries=[
@@ -125,9 +124,8 @@ class ShadowPass:
                     {"binding": 3, "resource": {"buffer": scene_gpu.material_buffer}},
                 ],
             )
-            self._bind_groups = {id(scene_gpu): (scene_gpu, bg)}  # one scene at a time is plenty
-            cached = self._bind_groups[id(scene_gpu)]
-        return cached[1]
+            self._bind_group = (scene_gpu, bg)
+        return self._bind_group[1]
 
     # -- per frame
     def upload(self, view_projs: np.ndarray) -> None:

@@ -13,7 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["DirectionalLight", "GPU_DIRECTIONAL_LIGHT", "pack_lights", "sun_direction"]
+__all__ = ["DirectionalLight", "GPU_DIRECTIONAL_LIGHT", "pack_lights", "sun_direction", "disc_samples",
+           "jittered_light"]
 
 GPU_DIRECTIONAL_LIGHT = np.dtype(
     {"names": ["direction_and_intensity", "color_and_shadow"], "formats": [("<f4", 4), ("<f4", 4)],
@@ -116,3 +117,27 @@ def pack_lights(lights: Sequence[DirectionalLight], out: np.ndarray | None = Non
         arr["color_and_shadow"][i, :3] = light._color
         arr["color_and_shadow"][i, 3] = 1.0 if light._cast_shadows else 0.0
     return arr
+
+
+GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+
+
+def disc_samples(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` stratified points uniform over the unit disc (a Fibonacci spiral turned by ``seed``), (n, 2)."""
+    i = np.arange(n, dtype=np.float64)
+    r = np.sqrt((i + 0.5) / n)
+    phi = i * GOLDEN_ANGLE + (seed * 0.6180339887498949 % 1.0) * 2.0 * math.pi
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
+def jittered_light(light: DirectionalLight, offset: np.ndarray, angular_radius: float) -> DirectionalLight:
+    """A copy of ``light`` whose direction is moved to ``offset`` (a point of the unit disc) on the sun's disc
+    of ``angular_radius`` radians."""
+    d = light._direction
+    ref = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    t1 = np.cross(d, ref)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(d, t1)
+    tilt = math.tan(angular_radius)
+    moved = d + tilt * (offset[0] * t1 + offset[1] * t2)
+    return DirectionalLight(moved, light._color, light._intensity, light._cast_shadows)

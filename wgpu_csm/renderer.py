@@ -26,10 +26,12 @@ from .layouts import (
     SHADOW_UNIFORMS,
     column_major,
 )
-from .light import GPU_DIRECTIONAL_LIGHT, DirectionalLight, pack_lights
+from .light import GPU_DIRECTIONAL_LIGHT, DirectionalLight, disc_samples, jittered_light, pack_lights
+from .passes.accumulate_pass import AccumulatePass
 from .passes.common import material_bind_group_layout
 from .passes.forward_pass import TARGETS, ForwardPass
 from .passes.shadow_pass import ShadowPass, bias_clamp_exponent
+from .poisson import BLOCKER_SAMPLES, FILTER_SAMPLES
 from .scene import Scene
 from .shadow import (
     MAX_SHADOW_LIGHTS,
@@ -158,11 +160,14 @@ class Renderer:
         self.material_layout = material_bind_group_layout(dev)
         self.shadow_pass = ShadowPass(dev, self.material_layout)
         self.forward_pass = ForwardPass(dev, self.material_layout)
+        self._accumulate_pass = None
         self.material_sampler = dev.create_sampler(
             address_mode_u="repeat", address_mode_v="repeat", mag_filter="linear", min_filter="linear",
             mipmap_filter="linear", max_anisotropy=1,
         )
         self.gather_sampler = dev.create_sampler(mag_filter="nearest", min_filter="nearest")
+        disks = np.concatenate([BLOCKER_SAMPLES, FILTER_SAMPLES]).astype(np.float32)
+        self.poisson_buffer = dev.create_buffer_with_data(data=disks, usage=BU.STORAGE)
         self.frame_buffer = create_buffer(dev, "frame", FRAME_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
         self.shadow_buffer = create_buffer(dev, "shadow", SHADOW_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
         self._frame = np.zeros(1, FRAME_UNIFORMS)
@@ -198,6 +203,13 @@ class Renderer:
         self._exposure = v
 
     @property
+    def accumulate_pass(self) -> AccumulatePass:
+        """Built on the first accumulated render."""
+        if self._accumulate_pass is None:
+            self._accumulate_pass = AccumulatePass(self.device)
+        return self._accumulate_pass
+
+    @property
     def adapter_summary(self) -> str:
         return self.context.summary()
 
@@ -216,7 +228,7 @@ class Renderer:
             buf.destroy()
         self._targets = {}
         dev, w, h = self.device, self.width, self.height
-        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC
+        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC | wgpu.TextureUsage.TEXTURE_BINDING
         for name, (_wgsl_type, fmt, bpp) in TARGETS.items():
             tex = dev.create_texture(label=f"target.{name}", size=(w, h, 1), format=fmt, usage=usage)
             row = (w * bpp + 255) // 256 * 256  # copies need 256-byte aligned rows
@@ -267,6 +279,7 @@ class Renderer:
                     {"binding": 5, "resource": {"buffer": self.shadow_buffer}},
                     {"binding": 6, "resource": shadow_view},
                     {"binding": 7, "resource": self.gather_sampler},
+                    {"binding": 8, "resource": {"buffer": self.poisson_buffer}},
                 ],
             )
             self._bind_group_key = key
@@ -284,6 +297,9 @@ class Renderer:
         outputs: Sequence[str] = ("color",),
         debug_view: str | None = None,
         frame_index: int | None = None,
+        accumulate: int = 1,
+        seed: int = 0,
+        jitter_light: bool = False,
     ) -> Frame:
         """Render one frame and read the requested outputs back.
 
@@ -295,8 +311,15 @@ class Renderer:
             shadows: a ShadowConfig, ``None`` for no shadows, or the renderer's default config.
             outputs: any of 'color', 'depth', 'normal', 'visibility', 'cascade', 'hdr'.
             debug_view: None, 'cascades' (cascade colours over the image), 'visibility' (primary light's
-                visibility as grey) or 'normals'.
-            frame_index: frame counter for temporal noise (default: increments per call).
+                visibility as grey) or 'normals'. Single frames only (``accumulate=1``).
+            frame_index: frame counter for the temporal part of the PCSS rotation (default: one more per call).
+            accumulate: render this many sub-frames (1-1024) with new PCSS rotations and average colour, HDR
+                and visibility in linear space on the GPU: noise-free soft shadows for offscreen renders.
+            seed: with ``accumulate``, picks the sub-frames' rotations and light jitter; the same seed gives
+                bit-identical images on the same machine.
+            jitter_light: with ``accumulate``, also spread each light's direction over the disc of the
+                config's ``light_angular_diameter`` (stratified), so even hard or PCF shadows average into
+                the penumbra of a real sun.
         """
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
@@ -317,6 +340,12 @@ class Renderer:
         config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
         if config is not None and not isinstance(config, ShadowConfig):
             raise TypeError(f"shadows must be a ShadowConfig or None, got {type(config).__name__}")
+        if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
+            raise ValueError(f"accumulate must be an integer in [1, 1024], got {accumulate!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        if accumulate > 1 and debug_view is not None:
+            raise ValueError("debug_view works on single frames; use accumulate=1 with a debug_view")
         t_start = time.perf_counter()
         if frame_index is None:
             frame_index = self.frame_index
@@ -328,8 +357,71 @@ class Renderer:
             cam = camera.copy()
             cam.aspect = aspect
         sg = self._scene_gpu(scene)
-        scene_box = scene.aabb
+        wanted = {_OUTPUT_TARGET[o] for o in outputs} | {"color"}
+        frame = Frame(self.width, self.height)
+        if accumulate == 1:
+            encoder, casters, frame.cascades = self._record_view(sg, scene, cam, lights, config, wanted,
+                                                                 debug_view, int(frame_index))
+            for name in wanted:
+                self._copy_target(encoder, name)
+            self.device.queue.submit([encoder.finish()])
+            t_submit = time.perf_counter()
+            raw = {name: self._read(name) for name in wanted}
+        else:
+            casters, t_submit, raw = self._render_accumulated(sg, scene, cam, lights, config, wanted, outputs,
+                                                              int(accumulate), int(seed), bool(jitter_light), frame)
+        t_read = time.perf_counter()
+        self._fill_frame(frame, raw, outputs, lights, casters)
+        self.last_timings = {
+            "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
+            "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
+            "convert_s": time.perf_counter() - t_read,
+        }
+        return frame
 
+    def _render_accumulated(self, sg, scene, cam, lights, config, wanted, outputs, n, seed, jitter, frame):
+        """N sub-frames averaged on the GPU; the outputs that do not change (depth, normal, cascade) come from
+        the last sub-frame."""
+        sub_targets = (wanted - {"color"}) | {"hdr", "visibility"}
+        acc = self.accumulate_pass
+        acc.ensure(self.width, self.height, self._targets["hdr"][1], self._targets["visibility"][1])
+        diameter = config.light_angular_diameter if config is not None else 0.0
+        offsets = disc_samples(n, seed)
+        for i in range(n):
+            sub_lights = lights
+            if jitter and diameter > 0:
+                sub_lights = [jittered_light(lt, offsets[i], diameter / 2.0) for lt in lights]
+            encoder, casters, frame.cascades = self._record_view(sg, scene, cam, sub_lights, config, sub_targets,
+                                                                 None, seed * n + i)
+            acc.write_params(1.0 / n, i == 0, self.background, self._exposure)
+            acc.record_add(encoder)
+            if i == n - 1:
+                acc.record_resolve(encoder, {"color", "hdr", "visibility"} & (wanted | {"color"}))
+                for name in wanted - {"color", "hdr", "visibility"}:
+                    self._copy_target(encoder, name)
+            self.device.queue.submit([encoder.finish()])
+        t_submit = time.perf_counter()
+        raw = {}
+        for name in wanted:
+            if name in ("color", "hdr", "visibility"):
+                raw[name] = acc.read(name)
+            else:
+                raw[name] = self._read(name)
+        return casters, t_submit, raw
+
+    def _copy_target(self, encoder, name: str) -> None:
+        tex, _view, buf, row = self._targets[name]
+        encoder.copy_texture_to_buffer(
+            {"texture": tex},
+            {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": self.height},
+            (self.width, self.height, 1),
+        )
+
+    def _record_view(self, sg: SceneGpu, scene: Scene, cam: Camera, lights: list[DirectionalLight],
+                     config: ShadowConfig | None, wanted: set[str], debug_view: str | None, frame_index: int):
+        """Upload this view's frame data and record its shadow and forward passes into a new encoder.
+
+        Returns (encoder, shadow-casting light indices, per-light ShadowCascades or None)."""
         # -- lights and shadow slots
         self._ensure_light_capacity(len(lights))
         records = self._light_records
@@ -340,64 +432,24 @@ class Renderer:
         if config is None or scene.instance_count == 0:
             casters = []
         cascades_per_light: list[ShadowCascades | None] = [None] * len(lights)
-        sd = self._shadow[0]
         layer_vps = []
         if casters:
-            for slot, li in enumerate(casters):
-                sc = compute_shadow_cascades(cam, lights[li].direction, config, scene_box)
-                cascades_per_light[li] = sc
-                n = sc.count
-                sd["view_proj"][slot * 4 : slot * 4 + n] = column_major(sc.view_proj)
-                for key, values in (
-                    ("texel_world_size", sc.texel_world_size),
-                    ("light_size_uv", sc.light_size_uv),
-                    ("pcss_scale", sc.pcss_scale),
-                    ("uv_scale_y", sc.uv_scale_y),
-                    ("slope_scale", sc.width_x / sc.depth_range),
-                ):
-                    sd[key][slot, :n] = values
-                sd["light_dir"][slot, :3] = lights[li].direction
-                layer_vps.append(sc.view_proj)
-            first = cascades_per_light[casters[0]]
-            sd["splits"][:] = 0
-            sd["splits"][: first.count] = first.splits
-            sd["cascade_count"] = config.cascade_count
-            sd["mode"] = SHADOW_MODE_CODES[config.shadow_mode.value]
-            sd["pcf_radius"] = config.pcf_radius
-            sd["resolution"] = config.resolution
-            sd["texel_size"] = 1.0 / config.resolution
-            sd["normal_offset"] = config.normal_offset
-            sd["blend_width"] = config.blend_width
-            sd["fade_width"] = config.distance_fade_width
-            sd["max_distance"] = first.max_distance
-            sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
+            for li in casters:
+                cascades_per_light[li] = compute_shadow_cascades(cam, lights[li].direction, config, scene.aabb)
+            layer_vps = [cascades_per_light[li].view_proj for li in casters]
+            self._pack_shadow_uniforms(config, [cascades_per_light[li] for li in casters],
+                                       [lights[li].direction for li in casters])
             self.shadow_pass.ensure_map(config.resolution, len(casters) * config.cascade_count)
             shadow_view = self.shadow_pass.array_view
         else:
+            sd = self._shadow[0]
             sd["cascade_count"] = 1
             sd["max_distance"] = 0.0
             shadow_view = self._dummy_shadow_view
-
-        # -- frame uniforms
-        fr = self._frame[0]
-        fr["view"] = column_major(cam.view)
-        fr["proj"] = column_major(cam.projection)
-        fr["view_proj"] = column_major(cam.view_projection)
-        fr["inv_view_proj"] = column_major(cam.inv_view_projection)
-        fr["camera_pos_exposure"][:3] = cam.position
-        fr["camera_pos_exposure"][3] = self._exposure
-        fr["ambient_sky"][:3] = self.ambient_sky
-        fr["ambient_ground"][:3] = self.ambient_ground
-        fr["screen"] = (self.width, self.height, 1.0 / self.width, 1.0 / self.height)
-        fr["light_count"] = len(lights)
-        fr["frame_index"] = frame_index & 0xFFFFFFFF
-        fr["debug_mode"] = DEBUG_MODE_CODES[debug_view]
-        fr["shadow_light_count"] = len(casters)
-        fr["near"], fr["far"] = cam.near, cam.far
+        self._pack_frame_uniforms(cam, len(lights), len(casters), debug_view, frame_index)
 
         # -- draw lists: camera, then one per shadow layer
-        draws = []
-        layer_draws = []
+        draws, layer_draws = [], []
         if scene.instance_count:
             lo, hi = scene.instance_aabbs()
             visible = ~aabbs_outside_planes(frustum_planes(cam.view_projection), lo, hi)
@@ -417,33 +469,66 @@ class Renderer:
             self.shadow_pass.upload(np.concatenate(layer_vps))
 
         # -- record
-        wanted = {_OUTPUT_TARGET[o] for o in outputs} | {"color"}
         encoder = self.device.create_command_encoder(label="frame")
         if layer_draws:
             clamp_exps = [
                 bias_clamp_exponent(float(tw), float(dr))
-                for sc in cascades_per_light if sc is not None
-                for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
+                for li in casters
+                for tw, dr in zip(cascades_per_light[li].texel_world_size, cascades_per_light[li].depth_range,
+                                  strict=True)
             ]
             self.shadow_pass.record(encoder, sg, layer_draws, config.slope_bias, clamp_exps,
                                     caster_cull=config.caster_cull.value)
         bg0 = self._forward_bind_group(sg, shadow_view)
         views = {name: self._targets[name][1] for name in wanted}
-        self.forward_pass.record(encoder, views, self.depth_view, bg0, sg, draws, self.background)
-        for name in wanted:
-            tex, _view, buf, row = self._targets[name]
-            encoder.copy_texture_to_buffer(
-                {"texture": tex},
-                {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": self.height},
-                (self.width, self.height, 1),
-            )
-        queue.submit([encoder.finish()])
-        t_submit = time.perf_counter()
+        filter_code = SHADOW_MODE_CODES[config.shadow_mode.value] if casters else SHADOW_MODE_CODES["hard"]
+        self.forward_pass.record(encoder, views, self.depth_view, bg0, sg, draws, self.background, filter_code)
+        return encoder, casters, cascades_per_light
 
-        # -- read back
-        raw = {name: self._read(name) for name in wanted}
-        t_read = time.perf_counter()
-        frame = Frame(self.width, self.height, cascades=cascades_per_light)
+    def _pack_shadow_uniforms(self, config: ShadowConfig, cascades: list[ShadowCascades], dirs) -> None:
+        sd = self._shadow[0]
+        for slot, (sc, direction) in enumerate(zip(cascades, dirs, strict=True)):
+            n = sc.count
+            sd["view_proj"][slot * 4 : slot * 4 + n] = column_major(sc.view_proj)
+            sd["texel_world_size"][slot, :n] = sc.texel_world_size
+            sd["light_size_uv"][slot, :n] = sc.light_size_uv
+            sd["pcss_scale"][slot, :n] = sc.pcss_scale
+            sd["uv_scale_y"][slot, :n] = sc.uv_scale_y
+            sd["slope_scale"][slot, :n] = sc.width_x / sc.depth_range
+            sd["light_dir"][slot, :3] = direction
+        first = cascades[0]
+        sd["splits"][:] = 0
+        sd["splits"][: first.count] = first.splits
+        sd["cascade_count"] = config.cascade_count
+        sd["mode"] = SHADOW_MODE_CODES[config.shadow_mode.value]
+        sd["pcf_radius"] = config.pcf_radius
+        sd["resolution"] = config.resolution
+        sd["texel_size"] = 1.0 / config.resolution
+        sd["normal_offset"] = config.normal_offset
+        sd["blend_width"] = config.blend_width
+        sd["fade_width"] = config.distance_fade_width
+        sd["max_distance"] = first.max_distance
+        sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
+        sd["flags"] = (1 if config.pcss_blocker_early_out else 0) | (0 if config.receiver_plane_bias else 2)
+
+    def _pack_frame_uniforms(self, cam: Camera, light_count: int, shadow_lights: int, debug_view, frame_index):
+        fr = self._frame[0]
+        fr["view"] = column_major(cam.view)
+        fr["proj"] = column_major(cam.projection)
+        fr["view_proj"] = column_major(cam.view_projection)
+        fr["inv_view_proj"] = column_major(cam.inv_view_projection)
+        fr["camera_pos_exposure"][:3] = cam.position
+        fr["camera_pos_exposure"][3] = self._exposure
+        fr["ambient_sky"][:3] = self.ambient_sky
+        fr["ambient_ground"][:3] = self.ambient_ground
+        fr["screen"] = (self.width, self.height, 1.0 / self.width, 1.0 / self.height)
+        fr["light_count"] = light_count
+        fr["frame_index"] = frame_index & 0xFFFFFFFF
+        fr["debug_mode"] = DEBUG_MODE_CODES[debug_view]
+        fr["shadow_light_count"] = shadow_lights
+        fr["near"], fr["far"] = cam.near, cam.far
+
+    def _fill_frame(self, frame: Frame, raw: dict, outputs, lights, casters) -> None:
         if "color" in outputs:
             frame.color = raw["color"]
         if "depth" in outputs or "normal" in outputs:
@@ -463,13 +548,7 @@ class Renderer:
         if "cascade" in outputs:
             frame.cascade = raw["cascade"][..., 0].astype(np.int8)
         if "hdr" in outputs:
-            frame.hdr = raw["hdr"][..., :3].astype(np.float32)
-        self.last_timings = {
-            "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
-            "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
-            "convert_s": time.perf_counter() - t_read,
-        }
-        return frame
+            frame.hdr = np.ascontiguousarray(raw["hdr"][..., :3], dtype=np.float32)
 
     def _read(self, name: str) -> np.ndarray:
         _tex, _view, buf, row = self._targets[name]

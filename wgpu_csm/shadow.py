@@ -139,6 +139,8 @@ _VALIDATORS = {
     "fit": _enum(CascadeFit),
     "clip_to_scene": _bool,
     "caster_cull": _enum(CasterCull),
+    "receiver_plane_bias": _bool,
+    "pcss_blocker_early_out": _bool,
 }
 
 
@@ -165,6 +167,9 @@ class ShadowConfig:
         fit: 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
         clip_to_scene: with the tight fit, clip each cascade's XY box to the scene's light-space box.
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
+        receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
+            off compares every texel with the receiver's own depth, as plain PCF does.
+        pcss_blocker_early_out: PCSS returns 'fully shadowed' when every blocker-search texel is a blocker.
     """
 
     cascade_count: int = 4
@@ -182,6 +187,8 @@ class ShadowConfig:
     fit: CascadeFit = CascadeFit.TIGHT
     clip_to_scene: bool = True
     caster_cull: CasterCull = CasterCull.AUTO
+    receiver_plane_bias: bool = True
+    pcss_blocker_early_out: bool = True
     _version: int = field(default=0, init=False, repr=False, compare=False)
 
     def __setattr__(self, name: str, value) -> None:

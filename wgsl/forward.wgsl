@@ -77,8 +77,9 @@ fn shade(in: VsOut) -> Shaded {
 
     // Shadows for every shadow slot, before the light loop.
     var vis = vec4f(1.0);
+    let rot = pcss_rotation(in.clip.xy, frame.frame_index);
     for (var s = 0u; s < frame.shadow_light_count; s++) {
-        vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth);
+        vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth, rot);
     }
 
     let roughness = clamp(mat.roughness, MIN_ROUGHNESS, 1.0);

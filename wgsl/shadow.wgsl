@@ -1,5 +1,5 @@
 // Cascaded shadow sampling library (spec "Shadow Sampling and Filtering", digest 6).
-// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map` and `shadow_gather` (a nearest sampler).
+// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map`, `shadow_gather` (a nearest sampler), `poisson`.
 //
 // Receiver-plane depth bias: the reference solves screen-space derivatives of the shadow UV and depth. Because
 // every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the
@@ -9,11 +9,24 @@
 const SHADOW_MODE_HARD: u32 = 0u;
 const SHADOW_MODE_PCF: u32 = 1u;
 const SHADOW_MODE_PCSS: u32 = 2u;
+// The filter is a pipeline constant, so each pipeline compiles only the filter it uses (the driver's shader
+// compile is a large part of the time to the first image on lavapipe). The renderer keeps one pipeline per
+// filter, made on first use.
+override SHADOW_FILTER: u32 = SHADOW_MODE_PCF;
 // Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
 // ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
 // The receiver offset grows as 1 / N.L; capping it here bounds the light leak at contacts (5 texels).
 const MIN_OFFSET_N_DOT_L: f32 = 0.2;
+// PCSS: the largest penumbra radius and blocker-search radius, in texels (digest 6: kMaxPenumbraTexels).
+const MAX_PENUMBRA_TEXELS: f32 = 64.0;
+const PCSS_FLAG_BLOCKER_EARLY_OUT: u32 = 1u;
+const RECEIVER_PLANE_OFF: u32 = 2u;
+
+// Poisson disks (wgpu_csm/poisson.py, seeds 42 and 43 as the reference's script) live in the `poisson`
+// storage buffer: the 32 blocker-search points, then the 49 filter points. (A WGSL const array indexed at
+// run time is copied into every invocation's registers, which cost 30-80 % of the frame on lavapipe.)
+const POISSON_FILTER_BASE: u32 = 32u;
 
 struct ShadowProj {
     uv: vec2f,          // shadow-map UV, v down (row 0 = NDC y +1)
@@ -64,32 +77,41 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowPr
     let limit_u = MAX_RECEIVER_SLOPE * cascade_lane(shadow.slope_scale[slot], c);
     let limit_v = limit_u / cascade_lane(shadow.uv_scale_y[slot], c);
     out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
+    if ((shadow.flags & RECEIVER_PLANE_OFF) != 0u) {
+        out.dz_duv = vec2f(0.0);
+    }
     return out;
+}
+
+// The four texels around a UV (textureGather) and the receiver plane's depth at each texel's centre.
+// Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).
+struct TexelQuad {
+    stored: vec4f,      // shadow-map depths
+    receiver: vec4f,    // receiver-plane depths at the same texel centres
+    frac: vec2f,        // bilinear weights of the UV inside the quad
+}
+
+fn texel_quad(p: ShadowProj, uv: vec2f) -> TexelQuad {
+    let res = f32(shadow.resolution);
+    let st = uv * res - 0.5;
+    let base = floor(st);
+    var q: TexelQuad;
+    q.frac = st - base;
+    q.stored = textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer);
+    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);
+    let du = p.dz_duv.x * shadow.texel_size;
+    let dv = p.dz_duv.y * shadow.texel_size;
+    q.receiver = vec4f(r00 + dv, r00 + du + dv, r00 + du, r00);
+    return q;
 }
 
 // Bilinear 2x2 comparison where each of the four texels is compared with the receiver plane at that
 // texel's own centre (textureGather + ALU compares): a planar receiver never shadows itself, whatever its
 // slope, so no slope-proportional bias (and none of its light leaking) is needed.
 fn shadow_tap(p: ShadowProj, offset: vec2f) -> f32 {
-    let res = f32(shadow.resolution);
-    let uv = p.uv + offset;
-    let st = uv * res - 0.5;
-    let base = floor(st);
-    let f = st - base;
-    let d = textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer);
-    // Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).
-    let c00 = (base + 0.5) / res - p.uv;
-    let t = shadow.texel_size;
-    let r00 = p.depth + dot(p.dz_duv, c00);
-    let du = p.dz_duv.x * t;
-    let dv = p.dz_duv.y * t;
-    let lit = vec4f(
-        select(0.0, 1.0, r00 + dv >= d.x),
-        select(0.0, 1.0, r00 + du + dv >= d.y),
-        select(0.0, 1.0, r00 + du >= d.z),
-        select(0.0, 1.0, r00 >= d.w),
-    );
-    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+    let q = texel_quad(p, p.uv + offset);
+    let lit = select(vec4f(0.0), vec4f(1.0), q.receiver >= q.stored);
+    return mix(mix(lit.w, lit.z, q.frac.x), mix(lit.x, lit.y, q.frac.x), q.frac.y);
 }
 
 fn sample_shadow_hard(p: ShadowProj) -> f32 {
@@ -114,9 +136,79 @@ fn sample_shadow_pcf(p: ShadowProj) -> f32 {
     return sum / taps;
 }
 
-fn sample_projected(p: ShadowProj) -> f32 {
-    if (shadow.mode == SHADOW_MODE_HARD) {
+fn rotate_sample(s: vec2f, rot: vec2f) -> vec2f {
+    return vec2f(s.x * rot.x - s.y * rot.y, s.x * rot.y + s.y * rot.x);
+}
+
+// Interleaved gradient noise (Jimenez 2014), digest 6.2.
+fn interleaved_gradient_noise(pixel: vec2f) -> f32 {
+    return fract(52.9829189 * fract(dot(pixel, vec2f(0.06711056, 0.00583715))));
+}
+
+// Per-pixel Poisson rotation (cos, sin): IGN plus a golden-ratio step per frame (digest 6.2).
+fn pcss_rotation(pixel: vec2f, frame_index: u32) -> vec2f {
+    let angle = 6.28318530718 * fract(interleaved_gradient_noise(pixel) + f32(frame_index % 64u) * 0.6180339887);
+    return vec2f(cos(angle), sin(angle));
+}
+
+struct BlockerResult {
+    avg_depth: f32,
+    count: f32,
+    total: f32,
+}
+
+// Step 1: blockers are texels closer to the light (larger reverse-Z depth) than the receiver plane there,
+// searched over an ellipse that covers the widest penumbra this receiver can have.
+fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
+    var sum = 0.0;
+    var count = 0.0;
+    let n = min(shadow.blocker_samples, 32u);
+    for (var i = 0u; i < n; i++) {
+        let q = texel_quad(p, p.uv + rotate_sample(poisson[i], rot) * radius);
+        let is_blocker = q.stored > q.receiver;
+        sum += dot(select(vec4f(0.0), q.stored, is_blocker), vec4f(1.0));
+        count += dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0));
+    }
+    var r: BlockerResult;
+    r.count = count;
+    r.total = 4.0 * f32(n);
+    r.avg_depth = sum / max(count, 1.0);
+    return r;
+}
+
+// PCSS (digest 6.7-6.8): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
+fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
+    let texel = shadow.texel_size;
+    let scale = cascade_lane(shadow.pcss_scale[slot], c);
+    let aniso = vec2f(1.0, cascade_lane(shadow.uv_scale_y[slot], c));
+    // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
+    let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
+    let blockers = pcss_blocker_search(p, search * aniso, rot);
+    if (blockers.count < 0.5) {
+        return 1.0;
+    }
+    if ((shadow.flags & PCSS_FLAG_BLOCKER_EARLY_OUT) != 0u && blockers.count >= blockers.total) {
+        return 0.0;
+    }
+    // Step 2: a directional light's penumbra is d * 2 tan(theta / 2) wide for a blocker d metres above the
+    // receiver; pcss_scale maps the NDC depth separation to that width in U. The filter radius is half of it.
+    let separation = max(blockers.avg_depth - p.depth, 0.0);
+    let radius = clamp(0.5 * separation * scale, texel, MAX_PENUMBRA_TEXELS * texel);
+    // Step 3: variable-width PCF over the Poisson disk.
+    let n = min(shadow.pcf_samples, 49u);
+    var sum = 0.0;
+    for (var i = 0u; i < n; i++) {
+        sum += shadow_tap(p, rotate_sample(poisson[POISSON_FILTER_BASE + i], rot) * (radius * aniso));
+    }
+    return sum / f32(n);
+}
+
+fn sample_projected(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
+    if (SHADOW_FILTER == SHADOW_MODE_HARD) {
         return sample_shadow_hard(p);
+    }
+    if (SHADOW_FILTER == SHADOW_MODE_PCSS) {
+        return sample_shadow_pcss(p, slot, c, rot);
     }
     return sample_shadow_pcf(p);
 }
@@ -155,7 +247,8 @@ fn shadow_distance_fade(view_depth: f32) -> f32 {
 }
 
 // The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed.
-fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32) -> f32 {
+// `rot` is the per-pixel Poisson rotation (pcss_rotation), used by PCSS.
+fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, rot: vec2f) -> f32 {
     let fade = shadow_distance_fade(view_depth);
     if (fade <= 0.0) {
         return 1.0;
@@ -165,12 +258,12 @@ fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32) 
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
     }
-    var s = sample_projected(p);
+    var s = sample_projected(p, slot, sel.index, rot);
     if (sel.blend > 0.0 && sel.index + 1u < shadow.cascade_count) {
         // Tight fits need not cover the previous slice's blend band: blend only where the next map does.
         let q = project_to_cascade(slot, sel.index + 1u, world_pos, n);
         if (q.inside) {
-            s = mix(s, sample_projected(q), sel.blend);
+            s = mix(s, sample_projected(q, slot, sel.index + 1u, rot), sel.blend);
         }
     }
     return mix(1.0, s, fade);

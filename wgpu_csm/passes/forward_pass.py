@@ -61,6 +61,7 @@ class ForwardPass:
                 {"binding": 6, "visibility": SS.FRAGMENT,
                  "texture": {"sample_type": wgpu.TextureSampleType.depth, "view_dimension": "2d-array"}},
                 {"binding": 7, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.non_filtering}},
+                storage_entry(8, SS.FRAGMENT),
             ],
         )
         self.pipeline_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])
@@ -74,15 +75,15 @@ class ForwardPass:
             self._modules[targets] = mod
         return mod
 
-    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str) -> wgpu.GPURenderPipeline:
-        key = (targets, blend, cull)
+    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, filter_code: int) -> wgpu.GPURenderPipeline:
+        key = (targets, blend, cull, filter_code)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
             for t in targets:
                 entry = {"format": TARGETS[t][1]}
                 if blend:
-                    if t == "color":
+                    if t in ("color", "hdr"):
                         entry["blend"] = _BLEND_OVER
                     else:
                         entry["write_mask"] = 0  # translucent surfaces leave the data outputs alone
@@ -97,13 +98,14 @@ class ForwardPass:
                     "depth_write_enabled": not blend,
                     "depth_compare": wgpu.CompareFunction.greater,
                 },
-                fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets},
+                fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
+                          "constants": {"SHADOW_FILTER": filter_code}},
             )
             self._pipelines[key] = pipe
         return pipe
 
     def record(self, encoder, targets: dict, depth_view, bind_group0, scene_gpu: SceneGpu | None,
-               draws: list[Draw], background: tuple) -> None:
+               draws: list[Draw], background: tuple, filter_code: int) -> None:
         names = tuple(t for t in TARGETS if t in targets)
         attachments = []
         for t in names:
@@ -132,7 +134,7 @@ class ForwardPass:
                 mat = int(groups.material[d.group])
                 blend = scene_gpu.material_alpha[mat] == ALPHA_MODE_CODES["BLEND"]
                 cull = "none" if scene_gpu.material_double_sided[mat] else "back"
-                pipe = self.pipeline(names, bool(blend), cull)
+                pipe = self.pipeline(names, bool(blend), cull, filter_code)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe

@@ -1,0 +1,207 @@
+"""Soft shadows: Poisson disks, PCSS penumbra widths against geometry, accumulation against a ray-traced
+area-light reference, receiver-plane bias, reproducibility."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import translate
+from reference import RayReference
+
+import wgpu_csm as wc
+from wgpu_csm.light import disc_samples, jittered_light
+from wgpu_csm.poisson import BLOCKER_SAMPLES, FILTER_SAMPLES, poisson_disk
+
+
+@pytest.mark.parametrize(("points", "n", "seed"), [(BLOCKER_SAMPLES, 32, 42), (FILTER_SAMPLES, 49, 43)])
+def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
+    assert points.shape == (n, 2)
+    np.testing.assert_array_equal(points, poisson_disk(n, seed))
+    assert np.all(np.hypot(points[:, 0], points[:, 1]) <= 1.0)
+    d = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    d[np.diag_indices(n)] = np.inf
+    assert d.min() >= 0.7 / math.sqrt(n) - 1e-12
+    # the low/medium presets use prefixes; each prefix still covers all four quadrants of the disc
+    for k in (16, 25):
+        prefix = points[: min(k, n)]
+        assert len({(x > 0, y > 0) for x, y in prefix}) == 4
+
+
+def plates_scene(heights) -> wc.Scene:
+    """Thin plates 3 m long (x in [-1.5, 1.5]) at several heights, 1.2 m apart along z, over a ground plane."""
+    s = wc.Scene()
+    s.add(wc.plane(30.0), wc.Material())
+    for i, h in enumerate(heights):
+        s.add(wc.box((3.0, 0.02, 1.0)), wc.Material(), translate(0.0, h, (i - (len(heights) - 1) / 2) * 1.6))
+    return s
+
+
+THETA = 0.1  # sun angular diameter in radians: a wide light so penumbrae span many pixels
+ELEVATION = math.radians(60)
+
+
+def penumbra_width(vis_row: np.ndarray, x: np.ndarray) -> float:
+    """10 %-90 % width of a visibility profile rising from shadow (0) to light (1) along x."""
+    lo = np.interp(0.1, vis_row, x)
+    hi = np.interp(0.9, vis_row, x)
+    return hi - lo
+
+
+def measure_widths(renderers, heights, config, accumulate=1, jitter=False, camera_z=0.0):
+    W, H = 320, 240
+    r = renderers(W, H)
+    s = plates_scene(heights)
+    cam_h = 7.0
+    cam = wc.Camera(position=(2.2, cam_h, camera_z), pitch=-math.pi / 2 + 1e-5, fov=math.radians(40),
+                    aspect=W / H)
+    sun = wc.DirectionalLight(direction=(math.cos(ELEVATION), -math.sin(ELEVATION), 0.0))  # travels +x
+    f = r.render(s, cam, [sun], shadows=config, outputs=("visibility", "depth"), accumulate=accumulate,
+                 jitter_light=jitter)
+    # Looking straight down: columns run along +x, rows along +z (row 0 = -z); ground pixels are 7 m deep.
+    half_h = cam_h * math.tan(math.radians(20))
+    xs = 2.2 + ((np.arange(W) + 0.5) / W * 2 - 1) * half_h * W / H
+    zs = camera_z + ((np.arange(H) + 0.5) / H * 2 - 1) * half_h
+    ground = np.isclose(f.depth, cam_h, rtol=1e-3)
+    widths = []
+    for i, h in enumerate(heights):
+        zc = (i - (len(heights) - 1) / 2) * 1.6
+        edge_x = 1.5 + h / math.tan(ELEVATION)  # where the plate's +x edge casts its shadow
+        rows = np.abs(zs - zc) < 0.3
+        full = expected_width(h) / 0.687
+        cols = (np.abs(xs - edge_x) < 1.2 * full + 0.05) & (xs > 1.55)  # beyond the plate itself
+        block = f.visibility[0][np.ix_(rows, cols)]
+        assert ground[np.ix_(rows, cols)].all(), "the profile must lie on visible ground"
+        profile = block.mean(axis=0)  # average along the edge: PCSS noise cancels
+        widths.append(penumbra_width(np.maximum.accumulate(profile), xs[cols]))
+    return np.array(widths)
+
+
+def expected_width(h: float) -> float:
+    # Blocker-receiver distance along the light d = h / sin(e); the full penumbra perpendicular to the light is
+    # d * 2 tan(theta / 2), stretched by 1 / sin(e) on the ground. A uniform disc light (or PCSS's disc
+    # filter) spreads 10 %-90 % of the edge over 0.687 of the full width (the disc segment-area function).
+    d = h / math.sin(ELEVATION)
+    return 0.687 * d * 2 * math.tan(THETA / 2) / math.sin(ELEVATION)
+
+
+def test_pcss_penumbra_grows_with_distance_as_geometry_predicts(renderers):
+    heights = (0.6, 1.2, 2.4)
+    cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=THETA, pcss_quality="high", cascade_count=1,
+                          max_distance=20.0)
+    got = measure_widths(renderers, heights, cfg, accumulate=8)
+    want = np.array([expected_width(h) for h in heights])
+    # The measured width is the geometric one plus a constant blur of about one pixel (2.1 cm here: the pixel
+    # footprint and the bilinear taps). So fit width = a + b * height: the growth b must match geometry within
+    # 15 % (blocker depths are averaged over texels), the offset a must stay under two pixels.
+    b, a = np.polyfit(heights, got, 1)
+    b_want = expected_width(1.0)
+    assert b == pytest.approx(b_want, rel=0.15), (got, want)
+    assert 0.0 <= a < 2 * 0.0213, (got, want)
+    assert got[0] < got[1] < got[2]
+
+
+def test_penumbra_is_the_same_in_different_cascades(renderers):
+    heights = (1.2,)
+    base = dict(shadow_mode="pcss", light_angular_diameter=THETA, pcss_quality="high", accumulate=None)
+    base.pop("accumulate")
+    one = measure_widths(renderers, heights, wc.ShadowConfig(cascade_count=1, max_distance=20.0, **base),
+                         accumulate=8)
+    # Four cascades with a split at 5 m: the plate (7 m below the camera) falls into a later, coarser cascade.
+    four = measure_widths(renderers, heights, wc.ShadowConfig(cascade_count=4, max_distance=20.0,
+                                                              split_lambda=0.9, **base), accumulate=8)
+    np.testing.assert_allclose(four, one, rtol=0.2)
+
+
+def soft_reference(scene, cam, w, h, direction, theta, samples=64):
+    """Fraction of the sun's disc visible from each pixel's surface point (trimesh rays over the disc)."""
+    ref = RayReference(scene, cam, w, h)
+    sun = wc.DirectionalLight(direction=direction)
+    acc = np.zeros((h, w))
+    for offset in disc_samples(samples, seed=7):
+        acc += np.nan_to_num(ref.visibility(jittered_light(sun, offset, theta / 2).direction))
+    vis = acc / samples
+    vis[~ref.hit_mask] = np.nan
+    return vis
+
+
+def test_accumulated_pcss_is_closest_to_the_ray_traced_soft_shadow(renderers):
+    W, H = 192, 144
+    r = renderers(W, H)
+    s = wc.Scene()
+    s.add(wc.plane(30.0), wc.Material())
+    s.add(wc.box((0.3, 2.5, 0.3)), wc.Material(), translate(0.0, 1.25, 0.0))
+    s.add(wc.box((1.2, 0.05, 1.2)), wc.Material(), translate(-1.2, 0.9, 0.8))
+    cam = wc.Camera(position=(0.0, 4.5, 5.0), aspect=W / H)
+    cam.look_at((-0.3, 0.0, 0.0))
+    direction = wc.sun_direction(math.radians(200), math.radians(50))
+    theta = 0.08
+    ref = soft_reference(s, cam, W, H, direction, theta)
+    # Judge where the reference is not fully lit (umbra and penumbra): elsewhere every method is trivially 1.
+    ok = ~np.isnan(ref) & (ref < 0.999)
+    sun = wc.DirectionalLight(direction=direction)
+    pcss = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=theta, pcss_quality="high")
+    errors = {}
+    for name, cfg, acc, jitter in (("pcf", wc.ShadowConfig(pcf_radius=1, light_angular_diameter=theta), 1, False),
+                                   ("pcss", pcss, 1, False), ("pcss_acc", pcss, 16, False),
+                                   ("hard_jitter_acc", pcss.replace(shadow_mode="hard"), 32, True)):
+        f = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",), accumulate=acc, jitter_light=jitter,
+                     seed=1)
+        errors[name] = float(np.abs(f.visibility[0][ok] - ref[ok]).mean())
+    assert errors["pcss_acc"] < errors["pcss"] < errors["pcf"], errors
+    # Measured on lavapipe over the shadowed pixels: accumulated PCSS 0.011, single-frame PCSS 0.019, PCF 0.083,
+    # jittered hard shadows accumulated 0.010. The bound leaves room for rasterisation differences.
+    assert errors["pcss_acc"] < 0.02, errors
+    assert errors["hard_jitter_acc"] < errors["pcf"], errors
+
+
+def test_receiver_plane_bias_removes_acne_on_grazing_surfaces(renderers):
+    W, H = 160, 120
+    r = renderers(W, H)
+    s = wc.Scene()
+    s.add(wc.plane(40.0), wc.Material())
+    cam = wc.Camera(position=(0.0, 3.0, 6.0), aspect=W / H)
+    cam.look_at((0.0, 0.0, -2.0))
+    sun = wc.DirectionalLight(direction=wc.sun_direction(math.radians(30), math.radians(6)))  # nearly parallel
+    counts = {}
+    for bias in (True, False):
+        cfg = wc.ShadowConfig(pcf_radius=3, normal_offset=0.3, slope_bias=0.5, receiver_plane_bias=bias,
+                              resolution=1024)
+        v = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",)).visibility[0]
+        # Nothing casts a shadow here: any pixel darkened by more than 10 % is self-shadowing (acne). Without
+        # the receiver plane, the far half of a wide PCF kernel lies "below" the tilted receiver.
+        counts[bias] = int(np.count_nonzero(v < 0.9))
+    assert counts[False] > 1000, counts  # the effect is there to remove
+    assert counts[True] <= 0.05 * counts[False], counts
+
+
+def test_accumulation_is_reproducible_and_seeds_differ_only_in_noise(renderers):
+    W, H = 128, 96
+    r = renderers(W, H)
+    s = wc.demo_scene()
+    cam = wc.Camera(position=(-4.5, 4.5, 7.5), aspect=W / H)
+    cam.look_at((0, 0.6, -0.5))
+    sun = wc.DirectionalLight(direction=(-0.4, -1.0, -0.3))
+    cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.05)
+    outs = ("color", "visibility", "hdr")
+    a = r.render(s, cam, [sun], shadows=cfg, outputs=outs, accumulate=8, seed=3, jitter_light=True)
+    b = r.render(s, cam, [sun], shadows=cfg, outputs=outs, accumulate=8, seed=3, jitter_light=True)
+    c = r.render(s, cam, [sun], shadows=cfg, outputs=outs, accumulate=8, seed=4, jitter_light=True)
+    for name in outs:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    diff = np.abs(a.visibility - c.visibility)
+    assert diff.max() > 0, "another seed gives other noise"
+    assert diff.mean() < 0.01 and diff.max() < 0.5, "...but only noise: the shadows are the same"
+    assert np.abs(a.color.astype(int) - c.color.astype(int)).mean() < 1.0
+
+
+def test_accumulate_argument_validation(renderers):
+    r = renderers(32, 32)
+    s, cam = wc.demo_scene(), wc.Camera()
+    with pytest.raises(ValueError, match="accumulate"):
+        r.render(s, cam, [], accumulate=0)
+    with pytest.raises(ValueError, match="seed"):
+        r.render(s, cam, [], accumulate=2, seed=-1)
+    with pytest.raises(ValueError, match="debug_view"):
+        r.render(s, cam, [], accumulate=2, debug_view="cascades")

@@ -5,6 +5,7 @@ Every figure is a ratio to a baseline measured in the same run, on the same devi
 - time to first image: a fresh process, from its start to a rendered, read-back frame;
 - steady state: median of N frames of ``Renderer.render`` with colour readback at 1280x720;
 - shadow settings: off / hard / PCF r=1 / PCF r=3 and 1-4 cascades, as ratios to shadows off;
+- soft shadows: PCSS low / medium / high, contact shadows, accumulate=4/16, as ratios to PCF r=1;
 - instances: 1 to 10,000 instances of one mesh, as ratios to 1 instance;
 - pygfx (``pip install -e .[bench]``): the same scene, camera, light and size with its directional-light shadow
   (one map) and readback, against our 4 cascades.
@@ -149,6 +150,22 @@ def main(argv=None) -> int:
     print("\ndemo scene                      ms/frame   ratio to shadows off")
     for name, t in rows:
         print(f"  {name:28s} {t * 1e3:8.1f}   {t / base:6.2f}")
+
+    pcf1 = results["demo PCF r=1, 4 cascades"]
+    soft = [("PCSS low", wc.ShadowConfig(shadow_mode="pcss", pcss_quality="low"), 1),
+            ("PCSS medium", wc.ShadowConfig(shadow_mode="pcss"), 1),
+            ("PCSS high", wc.ShadowConfig(shadow_mode="pcss", pcss_quality="high"), 1),
+            ("PCF r=1 + contact shadows", wc.ShadowConfig(contact_shadows=True), 1),
+            ("PCSS medium + contact shadows", wc.ShadowConfig(shadow_mode="pcss", contact_shadows=True), 1),
+            ("PCSS medium, accumulate=4", wc.ShadowConfig(shadow_mode="pcss"), 4)]
+    if not args.quick:
+        soft.append(("PCSS medium, accumulate=16", wc.ShadowConfig(shadow_mode="pcss"), 16))
+    print("\nsoft shadows (demo scene)        ms/frame   ratio to PCF r=1")
+    for name, cfg, acc in soft:
+        t = timed(lambda cfg=cfg, acc=acc: r.render(scene, cam, [sun], shadows=cfg, accumulate=acc),
+                  max(3, frames // acc))
+        results[f"demo {name}"] = t
+        print(f"  {name:30s} {t * 1e3:8.1f}   {t / pcf1:6.2f}")
 
     counts = (1, 100, 1000) if args.quick else (1, 100, 1000, 10000)
     inst_rows = []

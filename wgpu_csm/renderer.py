@@ -29,6 +29,8 @@ from .layouts import (
 from .light import GPU_DIRECTIONAL_LIGHT, DirectionalLight, disc_samples, jittered_light, pack_lights
 from .passes.accumulate_pass import AccumulatePass
 from .passes.common import material_bind_group_layout
+from .passes.contact_shadow_pass import ContactShadowPass
+from .passes.depth_prepass import DepthPrepass
 from .passes.forward_pass import TARGETS, ForwardPass
 from .passes.shadow_pass import ShadowPass, bias_clamp_exponent
 from .poisson import BLOCKER_SAMPLES, FILTER_SAMPLES
@@ -44,7 +46,7 @@ from .shadow import (
 
 __all__ = ["Renderer", "Frame", "OUTPUTS"]
 
-OUTPUTS = ("color", "depth", "normal", "visibility", "cascade", "hdr")
+OUTPUTS = ("color", "depth", "normal", "visibility", "cascade", "hdr", "contact")
 _OUTPUT_TARGET = {
     "color": "color",
     "depth": "normal_depth",
@@ -52,6 +54,7 @@ _OUTPUT_TARGET = {
     "visibility": "visibility",
     "cascade": "cascade",
     "hdr": "hdr",
+    "contact": "contact",
 }
 BU = wgpu.BufferUsage
 MAX_SIZE = 8192
@@ -70,6 +73,8 @@ class Frame:
         cascade: (H, W) int8 cascade index of the primary shadow-casting light, -1 where nothing was drawn,
             beyond max_distance, or without shadows.
         hdr: (H, W, 3) float32 linear radiance before exposure and tone mapping.
+        contact: (H, W) float32 contact-shadow mask of the primary shadow-casting light, 1 = lit (all ones
+            when ShadowConfig.contact_shadows is off).
         cascades: per light, its ShadowCascades (None for lights without shadows).
     """
 
@@ -81,6 +86,7 @@ class Frame:
     visibility: np.ndarray | None = None
     cascade: np.ndarray | None = None
     hdr: np.ndarray | None = None
+    contact: np.ndarray | None = None
     cascades: list[ShadowCascades | None] = field(default_factory=list)
 
     def _repr_png_(self) -> bytes | None:
@@ -161,6 +167,9 @@ class Renderer:
         self.shadow_pass = ShadowPass(dev, self.material_layout)
         self.forward_pass = ForwardPass(dev, self.material_layout)
         self._accumulate_pass = None
+        self._contact_pass = None
+        self._depth_prepass = None
+        self._contact_drawn = False
         self.material_sampler = dev.create_sampler(
             address_mode_u="repeat", address_mode_v="repeat", mag_filter="linear", min_filter="linear",
             mipmap_filter="linear", max_anisotropy=1,
@@ -210,6 +219,19 @@ class Renderer:
         return self._accumulate_pass
 
     @property
+    def contact_pass(self) -> ContactShadowPass:
+        """Built on the first frame with contact shadows."""
+        if self._contact_pass is None:
+            self._contact_pass = ContactShadowPass(self.device, self.frame_buffer)
+        return self._contact_pass
+
+    @property
+    def depth_prepass(self) -> DepthPrepass:
+        if self._depth_prepass is None:
+            self._depth_prepass = DepthPrepass(self.device, self.shadow_pass)
+        return self._depth_prepass
+
+    @property
     def adapter_summary(self) -> str:
         return self.context.summary()
 
@@ -239,6 +261,19 @@ class Renderer:
             usage=wgpu.TextureUsage.RENDER_ATTACHMENT,
         )
         self.depth_view = self.depth_texture.create_view()
+        # Contact shadows: the depth prepass and the mask the ray march writes.
+        self.prepass_depth = dev.create_texture(
+            label="prepass_depth", size=(w, h, 1), format=wgpu.TextureFormat.depth32float,
+            usage=wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.TEXTURE_BINDING,
+        )
+        self.prepass_view = self.prepass_depth.create_view()
+        mask = dev.create_texture(
+            label="contact_mask", size=(w, h, 1), format=wgpu.TextureFormat.r32float,
+            usage=wgpu.TextureUsage.STORAGE_BINDING | wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_SRC,
+        )
+        row = (w * 4 + 255) // 256 * 256
+        self._targets["contact"] = (mask, mask.create_view(),
+                                    create_buffer(dev, "readback.contact", row * h, BU.COPY_DST | BU.MAP_READ), row)
 
     def _ensure_light_capacity(self, n: int) -> None:
         if n <= self._light_capacity:
@@ -265,7 +300,8 @@ class Renderer:
     def _forward_bind_group(self, sg: SceneGpu, shadow_view):
         # Keyed by the objects themselves (held here), not their id(): a freed SceneGpu's id can be reused by
         # the next one, and a bind group of the old buffers would then be drawn with.
-        key = (sg, self.light_buffer, shadow_view)
+        contact_view = self._targets["contact"][1]
+        key = (sg, self.light_buffer, shadow_view, contact_view)
         cached = self._bind_group_key
         if cached is None or any(a is not b for a, b in zip(cached, key, strict=True)):
             self._bind_group0 = self.device.create_bind_group(
@@ -280,6 +316,7 @@ class Renderer:
                     {"binding": 6, "resource": shadow_view},
                     {"binding": 7, "resource": self.gather_sampler},
                     {"binding": 8, "resource": {"buffer": self.poisson_buffer}},
+                    {"binding": 9, "resource": contact_view},
                 ],
             )
             self._bind_group_key = key
@@ -391,8 +428,10 @@ class Renderer:
             sub_lights = lights
             if jitter and diameter > 0:
                 sub_lights = [jittered_light(lt, offsets[i], diameter / 2.0) for lt in lights]
+            # Without jitter only the rotation changes between sub-frames: the shadow maps and the depth
+            # prepass of the first one serve them all.
             encoder, casters, frame.cascades = self._record_view(sg, scene, cam, sub_lights, config, sub_targets,
-                                                                 None, seed * n + i)
+                                                                 None, seed * n + i, redraw=jitter or i == 0)
             acc.write_params(1.0 / n, i == 0, self.background, self._exposure)
             acc.record_add(encoder)
             if i == n - 1:
@@ -418,8 +457,11 @@ class Renderer:
         )
 
     def _record_view(self, sg: SceneGpu, scene: Scene, cam: Camera, lights: list[DirectionalLight],
-                     config: ShadowConfig | None, wanted: set[str], debug_view: str | None, frame_index: int):
+                     config: ShadowConfig | None, wanted: set[str], debug_view: str | None, frame_index: int,
+                     redraw: bool = True):
         """Upload this view's frame data and record its shadow and forward passes into a new encoder.
+
+        ``redraw=False`` keeps the shadow maps and depth prepass of the previous call (same view and lights).
 
         Returns (encoder, shadow-casting light indices, per-light ShadowCascades or None)."""
         # -- lights and shadow slots
@@ -446,7 +488,8 @@ class Renderer:
             sd["cascade_count"] = 1
             sd["max_distance"] = 0.0
             shadow_view = self._dummy_shadow_view
-        self._pack_frame_uniforms(cam, len(lights), len(casters), debug_view, frame_index)
+        contact = bool(casters) and config.contact_shadows
+        self._pack_frame_uniforms(cam, len(lights), len(casters), debug_view, frame_index, contact)
 
         # -- draw lists: camera, then one per shadow layer
         draws, layer_draws = [], []
@@ -470,7 +513,7 @@ class Renderer:
 
         # -- record
         encoder = self.device.create_command_encoder(label="frame")
-        if layer_draws:
+        if layer_draws and redraw:
             clamp_exps = [
                 bias_clamp_exponent(float(tw), float(dr))
                 for li in casters
@@ -479,10 +522,16 @@ class Renderer:
             ]
             self.shadow_pass.record(encoder, sg, layer_draws, config.slope_bias, clamp_exps,
                                     caster_cull=config.caster_cull.value)
+        if contact:
+            if redraw:
+                self.depth_prepass.record(encoder, self.prepass_view, sg, draws, cam.view_projection)
+            self.contact_pass.record(encoder, self.prepass_view, self._targets["contact"][1],
+                                     (self.width, self.height), lights[casters[0]].direction, config, frame_index)
         bg0 = self._forward_bind_group(sg, shadow_view)
-        views = {name: self._targets[name][1] for name in wanted}
+        views = {name: self._targets[name][1] for name in wanted if name != "contact"}
         filter_code = SHADOW_MODE_CODES[config.shadow_mode.value] if casters else SHADOW_MODE_CODES["hard"]
         self.forward_pass.record(encoder, views, self.depth_view, bg0, sg, draws, self.background, filter_code)
+        self._contact_drawn = contact
         return encoder, casters, cascades_per_light
 
     def _pack_shadow_uniforms(self, config: ShadowConfig, cascades: list[ShadowCascades], dirs) -> None:
@@ -511,7 +560,8 @@ class Renderer:
         sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
         sd["flags"] = (1 if config.pcss_blocker_early_out else 0) | (0 if config.receiver_plane_bias else 2)
 
-    def _pack_frame_uniforms(self, cam: Camera, light_count: int, shadow_lights: int, debug_view, frame_index):
+    def _pack_frame_uniforms(self, cam: Camera, light_count: int, shadow_lights: int, debug_view, frame_index,
+                             contact: bool):
         fr = self._frame[0]
         fr["view"] = column_major(cam.view)
         fr["proj"] = column_major(cam.projection)
@@ -527,6 +577,7 @@ class Renderer:
         fr["debug_mode"] = DEBUG_MODE_CODES[debug_view]
         fr["shadow_light_count"] = shadow_lights
         fr["near"], fr["far"] = cam.near, cam.far
+        fr["flags"] = 1 if contact else 0
 
     def _fill_frame(self, frame: Frame, raw: dict, outputs, lights, casters) -> None:
         if "color" in outputs:
@@ -549,13 +600,16 @@ class Renderer:
             frame.cascade = raw["cascade"][..., 0].astype(np.int8)
         if "hdr" in outputs:
             frame.hdr = np.ascontiguousarray(raw["hdr"][..., :3], dtype=np.float32)
+        if "contact" in outputs:
+            frame.contact = raw["contact"][..., 0] if self._contact_drawn else np.ones((self.height, self.width),
+                                                                                        np.float32)
 
     def _read(self, name: str) -> np.ndarray:
         _tex, _view, buf, row = self._targets[name]
-        bpp = TARGETS[name][2]
+        bpp = 4 if name == "contact" else TARGETS[name][2]
         dtype, channels = {
             "color": (np.uint8, 4), "normal_depth": (np.float32, 4), "visibility": (np.float16, 4),
-            "cascade": (np.int8, 1), "hdr": (np.float16, 4),
+            "cascade": (np.int8, 1), "hdr": (np.float16, 4), "contact": (np.float32, 1),
         }[name]
         buf.map_sync(wgpu.MapMode.READ)
         try:

@@ -141,6 +141,10 @@ _VALIDATORS = {
     "caster_cull": _enum(CasterCull),
     "receiver_plane_bias": _bool,
     "pcss_blocker_early_out": _bool,
+    "contact_shadows": _bool,
+    "contact_steps": _number(2, 64, integer=True),
+    "contact_distance": _number(0.0, 10.0, lo_open=True),
+    "contact_thickness": _number(0.0, 1.0, lo_open=True),
 }
 
 
@@ -170,6 +174,12 @@ class ShadowConfig:
         receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
             off compares every texel with the receiver's own depth, as plain PCF does.
         pcss_blocker_early_out: PCSS returns 'fully shadowed' when every blocker-search texel is a blocker.
+        contact_shadows: screen-space contact shadows for the primary shadow-casting light (depth prepass +
+            ray march), multiplied into its light; off by default. They do not change ``visibility``, which is
+            the cascaded maps' answer; the mask is the 'contact' output.
+        contact_steps: ray-march steps, 2-64.
+        contact_distance: ray length in metres, (0, 10].
+        contact_thickness: minimum occluder thickness tolerance in metres, (0, 1].
     """
 
     cascade_count: int = 4
@@ -189,6 +199,10 @@ class ShadowConfig:
     caster_cull: CasterCull = CasterCull.AUTO
     receiver_plane_bias: bool = True
     pcss_blocker_early_out: bool = True
+    contact_shadows: bool = False
+    contact_steps: int = 16
+    contact_distance: float = 0.5
+    contact_thickness: float = 0.01
     _version: int = field(default=0, init=False, repr=False, compare=False)
 
     def __setattr__(self, name: str, value) -> None:

@@ -96,6 +96,9 @@ fn shade(in: VsOut) -> Shaded {
         var shadow_factor = 1.0;
         if (light.color_and_shadow.w > 0.5 && slot < frame.shadow_light_count) {
             shadow_factor = vis[slot];
+            if (slot == 0u && (frame.flags & FRAME_FLAG_CONTACT) != 0u) {
+                shadow_factor *= textureLoad(contact_mask, vec2i(in.clip.xy), 0).r;
+            }
             // A face turned away from the light cannot see it, whatever the map says.
             vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= 0.0);
             slot++;

@@ -17,8 +17,10 @@ struct Frame {
     near: f32,                     // 336
     far: f32,                      // 340
     debug_layer: u32,              // 344
-    flags: u32,                    // 348
+    flags: u32,                    // 348  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
 }
+
+const FRAME_FLAG_CONTACT: u32 = 1u;
 
 // GPUDirectionalLight, std430, 32 bytes (spec "GPU Light Representation").
 struct DirectionalLight {

@@ -62,6 +62,8 @@ class ForwardPass:
                  "texture": {"sample_type": wgpu.TextureSampleType.depth, "view_dimension": "2d-array"}},
                 {"binding": 7, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.non_filtering}},
                 storage_entry(8, SS.FRAGMENT),
+                {"binding": 9, "visibility": SS.FRAGMENT,
+                 "texture": {"sample_type": wgpu.TextureSampleType.unfilterable_float, "view_dimension": "2d"}},
             ],
         )
         self.pipeline_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])

@@ -47,6 +47,8 @@ __all__ = [
     "select_cascade",
     "Renderer",
     "Frame",
+    "render_batch",
+    "cameras",
 ]
 
 
@@ -55,4 +57,12 @@ def __getattr__(name: str):
         from . import renderer
 
         return getattr(renderer, name)
+    if name == "render_batch":
+        from .batch import render_batch
+
+        return render_batch
+    if name == "cameras":
+        import importlib
+
+        return importlib.import_module(".cameras", __name__)
     raise AttributeError(f"module 'wgpu_csm' has no attribute {name!r}")

@@ -76,6 +76,7 @@ class Frame:
         contact: (H, W) float32 contact-shadow mask of the primary shadow-casting light, 1 = lit (all ones
             when ShadowConfig.contact_shadows is off).
         cascades: per light, its ShadowCascades (None for lights without shadows).
+        timings: seconds spent recording on the CPU, waiting for the GPU and readback, converting.
     """
 
     width: int
@@ -87,6 +88,7 @@ class Frame:
     cascade: np.ndarray | None = None
     hdr: np.ndarray | None = None
     contact: np.ndarray | None = None
+    timings: dict = field(default_factory=dict)
     cascades: list[ShadowCascades | None] = field(default_factory=list)
 
     def _repr_png_(self) -> bytes | None:
@@ -414,6 +416,7 @@ class Renderer:
             "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
             "convert_s": time.perf_counter() - t_read,
         }
+        frame.timings = dict(self.last_timings)
         return frame
 
     def _render_accumulated(self, sg, scene, cam, lights, config, wanted, outputs, n, seed, jitter, frame):

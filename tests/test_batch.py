@@ -1,0 +1,229 @@
+"""Batch rendering: camera sets, files and manifest, determinism, interruption and resume, CLI, Dask."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import wgpu_csm as wc
+from wgpu_csm import batch
+from wgpu_csm import cameras as camsets
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SIZE = (64, 48)
+
+
+def project(cam, p):
+    c = cam.view_projection @ np.append(p, 1.0)
+    return c[:3] / c[3]
+
+
+def test_orbit_and_turntable():
+    cams = camsets.orbit((1, 0, 2), 5.0, 8, elevation=math.radians(30))
+    assert len(cams) == 8
+    for c in cams:
+        assert np.linalg.norm(c.position - (1, 0, 2)) == pytest.approx(5.0)
+        np.testing.assert_allclose(project(c, np.array([1.0, 0, 2]))[:2], 0, atol=1e-9)
+    assert len({tuple(np.round(c.position, 6)) for c in cams}) == 8, "no repeated view on a full circle"
+    box = wc.AABB(np.array([-1.0, 0, -2]), np.array([3.0, 2, 1]))
+    for c in camsets.turntable(box, 5, aspect=16 / 9):
+        for corner in box.corners():
+            assert np.all(np.abs(project(c, corner)[:2]) <= 1.0)
+
+
+def test_look_at_path_passes_through_key_points_smoothly():
+    keys = [(0, 1, 5), (3, 2, 0), (0, 3, -5)]
+    cams = camsets.look_at_path(keys, 21, target=(0, 0, 0))
+    np.testing.assert_allclose(cams[0].position, keys[0], atol=1e-9)
+    np.testing.assert_allclose(cams[10].position, keys[1], atol=1e-9)
+    np.testing.assert_allclose(cams[-1].position, keys[2], atol=1e-9)
+    steps = np.diff([c.position for c in cams], axis=0)
+    turn = np.einsum("ij,ij->i", steps[1:], steps[:-1]) / (np.linalg.norm(steps[1:], axis=1)
+                                                          * np.linalg.norm(steps[:-1], axis=1))
+    assert turn.min() > 0.9, "no kinks between consecutive steps"
+    along = camsets.look_at_path(keys, 5)
+    assert np.dot(along[0].forward(), np.subtract(keys[1], keys[0])) > 0, "without a target, look along the path"
+
+
+def test_random_views_are_seeded_and_in_the_band():
+    a = camsets.random_views((0, 0, 0), 10.0, 20, seed=5)
+    b = camsets.random_views((0, 0, 0), 10.0, 20, seed=5)
+    c = camsets.random_views((0, 0, 0), 10.0, 20, seed=6)
+    assert all(np.array_equal(x.position, y.position) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x.position, y.position) for x, y in zip(a, c, strict=True))
+    elev = [math.asin(x.position[1] / 10.0) for x in a]
+    assert min(elev) >= math.radians(5) - 1e-9 and max(elev) <= math.radians(80) + 1e-9
+
+
+def test_sun_sweeps():
+    day = camsets.time_of_day(9)
+    elevations = [math.degrees(math.asin(-lt.direction[1])) for lt in day]
+    assert elevations[4] == pytest.approx(60.0, abs=0.5) and elevations[0] < 20 and elevations[-1] < 20
+    sweep = camsets.sun_sweep(3, elevation=(math.radians(10), math.radians(50)))
+    np.testing.assert_allclose([math.degrees(math.asin(-lt.direction[1])) for lt in sweep], [10, 30, 50])
+
+
+def small_job(tmp_path, name="out", **kw):
+    scene = wc.demo_scene()
+    cams = camsets.orbit((0, 0.5, 0), 9.0, 4, aspect=SIZE[0] / SIZE[1])
+    sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
+    args = dict(outputs=("color", "depth", "visibility", "cascade"), out_dir=str(tmp_path / name), size=SIZE,
+                progress=False)
+    args.update(kw)
+    return batch.render_batch(scene, cams, [sun], **args)
+
+
+def _files(folder):
+    return {n: open(os.path.join(folder, n), "rb").read() for n in sorted(os.listdir(folder)) if n != "manifest.json"}
+
+
+def _strip(manifest):
+    """A manifest without what legitimately differs between runs (timings, the adapter of the workers)."""
+    m = {k: v for k, v in manifest.items() if k != "adapter"}
+    m["frame_records"] = [{k: v for k, v in r.items() if k != "timings"} for r in manifest["frame_records"]]
+    return m
+
+
+def test_render_batch_writes_frames_and_manifest(tmp_path):
+    m = small_job(tmp_path)
+    folder = tmp_path / "out"
+    assert m["complete"] and m["completed_frames"] == 4
+    on_disk = json.loads((folder / "manifest.json").read_text())
+    assert _strip(on_disk) == _strip(m)
+    rec = m["frame_records"][2]
+    assert rec["index"] == 2 and set(rec["files"]) == {"color", "depth", "visibility", "cascade"}
+    assert {"render_s", "write_s", "gpu_and_readback_s"} <= set(rec["timings"])
+    img = np.asarray(Image.open(folder / rec["files"]["color"]))
+    assert img.shape == (SIZE[1], SIZE[0], 4)
+    depth = np.load(folder / rec["files"]["depth"])
+    vis = np.load(folder / rec["files"]["visibility"])
+    casc = np.load(folder / rec["files"]["cascade"])
+    assert depth.shape == SIZE[::-1] and vis.shape == (1, *SIZE[::-1]) and casc.dtype == np.int8
+    assert m["shadows"]["cascade_count"] == 4 and rec["camera"]["fov"] > 0
+    assert not [n for n in os.listdir(folder) if n.startswith(".tmp-")], "no temporary files left behind"
+
+
+def test_batch_is_deterministic(tmp_path):
+    a = small_job(tmp_path, "a", config=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
+    b = small_job(tmp_path, "b", config=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
+    assert _files(tmp_path / "a") == _files(tmp_path / "b")
+    assert _strip(a) == _strip(b)
+
+
+def test_depth_png16_format_records_its_scale(tmp_path):
+    m = small_job(tmp_path, outputs=("depth",), formats={"depth": "png16"}, depth_png_scale=0.001)
+    assert m["depth_png_scale_m"] == 0.001
+    folder = tmp_path / "out"
+    png = np.asarray(Image.open(folder / m["frame_records"][0]["files"]["depth"]))
+    assert png.dtype == np.uint16 and png.max() > 1000  # millimetres: the scene is metres away
+
+
+def test_interrupted_batch_keeps_finished_frames_and_resumes(tmp_path, monkeypatch):
+    original = batch._Job.write
+
+    def failing_write(self, index, frame, names):
+        if index == 2:
+            raise OSError("disk full (simulated)")
+        original(self, index, frame, names)
+
+    monkeypatch.setattr(batch._Job, "write", failing_write)
+    with pytest.raises(OSError, match="disk full"):
+        small_job(tmp_path, writers=1)
+    folder = tmp_path / "out"
+    partial = json.loads((folder / "manifest.json").read_text())
+    assert not partial["complete"]
+    done = {r["index"] for r in partial["frame_records"]}
+    assert 2 not in done and 0 in done
+    for r in partial["frame_records"]:
+        np.asarray(Image.open(folder / r["files"]["color"])).sum()  # every listed frame is complete on disk
+    before = {n: os.stat(folder / n).st_mtime_ns for n in os.listdir(folder) if n.startswith("00000_")}
+    monkeypatch.setattr(batch._Job, "write", original)
+    m = small_job(tmp_path, resume=True)
+    assert m["complete"] and m["completed_frames"] == 4
+    after = {n: os.stat(folder / n).st_mtime_ns for n in before}
+    assert before == after, "resume must not re-render finished frames"
+    with pytest.raises(batch.BatchError, match="another output folder"):
+        small_job(tmp_path, resume=True, size=(32, 24))
+
+
+def test_batch_argument_errors(tmp_path):
+    scene, cam = wc.demo_scene(), wc.Camera()
+    with pytest.raises(batch.BatchError, match="outputs"):
+        batch.render_batch(scene, [cam], [], outputs=("color", "albedo"), out_dir=str(tmp_path), progress=False)
+    with pytest.raises(batch.BatchError, match="formats"):
+        batch.render_batch(scene, [cam], [], formats={"color": "jpg"}, out_dir=str(tmp_path), progress=False)
+    with pytest.raises(batch.BatchError, match="cameras"):
+        batch.render_batch(scene, [], [], out_dir=str(tmp_path), progress=False)
+    with pytest.raises(batch.BatchError, match="light sets"):
+        batch.render_batch(scene, [cam, cam], [[wc.DirectionalLight()]] * 3, out_dir=str(tmp_path), progress=False)
+    with pytest.raises(batch.BatchError, match="writable"):
+        batch.render_batch(scene, [cam], [], out_dir="/proc/wgpu-csm-cannot-write", progress=False)
+    assert not os.listdir(tmp_path), "nothing written when the arguments are bad"
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "wgpu_csm", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_cli_render(tmp_path):
+    out = tmp_path / "renders"
+    p = run_cli("render", "--orbit", "3", "--size", "64x48", "--outputs", "color,depth,visibility", "--out", str(out),
+                "--shadow", "shadow_mode=pcss", "--shadow", "cascade_count=3", "--no-progress")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["completed_frames"] == 3 and m["shadows"]["shadow_mode"] == "pcss" and m["shadows"]["cascade_count"] == 3
+    p = run_cli("render", "--orbit", "3", "--size", "64x48", "--outputs", "color,depth,visibility", "--out", str(out),
+                "--shadow", "shadow_mode=pcss", "--shadow", "cascade_count=3", "--no-progress", "--resume")
+    assert p.returncode == 0 and "3 of 3" in p.stdout
+
+
+def test_cli_camera_file(tmp_path):
+    spec = {"cameras": [{"position": [0, 3, 8], "look_at": [0, 0.5, 0]}, {"position": [6, 2, 2], "yaw": 1.2}],
+            "lights": [{"direction": [0.3, -1, 0.2], "intensity": 2.0}]}
+    f = tmp_path / "cams.json"
+    f.write_text(json.dumps(spec))
+    p = run_cli("render", "--cameras", str(f), "--size", "48x32", "--out", str(tmp_path / "o"), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert m["frames"] == 2 and m["frame_records"][0]["lights"][0]["intensity"] == 2.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["missing.glb"], "not found"),
+        (["--outputs", "color,albedo"], "outputs"),
+        (["--shadow", "cascade_count=9"], "cascade_count"),
+        (["--shadow", "nonsense=1"], "unknown field"),
+        (["--out", "/proc/wgpu-csm-cannot-write"], "writable"),
+        (["--orbit", "2", "--random", "2"], "one camera set"),
+    ],
+)
+def test_cli_bad_input_is_one_clear_message(tmp_path, args, message):
+    p = run_cli("render", "--size", "32x24", "--no-progress", *(["--out", str(tmp_path / "x")] if "--out" not in args
+                                                               else []), *args)
+    assert p.returncode != 0
+    assert message in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+def test_cli_help_documents_render():
+    p = run_cli("render", "--help")
+    assert p.returncode == 0 and "--orbit" in p.stdout and "--resume" in p.stdout and "FIELD=VALUE" in p.stdout
+
+
+def test_dask_local_cluster_matches_a_local_run(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is part of the test extra")
+    local = small_job(tmp_path, "local")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
+        remote = small_job(tmp_path, "dask", client=client, chunk_size=1)
+    assert _files(tmp_path / "local") == _files(tmp_path / "dask")
+    assert _strip(local) == _strip(remote)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from .bounds import AABB
 from .camera import Camera
+from .controller import CameraController
 from .light import DirectionalLight, sun_direction
 from .scene import Material, Mesh, Scene, SceneLoadError, box, demo_scene, load, plane, sphere
 from .shadow import (
@@ -26,6 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AABB",
     "Camera",
+    "CameraController",
     "DirectionalLight",
     "sun_direction",
     "Material",

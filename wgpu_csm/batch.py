@@ -308,7 +308,10 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
             t_render = time.perf_counter() - t0
             names = job.file_names(i, len(lights))
             pending.acquire()
-            pool.submit(finish, i, frame, names, cam, lights, t_render)
+            if writers == 0:  # serial: write before rendering the next frame
+                finish(i, frame, names, cam, lights, t_render)
+            else:
+                pool.submit(finish, i, frame, names, cam, lights, t_render)
     if errors:
         raise errors[0]
 
@@ -355,7 +358,8 @@ def render_batch(
         accumulate, seed, jitter_light: as in ``Renderer.render``; frame i uses seed ``seed + i``.
         progress: show a tqdm progress bar.
         resume: skip frames that the folder's manifest lists as complete and whose files exist.
-        writers: threads encoding and writing files while the next frame renders.
+        writers: threads encoding and writing files while the next frame renders (0: write each frame before
+            rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
             with one renderer for its lifetime; files land in ``out_dir`` (shared storage) and one manifest.
         chunk_size: frames per Dask task (default: frames / (2 x workers)).

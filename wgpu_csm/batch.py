@@ -423,7 +423,9 @@ def render_batch(
 
             workers = max(1, len(client.scheduler_info().get("workers", {})))
             step = chunk_size or max(1, -(-len(todo) // (2 * workers)))
-            scene_future = client.scatter(scene, broadcast=True)
+            # hash=False: a fresh key per job; a re-scattered identical scene would otherwise share the key of a
+            # previous job's future and be released with it ("lost dependencies").
+            scene_future = client.scatter(scene, broadcast=True, hash=False)
             futures = [client.submit(_dask_chunk, scene_future, frames, todo[k:k + step], job, pure=False)
                        for k in range(0, len(todo), step)]
             for fut in as_completed(futures):

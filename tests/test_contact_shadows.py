@@ -41,7 +41,7 @@ def test_contact_shadows_recover_what_a_coarse_cascade_misses(renderers, azimuth
     assert missed.sum() > 100, "the coarse map must miss part of the shadow for this test to mean anything"
     recovered = (missed & contact).sum() / missed.sum()
     false = (contact & ~shadow_ref).sum() / max(contact.sum(), 1)
-    # Measured: 43-76 % of the missed pixels recovered, 1-2 % of contact hits outside the reference shadow.
+    # Measured: 53-74 % of the missed pixels recovered, 0-0.5 % of contact hits outside the reference shadow.
     assert recovered > 0.3, recovered
     assert false < 0.05, false
     # The mask darkens the primary light in the image, and only there; with contact shadows off, nothing.

@@ -50,11 +50,11 @@ def test_bad_values_raise_naming_field_and_range(field, value, message):
     assert getattr(cfg, field) == before, "a rejected assignment must leave the config unchanged"
 
 
-def test_defaults_follow_the_reference():
+def test_defaults_follow_the_reference_except_the_normal_offset():
     cfg = wc.ShadowConfig()
     assert (cfg.cascade_count, cfg.split_lambda, cfg.resolution, cfg.pcf_radius) == (4, 0.75, 2048, 1)
     assert cfg.shadow_mode is wc.ShadowMode.PCF and cfg.pcss_quality is wc.PcssQuality.MEDIUM
-    assert (cfg.slope_bias, cfg.normal_offset, cfg.blend_width, cfg.distance_fade_width) == (1.5, 1.0, 0.1, 0.1)
+    assert (cfg.slope_bias, cfg.normal_offset, cfg.blend_width, cfg.distance_fade_width) == (1.5, 0.5, 0.1, 0.1)
     assert cfg.light_angular_diameter == 0.00925
     assert cfg.max_distance is None
     assert cfg.pcss_samples == (16, 25)

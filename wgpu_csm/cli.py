@@ -71,6 +71,17 @@ def ground_under(scene, wc) -> None:
     scene.add(wc.plane(size), wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.9, name="ground"), t)
 
 
+def _cmd_view(args) -> int:
+    import wgpu_csm as wc
+    from wgpu_csm.viewer import Viewer
+
+    scene = wc.load(args.model) if args.model else wc.demo_scene()
+    if args.model:
+        ground_under(scene, wc)
+    Viewer(scene, size=args.size).run()
+    return 0
+
+
 def _parse_shadow_setting(text: str) -> tuple[str, object]:
     import dataclasses
 
@@ -249,6 +260,10 @@ def main(argv: list[str] | None = None) -> int:
     p_demo.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
     p_demo.set_defaults(func=_cmd_demo)
     _add_render_parser(sub)
+    p_view = sub.add_parser("view", help="open an interactive window (WASD, right-drag, F) on a model or the demo")
+    p_view.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
+    p_view.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
+    p_view.set_defaults(func=_cmd_view)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -102,6 +102,24 @@ class Frame:
         Image.fromarray(self.color, "RGBA").save(buf, format="PNG")
         return buf.getvalue()
 
+    def side_by_side(self):
+        """A PIL image of colour | primary visibility (grey) | cascade index (red, green, blue, yellow) for the
+        outputs this frame has, for a quick look in a notebook."""
+        from PIL import Image
+
+        panels = []
+        if self.color is not None:
+            panels.append(self.color[..., :3])
+        if self.visibility is not None and len(self.visibility):
+            g = np.round(np.clip(self.visibility[0], 0, 1) * 255).astype(np.uint8)
+            panels.append(np.stack([g, g, g], axis=-1))
+        if self.cascade is not None:
+            palette = np.array([[255, 51, 51], [51, 255, 51], [51, 51, 255], [255, 255, 51], [40, 40, 40]], np.uint8)
+            panels.append(palette[np.where(self.cascade < 0, 4, self.cascade)])
+        if not panels:
+            raise ValueError("this frame has none of the outputs color, visibility, cascade")
+        return Image.fromarray(np.concatenate(panels, axis=1))
+
     def save(self, path: str) -> str:
         """Write the colour image as PNG; returns the path."""
         if self.color is None:

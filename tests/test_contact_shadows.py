@@ -30,8 +30,8 @@ def test_contact_shadows_recover_what_a_coarse_cascade_misses(renderers, azimuth
     d = wc.sun_direction(math.radians(azimuth), math.radians(elevation))
     sun = wc.DirectionalLight(direction=d)
     shadow_ref = RayReference(s, cam, W, H).visibility(d) < 0.5
-    # A 512-texel map over 200 m: texels of ~10-40 cm against an 8 cm tall object.
-    coarse = wc.ShadowConfig(resolution=512, max_distance=200.0, contact_shadows=True)
+    # A 512-texel map over 400 m: texels of ~20-80 cm against an 8 cm tall object.
+    coarse = wc.ShadowConfig(resolution=512, max_distance=400.0, contact_shadows=True)
     on = r.render(s, cam, [sun], shadows=coarse, outputs=("contact", "visibility", "hdr"))
     off = r.render(s, cam, [sun], shadows=coarse.replace(contact_shadows=False),
                    outputs=("contact", "visibility", "hdr"))
@@ -41,7 +41,7 @@ def test_contact_shadows_recover_what_a_coarse_cascade_misses(renderers, azimuth
     assert missed.sum() > 100, "the coarse map must miss part of the shadow for this test to mean anything"
     recovered = (missed & contact).sum() / missed.sum()
     false = (contact & ~shadow_ref).sum() / max(contact.sum(), 1)
-    # Measured: 53-74 % of the missed pixels recovered, 0-0.5 % of contact hits outside the reference shadow.
+    # Measured: 57-73 % of the missed pixels recovered, 0-0.5 % of contact hits outside the reference shadow.
     assert recovered > 0.3, recovered
     assert false < 0.05, false
     # The mask darkens the primary light in the image, and only there; with contact shadows off, nothing.

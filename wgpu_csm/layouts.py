@@ -106,7 +106,7 @@ CASCADE_SLOT_STRIDE = 256
 
 ALPHA_MODE_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 SHADOW_MODE_CODES = {"hard": 0, "pcf": 1, "pcss": 2}
-DEBUG_MODE_CODES = {None: 0, "none": 0, "cascades": 1, "shadow_layer": 2, "visibility": 3, "normals": 4}
+DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 3, "normals": 4}
 
 
 def column_major(m: np.ndarray) -> np.ndarray:

@@ -391,8 +391,8 @@ class Renderer:
         unknown = [o for o in outputs if o not in OUTPUTS]
         if unknown or not outputs:
             raise ValueError(f"outputs must be a non-empty subset of {OUTPUTS}, got {tuple(outputs)!r}")
-        if debug_view not in DEBUG_MODE_CODES or debug_view == "shadow_layer":
-            valid = [k for k in DEBUG_MODE_CODES if k not in (None, "shadow_layer")]
+        if debug_view not in DEBUG_MODE_CODES:
+            valid = [k for k in DEBUG_MODE_CODES if k is not None]
             raise ValueError(f"debug_view must be None or one of {valid}, got {debug_view!r}")
         config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
         if config is not None and not isinstance(config, ShadowConfig):

@@ -417,7 +417,7 @@ def _material_from_trimesh(geom) -> Material:
                 factor = factor / 255.0
         tex = mat.baseColorTexture
         return Material(
-            base_color=_srgb_factor_to_linear(factor),
+            base_color=_factor_rgba(factor),
             metallic=1.0 if mat.metallicFactor is None else float(mat.metallicFactor),
             roughness=1.0 if mat.roughnessFactor is None else float(mat.roughnessFactor),
             base_color_texture=None if tex is None else _as_rgba8(tex, "baseColorTexture"),
@@ -445,8 +445,8 @@ def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _srgb_factor_to_linear(factor) -> list[float]:
-    # glTF baseColorFactor is already linear; trimesh hands it over unchanged (only rescaled to 0-1).
+def _factor_rgba(factor) -> list[float]:
+    # glTF baseColorFactor is already linear (trimesh only rescales it to 0-1): pad to RGBA, clamp negatives.
     f = np.asarray(factor, dtype=np.float64).reshape(-1)
     if f.shape == (3,):
         f = np.append(f, 1.0)

@@ -12,11 +12,11 @@ struct Frame {
     screen: vec4f,                 // 304  width, height, 1/width, 1/height
     light_count: u32,              // 320
     frame_index: u32,              // 324
-    debug_mode: u32,               // 328  0 none, 1 cascades, 2 shadow layer, 3 visibility, 4 normals
+    debug_mode: u32,               // 328  0 none, 1 cascades, 3 visibility, 4 normals
     shadow_light_count: u32,       // 332  shadow-casting lights with a shadow slot (<= 4)
     near: f32,                     // 336
     far: f32,                      // 340
-    debug_layer: u32,              // 344
+    debug_layer: u32,              // 344  (reserved)
     flags: u32,                    // 348  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
 }
 

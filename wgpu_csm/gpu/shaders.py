@@ -33,7 +33,7 @@ def shader_dir() -> Path:
 class ComposedShader:
     """Composed WGSL text plus, for each line, the (file, line) it came from."""
 
-    def __init__(self, name: str, defines: dict[str, str] | None = None, extra: str = "") -> None:
+    def __init__(self, name: str, extra: str = "") -> None:
         self.name = name
         self.lines: list[str] = []
         self.origin: list[tuple[str, int]] = []
@@ -42,10 +42,7 @@ class ComposedShader:
         for number, line in enumerate(extra.splitlines(), start=1):
             self.lines.append(line)
             self.origin.append((f"<generated for {name}>", number))
-        text = "\n".join(self.lines)
-        for key, value in (defines or {}).items():
-            text = text.replace("${" + key + "}", str(value))
-        self.code = text + "\n"
+        self.code = "\n".join(self.lines) + "\n"
 
     def _append(self, name: str) -> None:
         if name in self._seen:
@@ -70,13 +67,9 @@ class ComposedShader:
 
 
 @lru_cache(maxsize=64)
-def _compose_cached(name: str, defines: tuple[tuple[str, str], ...], extra: str) -> ComposedShader:
-    return ComposedShader(name, dict(defines), extra)
-
-
-def compose(name: str, extra: str = "", **defines) -> ComposedShader:
-    """Compose ``name`` with its includes, ``${KEY}`` replaced by ``defines`` and ``extra`` code appended."""
-    return _compose_cached(name, tuple(sorted((k, str(v)) for k, v in defines.items())), extra)
+def compose(name: str, extra: str = "") -> ComposedShader:
+    """Compose ``name`` with its includes, and ``extra`` (generated) code appended."""
+    return ComposedShader(name, extra)
 
 
 def _translate_error(shader: ComposedShader, message: str) -> str:
@@ -93,9 +86,9 @@ def _translate_error(shader: ComposedShader, message: str) -> str:
     return f"WGSL error in {shader.name}{where}:\n{located}"
 
 
-def create_shader_module(device, name: str, extra: str = "", **defines):
+def create_shader_module(device, name: str, extra: str = ""):
     """Compose ``name`` and compile it; a compile error raises WgslError naming the WGSL file and line."""
-    shader = compose(name, extra, **defines)
+    shader = compose(name, extra)
     try:
         return device.create_shader_module(label=name, code=shader.code)
     except Exception as exc:  # wgpu raises GPUValidationError; keep its text, add file and line

@@ -37,3 +37,24 @@ def storage_entry(binding: int, visibility) -> dict:
 def uniform_entry(binding: int, visibility, dynamic: bool = False) -> dict:
     return {"binding": binding, "visibility": visibility,
             "buffer": {"type": wgpu.BufferBindingType.uniform, "has_dynamic_offset": dynamic}}
+
+
+def draw_instanced(rp, scene_gpu, draw) -> None:
+    """Bind a group's mesh and issue its instanced draw (``first_instance`` indexes the draw_ids list)."""
+    vb, ib, count = scene_gpu.meshes[int(scene_gpu.groups.mesh[draw.group])]
+    rp.set_vertex_buffer(0, vb)
+    rp.set_index_buffer(ib, wgpu.IndexFormat.uint32)
+    rp.draw_indexed(count, draw.count, 0, 0, draw.first)
+
+
+def caster_bind_group(device, layout, view_proj_buffer, scene_gpu):
+    """Group 0 of shadow_depth.wgsl: a view-projection slot (dynamic offset) and the scene's instance data."""
+    return device.create_bind_group(
+        layout=layout,
+        entries=[
+            {"binding": 0, "resource": {"buffer": view_proj_buffer, "offset": 0, "size": 64}},
+            {"binding": 1, "resource": {"buffer": scene_gpu.instance_buffer}},
+            {"binding": 2, "resource": {"buffer": scene_gpu.draw_ids_buffer}},
+            {"binding": 3, "resource": {"buffer": scene_gpu.material_buffer}},
+        ],
+    )

@@ -9,7 +9,7 @@ import wgpu
 from ..drawlist import Draw
 from ..gpu.resources import SceneGpu, create_buffer
 from ..layouts import ALPHA_MODE_CODES, column_major
-from .common import vertex_layout
+from .common import caster_bind_group, draw_instanced, vertex_layout
 
 DEPTH_FORMAT = wgpu.TextureFormat.depth32float
 
@@ -44,15 +44,7 @@ class DepthPrepass:
     def record(self, encoder, depth_view, scene_gpu: SceneGpu, draws: list[Draw], view_proj: np.ndarray) -> None:
         self.device.queue.write_buffer(self.vp_buffer, 0, column_major(view_proj).reshape(16))
         if self._bind_group is None or self._bind_group[0] is not scene_gpu:
-            bg = self.device.create_bind_group(
-                layout=self.shadow_pass.layout0,
-                entries=[
-                    {"binding": 0, "resource": {"buffer": self.vp_buffer, "offset": 0, "size": 64}},
-                    {"binding": 1, "resource": {"buffer": scene_gpu.instance_buffer}},
-                    {"binding": 2, "resource": {"buffer": scene_gpu.draw_ids_buffer}},
-                    {"binding": 3, "resource": {"buffer": scene_gpu.material_buffer}},
-                ],
-            )
+            bg = caster_bind_group(self.device, self.shadow_pass.layout0, self.vp_buffer, scene_gpu)
             self._bind_group = (scene_gpu, bg)
         rp = encoder.begin_render_pass(
             label="depth prepass",
@@ -76,8 +68,5 @@ class DepthPrepass:
                 current = pipe
             if masked:
                 rp.set_bind_group(1, scene_gpu.material_bind_groups[mat])
-            vb, ib, count = scene_gpu.meshes[int(groups.mesh[d.group])]
-            rp.set_vertex_buffer(0, vb)
-            rp.set_index_buffer(ib, wgpu.IndexFormat.uint32)
-            rp.draw_indexed(count, d.count, 0, 0, d.first)
+            draw_instanced(rp, scene_gpu, d)
         rp.end()

@@ -10,7 +10,7 @@ from ..drawlist import Draw
 from ..gpu.resources import SceneGpu
 from ..gpu.shaders import create_shader_module
 from ..layouts import ALPHA_MODE_CODES
-from .common import SS, storage_entry, uniform_entry, vertex_layout
+from .common import SS, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
 DEPTH_FORMAT = wgpu.TextureFormat.depth32float
 
@@ -141,8 +141,5 @@ class ForwardPass:
                     rp.set_pipeline(pipe)
                     current = pipe
                 rp.set_bind_group(1, scene_gpu.material_bind_groups[mat])
-                vb, ib, count = scene_gpu.meshes[int(groups.mesh[d.group])]
-                rp.set_vertex_buffer(0, vb)
-                rp.set_index_buffer(ib, wgpu.IndexFormat.uint32)
-                rp.draw_indexed(count, d.count, 0, 0, d.first)
+                draw_instanced(rp, scene_gpu, d)
         rp.end()

@@ -11,7 +11,7 @@ from ..drawlist import Draw
 from ..gpu.resources import SceneGpu, create_buffer
 from ..gpu.shaders import create_shader_module
 from ..layouts import ALPHA_MODE_CODES, CASCADE_SLOT_STRIDE, MAX_LAYERS, column_major
-from .common import SS, storage_entry, uniform_entry, vertex_layout
+from .common import SS, caster_bind_group, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
 DEPTH_FORMAT = wgpu.TextureFormat.depth32float
 # The slope-scaled bias is capped per cascade at this many texels' world size of depth. The reference caps it
@@ -115,16 +115,7 @@ class ShadowPass:
 
     def _bind_group0(self, scene_gpu: SceneGpu):
         if self._bind_group is None or self._bind_group[0] is not scene_gpu:
-            bg = self.device.create_bind_group(
-                layout=self.layout0,
-                entries=[
-                    {"binding": 0, "resource": {"buffer": self.cascade_buffer, "offset": 0, "size": 64}},
-                    {"binding": 1, "resource": {"buffer": scene_gpu.instance_buffer}},
-                    {"binding": 2, "resource": {"buffer": scene_gpu.draw_ids_buffer}},
-                    {"binding": 3, "resource": {"buffer": scene_gpu.material_buffer}},
-                ],
-            )
-            self._bind_group = (scene_gpu, bg)
+            self._bind_group = (scene_gpu, caster_bind_group(self.device, self.layout0, self.cascade_buffer, scene_gpu))
         return self._bind_group[1]
 
     # -- per frame
@@ -161,10 +152,7 @@ class ShadowPass:
                     current = pipe
                 if masked:
                     rp.set_bind_group(1, scene_gpu.material_bind_groups[mat])
-                vb, ib, count = scene_gpu.meshes[int(groups.mesh[d.group])]
-                rp.set_vertex_buffer(0, vb)
-                rp.set_index_buffer(ib, wgpu.IndexFormat.uint32)
-                rp.draw_indexed(count, d.count, 0, 0, d.first)
+                draw_instanced(rp, scene_gpu, d)
             rp.end()
 
     def read_layer(self, layer: int) -> np.ndarray:

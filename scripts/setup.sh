@@ -53,4 +53,10 @@ if ! adapter=$(probe); then
     exit 1
   fi
 fi
+# 4. With --test: Chromium for the notebook-in-a-browser test (Debian's package; Playwright drives it). A machine
+#    that cannot install it still runs every other test; that one test then skips and says why.
+if [[ ",$extras," == *",test,"* ]] && ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null; then
+  echo "setup: installing Chromium for the browser test" >&2
+  apt_install chromium || echo "setup: Chromium could not be installed; the browser test will be skipped" >&2
+fi
 echo "setup: ready (adapter: $adapter)" >&2

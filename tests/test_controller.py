@@ -88,6 +88,17 @@ def test_right_drag_rotates_with_sensitivity_and_clamps_pitch():
     assert not c.handle_event(pointer("move", 300, 300)), "no rotation after release"
 
 
+def test_a_stale_move_delivered_after_the_press_does_not_end_the_drag():
+    cam, c = make()
+    c.handle_event({**pointer("down", 10, 10), "time_stamp": 2.0})
+    c.handle_event({**pointer("move", 5, 5, button=0, buttons=()), "time_stamp": 1.9})  # from before the press
+    assert c.rotating
+    c.handle_event({**pointer("move", 20, 10), "time_stamp": 2.1})
+    assert cam.yaw == pytest.approx(10 * 0.003)
+    c.handle_event({**pointer("move", 20, 10, button=0, buttons=()), "time_stamp": 2.2})  # released outside
+    assert not c.rotating
+
+
 def test_left_button_does_not_rotate():
     cam, c = make()
     assert not c.handle_event(pointer("down", 0, 0, button=1, buttons=(1,)))

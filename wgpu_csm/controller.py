@@ -15,7 +15,7 @@ Events are rendercanvas dicts: ``{"event_type": "key_down", "key": "w", "modifie
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -60,6 +60,7 @@ class CameraController:
         self._held: set[str] = set()
         self._shift_modifier = False
         self._dragging = False
+        self._down_time: float | None = None
         self._last: tuple[float, float] | None = None
 
     # -- settings
@@ -104,7 +105,7 @@ class CameraController:
     # -- events
     def handle_event(self, event: dict) -> bool:
         """Feed one rendercanvas event; returns True if the controller used it. Unknown events are ignored."""
-        if not isinstance(event, dict):
+        if not isinstance(event, Mapping):  # rendercanvas backends hand over dicts or dict-like event objects
             return False
         kind = event.get("event_type")
         if kind in ("key_down", "key_up"):
@@ -146,6 +147,7 @@ class CameraController:
         if event.get("button") != RIGHT_BUTTON or _flag(self.ui_wants_mouse):
             return False
         self._dragging = True
+        self._down_time = event.get("time_stamp")
         self._last = (float(event.get("x", 0.0)), float(event.get("y", 0.0)))
         if self.capture_cursor is not None:
             self.capture_cursor(True)
@@ -156,6 +158,9 @@ class CameraController:
             return False
         buttons = event.get("buttons")
         if buttons is not None and RIGHT_BUTTON not in tuple(buttons):
+            t = event.get("time_stamp")
+            if t is not None and self._down_time is not None and t <= self._down_time:
+                return False  # a move from before the press, delivered late (rendercanvas coalesces moves)
             self._end_drag()  # the release happened outside the canvas
             return False
         x, y = float(event.get("x", 0.0)), float(event.get("y", 0.0))

@@ -53,10 +53,16 @@ if ! adapter=$(probe); then
     exit 1
   fi
 fi
-# 4. With --test: Chromium for the notebook-in-a-browser test (Debian's package; Playwright drives it). A machine
-#    that cannot install it still runs every other test; that one test then skips and says why.
-if [[ ",$extras," == *",test,"* ]] && ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null; then
-  echo "setup: installing Chromium for the browser test" >&2
-  apt_install chromium || echo "setup: Chromium could not be installed; the browser test will be skipped" >&2
+# 4. With --test: Chromium for the notebook-in-a-browser test (Debian's package; Playwright drives it) and Xvfb for
+#    the desktop-window test. A machine that cannot install them still runs every other test; those then skip
+#    and say why.
+if [[ ",$extras," == *",test,"* ]]; then
+  need=()
+  command -v chromium >/dev/null || command -v chromium-browser >/dev/null || need+=(chromium)
+  command -v Xvfb >/dev/null || need+=(xvfb xauth)
+  if [ ${#need[@]} -gt 0 ]; then
+    echo "setup: installing ${need[*]} for the browser and window tests" >&2
+    apt_install "${need[@]}" || echo "setup: could not install ${need[*]}; the tests that need them will skip" >&2
+  fi
 fi
 echo "setup: ready (adapter: $adapter)" >&2

@@ -41,3 +41,31 @@ def test_cascade_statistics_follow_the_splits():
     dens = [s["texels_per_m"] for s in stats]
     assert dens == sorted(dens, reverse=True), "nearer cascades are denser"
     assert Viewer(wc.demo_scene()).cascade_statistics()[0]["cascade"] == 0
+
+
+def test_closing_the_canvas_releases_the_renderer():
+    viewer = Viewer(wc.demo_scene(), size=(48, 32))
+    canvas = RenderCanvas(size=(48, 32))
+    viewer.attach(canvas)
+    canvas.draw()
+    assert viewer.renderer is not None
+    canvas.close()
+    canvas._process_events()
+    assert viewer.renderer is None, "a closed viewer frees its render targets, shadow map and scene buffers"
+
+
+def test_jupyter_settings_panel_drives_the_viewer():
+    pytest.importorskip("ipywidgets", reason="ipywidgets comes with the test extra")
+    jupyter = pytest.importorskip("rendercanvas.jupyter", reason="jupyter_rfb comes with the test extra")
+    from wgpu_csm.viewer_panel import settings_panel
+
+    viewer = Viewer(wc.demo_scene(), size=(64, 48))
+    panel = settings_panel(viewer, jupyter.RenderCanvas(size=(64, 48)))
+    widgets = {getattr(c, "description", ""): c for c in panel.children[1].children}
+    widgets["mode"].value = "pcss"
+    widgets["cascades"].value = 2
+    widgets["sun pitch"].value = 20.0
+    assert viewer.shadows.shadow_mode == "pcss" and viewer.shadows.cascade_count == 2
+    assert -viewer.lights[0].direction[1] == pytest.approx(np.sin(np.radians(20.0)))
+    table = panel.children[1].children[-1].value
+    assert "<svg" in table and table.count("<rect") == 2, "the split plot shows one bar per cascade"

@@ -72,13 +72,30 @@ def ground_under(scene, wc) -> None:
 
 
 def _cmd_view(args) -> int:
+    import math
+
     import wgpu_csm as wc
     from wgpu_csm.viewer import Viewer
 
     scene = wc.load(args.model) if args.model else wc.demo_scene()
+    cam = wc.Camera(yaw=math.radians(-30.0), pitch=math.radians(-25.0), aspect=args.size[0] / args.size[1])
     if args.model:
+        cam.focus_on(scene.aabb)  # the model, before the ground goes under it
         ground_under(scene, wc)
-    Viewer(scene, size=args.size).run()
+    else:
+        cam.position = (-4.5, 4.5, 7.5)
+        cam.look_at((0.0, 0.6, -0.5))
+    viewer = Viewer(scene, camera=cam, size=args.size)
+    try:
+        import imgui_bundle  # noqa: F401
+    except ImportError:
+        print("imgui-bundle is not installed: no settings panel (pip install 'wgpu-csm[window]')", file=sys.stderr)
+        viewer.run()
+        return 0
+    from wgpu_csm.window import run_window
+
+    win = run_window(viewer, max_frames=args.frames)
+    print(f"drew {win.frames} frames with the settings panel")
     return 0
 
 
@@ -263,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     p_view = sub.add_parser("view", help="open an interactive window (WASD, right-drag, F) on a model or the demo")
     p_view.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
     p_view.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
+    p_view.add_argument("--frames", type=int, help="close after this many frames (for scripted smoke tests)")
     p_view.set_defaults(func=_cmd_view)
     args = parser.parse_args(argv)
     try:

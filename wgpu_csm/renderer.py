@@ -252,6 +252,11 @@ class Renderer:
         return self._depth_prepass
 
     @property
+    def color_view(self):
+        """The colour target of the last frame (rgba8unorm-srgb), for presenting without a readback."""
+        return self._targets["color"][1]
+
+    @property
     def adapter_summary(self) -> str:
         return self.context.summary()
 
@@ -357,6 +362,7 @@ class Renderer:
         accumulate: int = 1,
         seed: int = 0,
         jitter_light: bool = False,
+        readback: bool = True,
     ) -> Frame:
         """Render one frame and read the requested outputs back.
 
@@ -377,6 +383,8 @@ class Renderer:
             jitter_light: with ``accumulate``, also spread each light's direction over the disc of the
                 config's ``light_angular_diameter`` (stratified), so even hard or PCF shadows average into
                 the penumbra of a real sun.
+            readback: False leaves the image on the GPU (``color_view``) for a window to present, and returns a
+                Frame without arrays (single frames only).
         """
         if not isinstance(scene, Scene):
             raise TypeError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
@@ -403,6 +411,8 @@ class Renderer:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         if accumulate > 1 and debug_view is not None:
             raise ValueError("debug_view works on single frames; use accumulate=1 with a debug_view")
+        if accumulate > 1 and not readback:
+            raise ValueError("readback=False works on single frames; use accumulate=1")
         t_start = time.perf_counter()
         if frame_index is None:
             frame_index = self.frame_index
@@ -419,16 +429,18 @@ class Renderer:
         if accumulate == 1:
             encoder, casters, frame.cascades = self._record_view(sg, scene, cam, lights, config, wanted,
                                                                  debug_view, int(frame_index))
-            for name in wanted:
-                self._copy_target(encoder, name)
+            if readback:
+                for name in wanted:
+                    self._copy_target(encoder, name)
             self.device.queue.submit([encoder.finish()])
             t_submit = time.perf_counter()
-            raw = {name: self._read(name) for name in wanted}
+            raw = {name: self._read(name) for name in wanted} if readback else {}
         else:
             casters, t_submit, raw = self._render_accumulated(sg, scene, cam, lights, config, wanted, outputs,
                                                               int(accumulate), int(seed), bool(jitter_light), frame)
         t_read = time.perf_counter()
-        self._fill_frame(frame, raw, outputs, lights, casters)
+        if readback:
+            self._fill_frame(frame, raw, outputs, lights, casters)
         self.last_timings = {
             "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
             "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out

@@ -30,10 +30,19 @@ def settings_panel(viewer, canvas):
                        value=None, description="debug")
     table = w.HTML()
 
+    colors = ["#ff3333", "#33ff33", "#3333ff", "#ffff33"]
+
     def refresh_table():
+        stats = viewer.cascade_statistics()
         rows = "".join(f"<tr><td>{s['cascade']}</td><td>{s['near_m']:.2f}-{s['far_m']:.2f} m</td>"
-                       f"<td>{s['texels_per_m']:.0f}</td></tr>" for s in viewer.cascade_statistics())
-        table.value = f"<table><tr><th>cascade</th><th>range</th><th>texels/m</th></tr>{rows}</table>"
+                       f"<td>{s['texels_per_m']:.0f}</td></tr>" for s in stats)
+        # The split distances as a bar over [0, max_distance] (the cascade debug colours).
+        far = stats[-1]["far_m"] if stats else 1.0
+        bars = "".join(
+            f'<rect x="{300 * s["near_m"] / far:.1f}" y="0" width="{300 * (s["far_m"] - s["near_m"]) / far:.1f}"'
+            f' height="14" fill="{colors[s["cascade"] % 4]}"/>' for s in stats)
+        svg = f'<svg width="300" height="14">{bars}</svg><div>0 m &mdash; {far:.1f} m</div>'
+        table.value = f"{svg}<table><tr><th>cascade</th><th>range</th><th>texels/m</th></tr>{rows}</table>"
 
     def on_change(_change=None):
         for name, widget in controls.items():

@@ -78,6 +78,7 @@ class Viewer:
         """Draw into ``canvas`` (any rendercanvas canvas) and take its input events."""
         self.canvas = canvas
         self._context = canvas.get_context("bitmap")
+        self.controller.capture_cursor = _cursor_capture(canvas)
         canvas.add_event_handler(self._on_event, "*")
         canvas.request_draw(self._draw)
 
@@ -153,3 +154,15 @@ class Viewer:
         canvas = RenderCanvas(size=self.size, title="wgpu-csm")
         self.attach(canvas)
         loop.run()
+
+
+def _cursor_capture(canvas):
+    """Hide the cursor while a drag rotates the camera, where the backend supports cursors."""
+
+    def capture(on: bool) -> None:
+        try:
+            canvas.set_cursor("none" if on else "default")
+        except Exception:  # noqa: BLE001 - a backend without cursor shapes simply keeps its cursor
+            pass
+
+    return capture

@@ -20,7 +20,7 @@ from .gpu.resources import create_buffer
 from .gpu.shaders import create_shader_module
 from .light import DirectionalLight, sun_direction
 from .shadow import ShadowConfig
-from .viewer import Viewer
+from .viewer import Viewer, _cursor_capture
 
 __all__ = ["WindowViewer", "run_window"]
 
@@ -55,6 +55,7 @@ class WindowViewer:
         io = imgui.get_io()
         viewer.controller.ui_wants_mouse = lambda: io.want_capture_mouse
         viewer.controller.ui_wants_keyboard = lambda: io.want_capture_keyboard
+        viewer.controller.capture_cursor = _cursor_capture(canvas)
         module = create_shader_module(self.device, "present.wgsl")
         self.pipeline = self.device.create_render_pipeline(
             layout="auto",

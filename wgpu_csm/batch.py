@@ -367,7 +367,7 @@ def render_batch(
     Returns: the manifest dict: job header (size, outputs, config, seed, ...) and ``frame_records`` per frame
     (camera, lights, file names, timings). Raises BatchError (a ValueError) for bad arguments before any frame.
     """
-    from .renderer import _check_size
+    from .renderer import _check_size, check_accumulation
 
     if not isinstance(scene, Scene):
         raise BatchError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
@@ -381,10 +381,10 @@ def render_batch(
         config = ShadowConfig()
     elif not isinstance(config, ShadowConfig):
         raise BatchError(f"config must be a ShadowConfig, got {type(config).__name__}")
-    if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
-        raise BatchError(f"accumulate must be an integer in [1, 1024], got {accumulate!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise BatchError(f"seed must be an integer >= 0, got {seed!r}")
+    try:
+        check_accumulation(accumulate, seed)
+    except ValueError as exc:
+        raise BatchError(str(exc)) from None
     if not (depth_png_scale > 0):
         raise BatchError(f"depth_png_scale must be > 0 metres, got {depth_png_scale!r}")
     outputs, formats = _check_outputs(outputs, formats)

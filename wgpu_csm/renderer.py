@@ -137,6 +137,14 @@ def _check_size(width: int, height: int) -> tuple[int, int]:
     return int(width), int(height)
 
 
+def check_accumulation(accumulate, seed) -> None:
+    """ValueError unless accumulate is an integer in [1, 1024] and seed an integer >= 0."""
+    if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
+        raise ValueError(f"accumulate must be an integer in [1, 1024], got {accumulate!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+
+
 def _check_rgb(value, name: str) -> np.ndarray:
     c = np.asarray(value, dtype=np.float64).reshape(-1)
     if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0):
@@ -372,7 +380,7 @@ class Renderer:
                 (the camera object itself is not changed).
             lights: directional lights; the first 4 with ``cast_shadows`` get cascaded shadows.
             shadows: a ShadowConfig, ``None`` for no shadows, or the renderer's default config.
-            outputs: any of 'color', 'depth', 'normal', 'visibility', 'cascade', 'hdr'.
+            outputs: any of 'color', 'depth', 'normal', 'visibility', 'cascade', 'hdr', 'contact'.
             debug_view: None, 'cascades' (cascade colours over the image), 'visibility' (primary light's
                 visibility as grey) or 'normals'. Single frames only (``accumulate=1``).
             frame_index: frame counter for the temporal part of the PCSS rotation (default: one more per call).
@@ -405,10 +413,7 @@ class Renderer:
         config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
         if config is not None and not isinstance(config, ShadowConfig):
             raise TypeError(f"shadows must be a ShadowConfig or None, got {type(config).__name__}")
-        if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
-            raise ValueError(f"accumulate must be an integer in [1, 1024], got {accumulate!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        check_accumulation(accumulate, seed)
         if accumulate > 1 and debug_view is not None:
             raise ValueError("debug_view works on single frames; use accumulate=1 with a debug_view")
         if accumulate > 1 and not readback:

@@ -196,6 +196,17 @@ def test_cli_camera_file(tmp_path):
     assert m["frames"] == 2 and m["frame_records"][0]["lights"][0]["intensity"] == 2.0
 
 
+def test_cli_yaml_camera_file_with_per_frame_lights(tmp_path):
+    pytest.importorskip("yaml", reason="PyYAML comes with the test extra")
+    f = tmp_path / "cams.yaml"
+    f.write_text("cameras:\n  - {position: [0, 3, 8], look_at: [0, 0.5, 0]}\n"
+                 "lights:\n  - [{direction: [0.3, -1, 0.2]}]\n  - [{direction: [-0.3, -1, 0.2], intensity: 1.5}]\n")
+    p = run_cli("render", "--cameras", str(f), "--size", "48x32", "--out", str(tmp_path / "o"), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert m["frames"] == 2 and m["frame_records"][1]["lights"][0]["intensity"] == 1.5
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

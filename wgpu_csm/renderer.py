@@ -429,11 +429,12 @@ class Renderer:
             cam = camera.copy()
             cam.aspect = aspect
         sg = self._scene_gpu(scene)
-        wanted = {_OUTPUT_TARGET[o] for o in outputs} | {"color"}
+        # The forward pass always draws colour (attachment 0); only the requested outputs are read back.
+        wanted = {_OUTPUT_TARGET[o] for o in outputs}
         frame = Frame(self.width, self.height)
         if accumulate == 1:
-            encoder, casters, frame.cascades = self._record_view(sg, scene, cam, lights, config, wanted,
-                                                                 debug_view, int(frame_index))
+            encoder, casters, frame.cascades = self._record_view(sg, scene, cam, lights, config,
+                                                                 wanted | {"color"}, debug_view, int(frame_index))
             if readback:
                 for name in wanted:
                     self._copy_target(encoder, name)
@@ -441,7 +442,7 @@ class Renderer:
             t_submit = time.perf_counter()
             raw = {name: self._read(name) for name in wanted} if readback else {}
         else:
-            casters, t_submit, raw = self._render_accumulated(sg, scene, cam, lights, config, wanted, outputs,
+            casters, t_submit, raw = self._render_accumulated(sg, scene, cam, lights, config, wanted,
                                                               int(accumulate), int(seed), bool(jitter_light), frame)
         t_read = time.perf_counter()
         if readback:
@@ -454,7 +455,7 @@ class Renderer:
         frame.timings = dict(self.last_timings)
         return frame
 
-    def _render_accumulated(self, sg, scene, cam, lights, config, wanted, outputs, n, seed, jitter, frame):
+    def _render_accumulated(self, sg, scene, cam, lights, config, wanted, n, seed, jitter, frame):
         """N sub-frames averaged on the GPU; the outputs that do not change (depth, normal, cascade) come from
         the last sub-frame."""
         sub_targets = (wanted - {"color"}) | {"hdr", "visibility"}
@@ -473,7 +474,7 @@ class Renderer:
             acc.write_params(1.0 / n, i == 0, self.background, self._exposure)
             acc.record_add(encoder)
             if i == n - 1:
-                acc.record_resolve(encoder, {"color", "hdr", "visibility"} & (wanted | {"color"}))
+                acc.record_resolve(encoder, {"color", "hdr", "visibility"} & wanted)
                 for name in wanted - {"color", "hdr", "visibility"}:
                     self._copy_target(encoder, name)
             self.device.queue.submit([encoder.finish()])

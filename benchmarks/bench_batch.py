@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     if not args.no_dask:
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=40)
         client = Client(cluster)
     print(f"{args.frames} frames per run, outputs colour PNG + depth npy + visibility npy")

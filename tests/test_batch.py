@@ -233,7 +233,7 @@ def test_cli_help_documents_render():
 def test_dask_local_cluster_matches_a_local_run(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask.distributed is part of the test extra")
     local = small_job(tmp_path, "local")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                                   silence_logs=40) as cluster, distributed.Client(cluster) as client:
         remote = small_job(tmp_path, "dask", client=client, chunk_size=1)
     assert _files(tmp_path / "local") == _files(tmp_path / "dask")

@@ -31,11 +31,15 @@ def read_xwd(path: str) -> np.ndarray:
 def test_view_window_draws_scene_and_panel(tmp_path):
     pytest.importorskip("imgui_bundle", reason="imgui-bundle comes with the test extra")
     pytest.importorskip("glfw", reason="glfw comes with the test extra")
-    display = f":{40 + os.getpid() % 50}"
-    xvfb = subprocess.Popen([XVFB, display, "-screen", "0", "800x600x24", "-fbdir", str(tmp_path), "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    read_fd, write_fd = os.pipe()  # Xvfb picks a free display number and writes it here (-displayfd)
+    xvfb = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "800x600x24", "-fbdir", str(tmp_path),
+                             "-nolisten", "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            pass_fds=(write_fd,))
+    os.close(write_fd)
     try:
-        time.sleep(1.0)
+        with os.fdopen(read_fd) as fh:
+            display = ":" + fh.readline().strip()
+        assert display != ":", "Xvfb did not start"
         env = dict(os.environ, DISPLAY=display)
         view = subprocess.Popen([sys.executable, "-m", "wgpu_csm", "view", "--size", "640x400", "--frames", "100000"],
                                 cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -337,15 +337,6 @@ class Scene:
             self._cache["aabb"] = box
         return box  # type: ignore[return-value]
 
-    def triangles_world(self) -> np.ndarray:
-        """All instance triangles in world space, (T, 3, 3) float64 (for ray-cast references and export)."""
-        out = []
-        for mi, t in zip(self._mesh_ids, self._transforms, strict=True):
-            mesh = self.meshes[mi]
-            p = mesh.positions.astype(np.float64) @ t[:3, :3].T + t[:3, 3]
-            out.append(p[mesh.indices.reshape(-1, 3)])
-        return np.concatenate(out) if out else np.zeros((0, 3, 3))
-
     def to_trimesh(self, include_blend: bool = False):
         """The whole scene as one world-space ``trimesh.Trimesh`` (BLEND materials left out unless asked)."""
         import trimesh

@@ -64,7 +64,6 @@ class ShadowPass:
         self.layer_views: list = []
         self.resolution = 0
         self.layers = 0
-        self.generation = 0
 
     # -- resources
     def ensure_map(self, resolution: int, layers: int) -> None:
@@ -85,7 +84,6 @@ class ShadowPass:
             self.texture.create_view(dimension="2d", base_array_layer=i, array_layer_count=1) for i in range(layers)
         ]
         self.resolution, self.layers = resolution, layers
-        self.generation += 1
 
     def _pipeline(self, masked: bool, cull: str, slope_bias: float, clamp_exp: int) -> wgpu.GPURenderPipeline:
         key = (masked, cull, float(slope_bias), clamp_exp)

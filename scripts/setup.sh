@@ -34,14 +34,21 @@ if [ ! -x .venv/bin/python ]; then
   fi
 fi
 
-# 2. The package, reinstalled only when pyproject.toml or the extras changed.
+# 2. The package, reinstalled only when pyproject.toml changed or an extra is asked for that is not installed.
 stamp=".venv/.wgpu-csm-installed"
-want="$(cat pyproject.toml | sha1sum | cut -c1-16) [$extras]"
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+hash="$(sha1sum < pyproject.toml | cut -c1-16)"
+have_hash="" have_extras=""
+if [ -f "$stamp" ]; then read -r have_hash have_extras < "$stamp" || true; fi
+have_extras="${have_extras//[\[\]]/}"  # stamps of older set-ups wrote "[extras]"
+missing=0
+[ "$have_hash" = "$hash" ] || missing=1
+for e in ${extras//,/ }; do [[ ",$have_extras," == *",$e,"* ]] || missing=1; done
+if [ "$missing" = 1 ]; then
+  [ "$have_hash" = "$hash" ] && extras="$(printf '%s\n' ${have_extras//,/ } ${extras//,/ } | sort -u | paste -sd, -)"
   echo "setup: installing wgpu-csm${extras:+ [$extras]} into .venv" >&2
   .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
   .venv/bin/python -m pip install -q --disable-pip-version-check -e ".${extras:+[$extras]}"
-  echo "$want" > "$stamp"
+  echo "$hash $extras" > "$stamp"
 fi
 
 # 3. A Vulkan adapter; lavapipe from apt when there is none.

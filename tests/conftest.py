@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 import pathlib
 
 import numpy as np
@@ -11,9 +10,8 @@ import pytest
 
 import wgpu_csm as wc
 
+# The project's root is <work>/<checkout>/; the shared models are in <work>/shared/assets.
 ASSETS = pathlib.Path(__file__).resolve().parents[2] / "shared" / "assets"
-if not ASSETS.is_dir():  # a checkout laid out as <work>/<repo>/ with shared/ next to it
-    ASSETS = pathlib.Path(__file__).resolve().parents[1].parent / "shared" / "assets"
 
 
 def asset(name: str) -> pathlib.Path:
@@ -65,5 +63,3 @@ def box_on_plane(box_size=1.0, plane_size=40.0) -> wc.Scene:
 def top_down_camera(height: float = 10.0, aspect: float = 1.0, fov_deg: float = 40.0) -> wc.Camera:
     return wc.Camera(position=(0, height, 0), pitch=-math.pi / 2 + 1e-6, fov=math.radians(fov_deg), aspect=aspect)
 
-
-os.environ.setdefault("WGPU_CSM_ADAPTER", "")

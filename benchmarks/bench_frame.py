@@ -131,8 +131,17 @@ def main(argv=None) -> int:
     print(f"device: {r.adapter_summary}; {w}x{h}; median of {frames} frames with colour readback")
     print(f"time to first image (fresh process): {results['first_image_s']:.2f} s")
 
+    # The camera sways by 1e-4 rad between frames, so every frame redraws its shadow maps (a still view reuses
+    # them; that case has its own row below).
+    sway = [1e-4]
+
+    def moving():
+        sway[0] = -sway[0]
+        cam.yaw = cam.yaw + sway[0]
+        return cam
+
     def run(cfg, sc=scene):
-        return lambda: r.render(sc, cam, [sun], shadows=cfg)
+        return lambda: r.render(sc, moving(), [sun], shadows=cfg)
 
     base = timed(run(None), frames)
     results["demo_no_shadows_s"] = base
@@ -147,6 +156,9 @@ def main(argv=None) -> int:
         t = timed(run(cfg), frames)
         rows.append((name, t))
         results[f"demo {name}"] = t
+    t_static = timed(lambda: r.render(scene, cam, [sun], shadows=wc.ShadowConfig()), frames)
+    rows.append(("PCF r=1, still view (maps kept)", t_static))
+    results["demo PCF r=1, still view"] = t_static
     print("\ndemo scene                      ms/frame   ratio to shadows off")
     for name, t in rows:
         print(f"  {name:28s} {t * 1e3:8.1f}   {t / base:6.2f}")
@@ -162,7 +174,7 @@ def main(argv=None) -> int:
         soft.append(("PCSS medium, accumulate=16", wc.ShadowConfig(shadow_mode="pcss"), 16))
     print("\nsoft shadows (demo scene)        ms/frame   ratio to PCF r=1")
     for name, cfg, acc in soft:
-        t = timed(lambda cfg=cfg, acc=acc: r.render(scene, cam, [sun], shadows=cfg, accumulate=acc),
+        t = timed(lambda cfg=cfg, acc=acc: r.render(scene, moving(), [sun], shadows=cfg, accumulate=acc),
                   max(3, frames // acc))
         results[f"demo {name}"] = t
         print(f"  {name:30s} {t * 1e3:8.1f}   {t / pcf1:6.2f}")
@@ -173,7 +185,12 @@ def main(argv=None) -> int:
         sc = instances_scene(n)
         c = wc.Camera(position=(0, 18, 30), aspect=w / h)
         c.look_at((0, 0, 0))
-        t = timed(lambda sc=sc, c=c: r.render(sc, c, [sun], shadows=wc.ShadowConfig()), frames)
+
+        def frame(sc=sc, c=c):
+            c.yaw = c.yaw + (1e-4 if c.yaw <= 0 else -1e-4)  # sway: redraw the shadow maps every frame
+            return r.render(sc, c, [sun], shadows=wc.ShadowConfig())
+
+        t = timed(frame, frames)
         inst_rows.append((n, t, r.last_timings["cpu_record_s"]))
         results[f"instances_{n}_s"] = t
     print("\ninstances of one mesh (PCF r=1)  ms/frame   ratio to 1 instance   CPU recording ms (ratio)")
@@ -181,7 +198,7 @@ def main(argv=None) -> int:
         print(f"  {n:>6d}                       {t * 1e3:8.1f}   {t / inst_rows[0][1]:6.2f}"
               f"                {cpu * 1e3:6.2f} ({cpu / inst_rows[0][2]:.2f})")
 
-    ours = timed(run(wc.ShadowConfig()), frames)
+    ours = timed(run(wc.ShadowConfig()), frames)  # swaying camera: maps redrawn, as pygfx redraws its map
     results["demo_pcf_4_cascades_s"] = ours
     print("\npeer: pygfx, same scene, camera, sun and size, its single shadow map, readback included")
     for label, ratio in (("pygfx defaults", None), ("pygfx pixel_ratio=1", 1.0)):

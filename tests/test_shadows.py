@@ -212,3 +212,33 @@ def test_cascade_debug_view_tints_by_cascade(renderers):
     red = (f.cascade == 0) & (c[..., 0] > c[..., 1] + 20)
     green = (f.cascade == 1) & (c[..., 1] > c[..., 0] + 20)
     assert red.sum() > 0.5 * (f.cascade == 0).sum() and green.sum() > 0.5 * (f.cascade == 1).sum()
+
+
+def test_shadow_maps_are_reused_only_while_nothing_they_depend_on_changes(renderers):
+    r = renderers(W, H)
+    fresh = wc.Renderer(W, H)  # draws its maps anew for every state below
+    s, cam = caster_scene(), view_camera()
+    cfg = wc.ShadowConfig(resolution=1024)
+    sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
+
+    def both():
+        a = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",)).visibility
+        fresh._maps_key = None
+        b = fresh.render(s, cam, [sun], shadows=cfg, outputs=("visibility",)).visibility
+        np.testing.assert_array_equal(a, b)
+        return a
+
+    first = both()
+    key = r._maps_key
+    np.testing.assert_array_equal(both(), first)  # same state: the kept maps give the same image
+    assert r._maps_key[-1] == key[-1]
+    sun.direction = (-0.4, -1, 0.1)  # each change below must redraw the maps
+    moved_sun = both()
+    s.set_transform(1, translate(1.0, 0.5, 0.0))  # move the box
+    moved_box = both()
+    cfg.slope_bias = 2.0
+    both()
+    cam.yaw += 0.05
+    both()
+    assert not np.array_equal(moved_sun, first) and not np.array_equal(moved_box, moved_sun)
+    fresh.release()

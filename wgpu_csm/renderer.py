@@ -137,6 +137,13 @@ def _check_size(width: int, height: int) -> tuple[int, int]:
     return int(width), int(height)
 
 
+def _same_key(a: tuple, b: tuple | None) -> bool:
+    """Cache keys: the first three items compared by identity, the rest by value."""
+    if b is None:
+        return False
+    return all(x is y for x, y in zip(a[:3], b[:3], strict=True)) and a[3:] == b[3:]
+
+
 def check_accumulation(accumulate, seed) -> None:
     """ValueError unless accumulate is an integer in [1, 1024] and seed an integer >= 0."""
     if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
@@ -198,6 +205,7 @@ class Renderer:
         self._contact_pass = None
         self._depth_prepass = None
         self._contact_drawn = False
+        self._maps_key: tuple | None = None
         self.material_sampler = dev.create_sampler(
             address_mode_u="repeat", address_mode_v="repeat", mag_filter="linear", min_filter="linear",
             mipmap_filter="linear", max_anisotropy=1,
@@ -552,7 +560,16 @@ class Renderer:
 
         # -- record
         encoder = self.device.create_command_encoder(label="frame")
+        redraw_maps = redraw
         if layer_draws and redraw:
+            # Shadow maps depend only on the scene, the config and the cascades' view-projections: when none of
+            # them changed since the maps were drawn (a still camera and sun, as in a viewer that is idling or
+            # being panned with a stable fit), the maps on the GPU are still right and are not drawn again.
+            key = (sg, self.shadow_pass.texture, config, scene.version, config._version,
+                   np.concatenate(layer_vps).tobytes())
+            redraw_maps = not _same_key(key, self._maps_key)
+            self._maps_key = key
+        if layer_draws and redraw_maps:
             clamp_exps = [
                 bias_clamp_exponent(float(tw), float(dr))
                 for li in casters

@@ -555,8 +555,9 @@ class Renderer:
         queue.write_buffer(self.frame_buffer, 0, self._frame)
         queue.write_buffer(self.shadow_buffer, 0, self._shadow)
         queue.write_buffer(self.light_buffer, 0, records)
-        if layer_vps:
-            self.shadow_pass.upload(np.concatenate(layer_vps))
+        all_vps = np.concatenate(layer_vps) if layer_vps else None
+        if all_vps is not None:
+            self.shadow_pass.upload(all_vps)
 
         # -- record
         encoder = self.device.create_command_encoder(label="frame")
@@ -565,8 +566,7 @@ class Renderer:
             # Shadow maps depend only on the scene, the config and the cascades' view-projections: when none of
             # them changed since the maps were drawn (a still camera and sun, as in a viewer that is idling or
             # being panned with a stable fit), the maps on the GPU are still right and are not drawn again.
-            key = (sg, self.shadow_pass.texture, config, scene.version, config._version,
-                   np.concatenate(layer_vps).tobytes())
+            key = (sg, self.shadow_pass.texture, config, scene.version, config._version, all_vps.tobytes())
             redraw_maps = not _same_key(key, self._maps_key)
             self._maps_key = key
         if layer_draws and redraw_maps:

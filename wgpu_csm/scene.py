@@ -153,7 +153,7 @@ class Material:
 
     ``base_color_texture`` is an (H, W, 4) uint8 sRGB image (alpha in channel 3) or None; the final base
     colour is texture x ``base_color`` (linear RGBA factor). ``alpha_mode`` is 'OPAQUE', 'MASK' (alpha test
-    at ``alpha_cutoff``) or 'BLEND' (drawn alpha-tested at 0.5 in this renderer; casts no shadow).
+    at ``alpha_cutoff``) or 'BLEND' (alpha-blended over opaque surfaces, drawn last; casts no shadow).
     """
 
     base_color: Sequence[float] = (0.8, 0.8, 0.8, 1.0)

@@ -160,7 +160,8 @@ class ShadowConfig:
         max_distance: shadow coverage in metres of view depth; ``None`` = 1.5 x the scene's diagonal
             (100 m for an empty scene), always capped by the camera's far plane.
         resolution: shadow map size per cascade layer, a power of two in [512, 4096].
-        pcf_radius: PCF kernel radius r: a (2r+1)^2 grid of hardware 2x2 comparison taps, 0-5.
+        pcf_radius: PCF kernel radius r: a (2r+1)^2 grid of bilinear 2x2 taps, each texel compared with the
+            receiver plane at that texel, 0-5.
         shadow_mode: 'hard', 'pcf' or 'pcss' (``ShadowMode``).
         slope_bias: slope-scaled depth bias of the caster pass, in the rasterizer's slope units, 0-10.
         normal_offset: receiver offset in cascade texels, 0-5 (default 0.5), applied as the light-depth part of

@@ -33,7 +33,6 @@ def fragment_entry(targets: tuple[str, ...]) -> str:
         f"    let s = shade(in);\n    var out: FsOut;\n{copies}\n    return out;\n}}\n"
     )
 CLEAR = {
-    "color": (0.0, 0.0, 0.0, 0.0),
     "normal_depth": (0.0, 0.0, 0.0, 0.0),
     "visibility": (1.0, 1.0, 1.0, 1.0),
     "cascade": (-1, 0, 0, 0),
@@ -113,7 +112,7 @@ class ForwardPass:
         for t in names:
             attachments.append({
                 "view": targets[t],
-                "clear_value": background if t == "color" else CLEAR[t],
+                "clear_value": background if t == "color" else CLEAR[t],  # colour clears to the background
                 "load_op": wgpu.LoadOp.clear,
                 "store_op": wgpu.StoreOp.store,
             })

@@ -273,6 +273,17 @@ class Renderer:
         return self._targets["color"][1]
 
     @property
+    def shadow_map_view(self):
+        """The shadow-map array view the last frame sampled (a 1x1 placeholder before any shadowed frame)."""
+        view = self.shadow_pass.array_view
+        return view if view is not None else self._dummy_shadow_view
+
+    @property
+    def shadow_layers(self) -> int:
+        """Layers in ``shadow_map_view`` (shadow-casting lights x cascades; 0 before any shadowed frame)."""
+        return self.shadow_pass.layers if self.shadow_pass.array_view is not None else 0
+
+    @property
     def adapter_summary(self) -> str:
         return self.context.summary()
 
@@ -566,7 +577,7 @@ class Renderer:
             # Shadow maps depend only on the scene, the config and the cascades' view-projections: when none of
             # them changed since the maps were drawn (a still camera and sun, as in a viewer that is idling or
             # being panned with a stable fit), the maps on the GPU are still right and are not drawn again.
-            key = (sg, self.shadow_pass.texture, config, scene.version, config._version, all_vps.tobytes())
+            key = (sg, self.shadow_pass.texture, config, scene.version, config.version, all_vps.tobytes())
             redraw_maps = not _same_key(key, self._maps_key)
             self._maps_key = key
         if layer_draws and redraw_maps:

@@ -220,6 +220,11 @@ class ShadowConfig:
         object.__setattr__(self, name, check(name, value))
         object.__setattr__(self, "_version", getattr(self, "_version", 0) + 1)
 
+    @property
+    def version(self) -> int:
+        """Counts assignments to fields, so caches keyed on a config see in-place edits."""
+        return self._version
+
     def replace(self, **changes) -> ShadowConfig:
         """A validated copy with some fields changed."""
         values = {f.name: getattr(self, f.name) for f in fields(self) if f.init}

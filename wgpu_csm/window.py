@@ -109,9 +109,9 @@ class WindowViewer:
         shadow_layer = DEBUG_VIEWS[self.debug_choice] == "shadow layer"
         debug = None if self.debug_choice in (0, 4) else DEBUG_VIEWS[self.debug_choice]
         r.render(v.scene, v.camera, v.lights, shadows=v.shadows, debug_view=debug, readback=False)
-        shadow_view = r.shadow_pass.array_view if r.shadow_pass.array_view is not None else r._dummy_shadow_view
-        layers = r.shadow_pass.layers if r.shadow_pass.array_view is not None else 1
-        mode = 1 if shadow_layer and r.shadow_pass.array_view is not None else 0
+        shadow_view = r.shadow_map_view
+        layers = max(1, r.shadow_layers)
+        mode = 1 if shadow_layer and r.shadow_layers else 0
         self.device.queue.write_buffer(self.params, 0, np.array(
             [mode, min(self.debug_layer, layers - 1), self.encode_srgb, 0], np.uint32))
         encoder = self.device.create_command_encoder(label="present")
@@ -140,7 +140,7 @@ class WindowViewer:
         if imgui.collapsing_header("Debug view", imgui.TreeNodeFlags_.default_open):
             _, self.debug_choice = imgui.combo("view", self.debug_choice, DEBUG_VIEWS)
             if DEBUG_VIEWS[self.debug_choice] == "shadow layer":
-                layers = max(1, v.renderer.shadow_pass.layers if v.renderer else 1)
+                layers = max(1, v.renderer.shadow_layers if v.renderer else 1)
                 _, self.debug_layer = imgui.slider_int("layer", self.debug_layer, 0, layers - 1)
         if imgui.collapsing_header("Cascade statistics", imgui.TreeNodeFlags_.default_open):
             for s in v.cascade_statistics():

@@ -12,18 +12,20 @@ from wgpu_csm import layouts
 from wgpu_csm.gpu.shaders import shader_dir
 
 SCALARS = {"f32": (4, 4), "u32": (4, 4), "i32": (4, 4)}
-VECS = {"vec2f": (8, 8, 2), "vec3f": (12, 16, 3), "vec4f": (16, 16, 4)}
+VECS = {"vec2f": (8, 8, 2), "vec2u": (8, 8, 2), "vec3f": (12, 16, 3), "vec4f": (16, 16, 4)}
 MATS = {"mat3x3f": (48, 16, 3, 3), "mat4x4f": (64, 16, 4, 4)}
 
 DTYPES = {
-    "Frame": layouts.FRAME_UNIFORMS,
+    "FrameUniforms": layouts.FRAME_UNIFORMS,
     "DirectionalLight": layouts.GPU_DIRECTIONAL_LIGHT,
     "ShadowData": layouts.SHADOW_UNIFORMS,
     "Instance": layouts.INSTANCE,
     "Material": layouts.MATERIAL,
-    "CascadeSlot": layouts.CASCADE_SLOT,
+    "CasterView": layouts.CASTER_VIEW,
+    "ContactParams": layouts.CONTACT_PARAMS,
+    "AccumParams": layouts.ACCUM_PARAMS,
 }
-UNIFORM = {"Frame", "ShadowData", "CascadeSlot"}
+UNIFORM = {"FrameUniforms", "ShadowData", "CasterView", "ContactParams", "AccumParams"}
 
 
 def parse_structs() -> dict[str, list[tuple[str, str]]]:
@@ -116,7 +118,7 @@ def _expected(record: np.ndarray, fields) -> np.ndarray:
     return np.concatenate(vals)
 
 
-@pytest.mark.parametrize("name", ["Frame", "ShadowData", "Instance", "Material", "DirectionalLight"])
+@pytest.mark.parametrize("name", sorted(DTYPES))
 def test_gpu_reads_every_field_where_numpy_wrote_it(name):
     import wgpu
 

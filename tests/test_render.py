@@ -228,8 +228,7 @@ def test_instanced_mesh_is_one_draw_and_all_instances_render(renderers):
         for j in range(10):
             s.add(cube, mat, translate(i - 4.5, 0, j - 4.5))
     f = r.render(s, top_down_camera(height=14.0, fov_deg=60), [wc.DirectionalLight()], outputs=("depth",))
-    sg = r._scene_gpu(s)
-    assert sg.groups.count == 1, "100 instances of one mesh and material form one instanced draw"
+    assert f.timings["camera_draws"] == 1, "100 instances of one mesh and material form one instanced draw"
     # every cube shows up: count connected blobs along the row through the first cube row
     hit = np.isfinite(f.depth)
     assert hit.mean() == pytest.approx(100 * 0.25 / (2 * 14 * math.tan(math.radians(30))) ** 2, rel=0.35)

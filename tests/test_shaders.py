@@ -10,7 +10,7 @@ from wgpu_csm.gpu.device import get_context
 
 def test_includes_are_pasted_once_and_lines_map_back():
     s = shaders.compose("forward.wgsl")
-    assert s.code.count("struct Frame {") == 1, "structs.wgsl is included by two files but pasted once"
+    assert s.code.count("struct FrameUniforms {") == 1, "structs.wgsl is included by several files but pasted once"
     assert "//!include" not in s.code
     line = next(i for i, t in enumerate(s.lines, 1) if t.startswith("fn blend_cascade_shadow"))
     file, number = s.locate(line)

@@ -221,17 +221,19 @@ def test_shadow_maps_are_reused_only_while_nothing_they_depend_on_changes(render
     cfg = wc.ShadowConfig(resolution=1024)
     sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
 
-    def both():
-        a = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",)).visibility
-        fresh._maps_key = None
-        b = fresh.render(s, cam, [sun], shadows=cfg, outputs=("visibility",)).visibility
-        np.testing.assert_array_equal(a, b)
-        return a
+    other_sun = wc.DirectionalLight(direction=(1.0, -0.2, 0.0))
+
+    def both(expect_redraw: bool = True):
+        f = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",))
+        assert (f.timings["shadow_maps_drawn"] > 0) == expect_redraw, "maps redrawn exactly when they must be"
+        fresh.render(s, cam, [other_sun], shadows=cfg, outputs=("visibility",))  # dirties fresh's maps
+        g = fresh.render(s, cam, [sun], shadows=cfg, outputs=("visibility",))
+        assert g.timings["shadow_maps_drawn"] == 4
+        np.testing.assert_array_equal(f.visibility, g.visibility)
+        return f.visibility
 
     first = both()
-    key = r._maps_key
-    np.testing.assert_array_equal(both(), first)  # same state: the kept maps give the same image
-    assert r._maps_key[-1] == key[-1]
+    np.testing.assert_array_equal(both(expect_redraw=False), first)  # same state: the kept maps are right
     sun.direction = (-0.4, -1, 0.1)  # each change below must redraw the maps
     moved_sun = both()
     s.set_transform(1, translate(1.0, 0.5, 0.0))  # move the box

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["DrawGroups", "Draw", "build_groups"]
+from .shadow import aabbs_outside_planes, frustum_planes
+
+__all__ = ["DrawGroups", "Draw", "ViewDraws", "build_groups", "cull_view"]
 
 
 @dataclass(frozen=True)
@@ -59,3 +61,34 @@ def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, material_sort_k
     group_of_sorted = np.cumsum(new_group) - 1
     starts = np.flatnonzero(new_group)
     return DrawGroups(order, group_of_sorted, sk[starts, 2], sk[starts, 1])
+
+
+@dataclass(frozen=True)
+class ViewDraws:
+    """The draws of one view: the camera's, then one list per shadow-map layer, all indexing ``ids``."""
+
+    camera: list[Draw]
+    layers: list[list[Draw]]
+    ids: np.ndarray  # uint32 instance ids; each Draw's instances are ids[first : first + count]
+
+
+EMPTY_DRAWS = ViewDraws([], [], np.zeros(0, np.uint32))
+
+
+def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: np.ndarray,
+              camera_view_proj: np.ndarray, layer_view_projs) -> ViewDraws:
+    """Frustum-cull instance boxes (``lo``, ``hi``: (K, 3) world) against the camera and each shadow layer.
+
+    Layers keep only shadow casters (``casts_shadow``: (K,) bool). An instance may appear in several lists;
+    ``ids`` holds them all, camera first.
+    """
+    if len(lo) == 0:
+        return ViewDraws([], [[] for _ in layer_view_projs], np.zeros(0, np.uint32))
+    masks = [~aabbs_outside_planes(frustum_planes(camera_view_proj), lo, hi)]
+    masks += [casts_shadow & ~aabbs_outside_planes(frustum_planes(vp), lo, hi) for vp in layer_view_projs]
+    ids = np.zeros(int(sum(int(m.sum()) for m in masks)), np.uint32)
+    lists, end = [], 0
+    for mask in masks:
+        draws, end = groups.select(mask, ids, end)
+        lists.append(draws)
+    return ViewDraws(lists[0], lists[1:], ids)

@@ -1,4 +1,5 @@
-"""numpy dtypes whose bytes are the WGSL structs in ``wgsl/bindings.wgsl`` (no wgpu here).
+"""numpy dtypes whose bytes are the WGSL structs in ``wgsl/structs.wgsl``, and the pure functions that fill
+them (no wgpu here).
 
 Matrices are stored column-major, as WGSL reads them: pack a numpy (row-major, column-vector) matrix ``M`` as
 ``M.T``. ``tests/test_layouts.py`` checks every size and offset against the WGSL source and naga's own layout.
@@ -11,8 +12,9 @@ import numpy as np
 from .light import GPU_DIRECTIONAL_LIGHT
 from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS
 
-__all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASCADE_SLOT", "GPU_DIRECTIONAL_LIGHT",
-           "CASCADE_SLOT_STRIDE", "MAX_LAYERS", "column_major"]
+__all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASTER_VIEW", "CONTACT_PARAMS",
+           "ACCUM_PARAMS", "GPU_DIRECTIONAL_LIGHT", "CASTER_VIEW_STRIDE", "CAMERA_VIEW", "MAX_LAYERS",
+           "column_major", "translation", "pack_frame_uniforms", "pack_shadow_data"]
 
 MAX_LAYERS = MAX_CASCADES * MAX_SHADOW_LIGHTS
 
@@ -26,7 +28,7 @@ def _struct(fields: list[tuple[str, object, int]], itemsize: int) -> np.dtype:
 
 F4, U4, MAT4 = "<f4", "<u4", ("<f4", (4, 4))
 
-# struct Frame (uniform)
+# struct FrameUniforms (uniform)
 FRAME_UNIFORMS = _struct(
     [
         ("view", MAT4, 0),
@@ -43,37 +45,35 @@ FRAME_UNIFORMS = _struct(
         ("shadow_light_count", U4, 332),
         ("near", F4, 336),
         ("far", F4, 340),
-        ("debug_layer", U4, 344),
-        ("flags", U4, 348),
+        ("flags", U4, 344),
     ],
     352,
 )
 
-# struct ShadowData (uniform). Per-slot arrays hold one vec4 per shadow-casting light, lanes = cascades.
+# struct ShadowData (uniform). view_proj is indexed by shadow-map layer (slot * cascade_count + cascade); the
+# per-slot arrays hold one vec4 per shadow-casting light whose lanes are its cascades.
 SHADOW_UNIFORMS = _struct(
     [
         ("view_proj", (F4, (MAX_LAYERS, 4, 4)), 0),
         ("texel_world_size", (F4, (MAX_SHADOW_LIGHTS, 4)), 1024),
-        ("light_size_uv", (F4, (MAX_SHADOW_LIGHTS, 4)), 1088),
-        ("pcss_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1152),
-        ("uv_scale_y", (F4, (MAX_SHADOW_LIGHTS, 4)), 1216),
-        ("slope_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1280),
-        ("light_dir", (F4, (MAX_SHADOW_LIGHTS, 4)), 1344),
-        ("splits", (F4, 4), 1408),
-        ("cascade_count", U4, 1424),
-        ("mode", U4, 1428),
-        ("pcf_radius", U4, 1432),
-        ("resolution", U4, 1436),
-        ("texel_size", F4, 1440),
-        ("normal_offset", F4, 1444),
-        ("blend_width", F4, 1448),
-        ("fade_width", F4, 1452),
-        ("max_distance", F4, 1456),
-        ("blocker_samples", U4, 1460),
-        ("pcf_samples", U4, 1464),
-        ("flags", U4, 1468),
+        ("pcss_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1088),
+        ("uv_scale_y", (F4, (MAX_SHADOW_LIGHTS, 4)), 1152),
+        ("slope_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1216),
+        ("light_dir", (F4, (MAX_SHADOW_LIGHTS, 4)), 1280),
+        ("splits", (F4, 4), 1344),
+        ("cascade_count", U4, 1360),
+        ("pcf_radius", U4, 1364),
+        ("resolution", U4, 1368),
+        ("texel_size", F4, 1372),
+        ("normal_offset", F4, 1376),
+        ("blend_width", F4, 1380),
+        ("fade_width", F4, 1384),
+        ("max_distance", F4, 1388),
+        ("blocker_samples", U4, 1392),
+        ("pcf_samples", U4, 1396),
+        ("flags", U4, 1400),
     ],
-    1472,
+    1408,
 )
 
 # struct Instance (storage): model, normal matrix (mat3x3f = 3 padded columns), material index.
@@ -100,15 +100,103 @@ MATERIAL = _struct(
     48,
 )
 
-# struct CascadeSlot (uniform, one per shadow layer at a 256-byte dynamic offset)
-CASCADE_SLOT = _struct([("view_proj", MAT4, 0)], 64)
-CASCADE_SLOT_STRIDE = 256
+# struct CasterView (uniform, one per caster view at a 256-byte dynamic offset): which matrix the caster
+# vertex shader projects with, a shadow-map layer of ShadowData.view_proj or CAMERA_VIEW (FrameUniforms.view_proj).
+CASTER_VIEW = _struct([("layer", U4, 0)], 16)
+CASTER_VIEW_STRIDE = 256
+CAMERA_VIEW = 0xFFFFFFFF
+
+# struct ContactParams (uniform), contact_shadows.wgsl
+CONTACT_PARAMS = _struct(
+    [("light_dir", (F4, 4), 0), ("steps", U4, 16), ("max_distance", F4, 20), ("thickness", F4, 24),
+     ("frame_index", U4, 28)],
+    32,
+)
+
+# struct AccumParams (uniform), accumulate.wgsl
+ACCUM_PARAMS = _struct(
+    [("size", (U4, 2), 0), ("weight", F4, 8), ("first", U4, 12), ("background", (F4, 4), 16),
+     ("exposure", F4, 32), ("_pad0", F4, 36), ("_pad1", F4, 40), ("_pad2", F4, 44)],
+    48,
+)
 
 ALPHA_MODE_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
-SHADOW_MODE_CODES = {"hard": 0, "pcf": 1, "pcss": 2}
-DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 3, "normals": 4}
+# ShadowConfig.shadow_mode -> the value of the forward pass's WGSL override SHADOW_FILTER (SHADOW_MODE_* there).
+SHADOW_FILTER = {"hard": 0, "pcf": 1, "pcss": 2}
+# Renderer.render(debug_view=...) -> FrameUniforms.debug_mode (DEBUG_* in forward.wgsl).
+DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 2, "normals": 3}
+FRAME_FLAG_CONTACT = 1
+SHADOW_FLAG_BLOCKER_EARLY_OUT = 1
+SHADOW_FLAG_RECEIVER_PLANE_OFF = 2
 
 
 def column_major(m: np.ndarray) -> np.ndarray:
     """A (..., 4, 4) row-major matrix as WGSL's column-major storage."""
     return np.swapaxes(np.asarray(m, dtype=np.float32), -1, -2)
+
+
+def translation(offset) -> np.ndarray:
+    """4x4 float64 matrix translating by ``offset``."""
+    t = np.eye(4)
+    t[:3, 3] = offset
+    return t
+
+
+def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure: float, ambient_sky,
+                        ambient_ground, size: tuple[int, int], light_count: int, shadow_light_count: int,
+                        debug_view: str | None, frame_index: int, contact: bool) -> None:
+    """Fill one FRAME_UNIFORMS record. Matrices map positions relative to ``origin`` (the render origin the
+    instance transforms were shifted by), computed in float64 before the cast to float32."""
+    fr = out[0]
+    to_world = translation(origin)
+    view = camera.view @ to_world
+    view_proj = camera.projection @ view
+    fr["view"] = column_major(view)
+    fr["proj"] = column_major(camera.projection)
+    fr["view_proj"] = column_major(view_proj)
+    fr["inv_view_proj"] = column_major(translation(-np.asarray(origin)) @ camera.inv_view_projection)
+    fr["camera_pos_exposure"][:3] = camera.position - origin
+    fr["camera_pos_exposure"][3] = exposure
+    fr["ambient_sky"][:3] = ambient_sky
+    fr["ambient_ground"][:3] = ambient_ground
+    w, h = size
+    fr["screen"] = (w, h, 1.0 / w, 1.0 / h)
+    fr["light_count"] = light_count
+    fr["frame_index"] = frame_index & 0xFFFFFFFF
+    fr["debug_mode"] = DEBUG_MODE_CODES[debug_view]
+    fr["shadow_light_count"] = shadow_light_count
+    fr["near"], fr["far"] = camera.near, camera.far
+    fr["flags"] = FRAME_FLAG_CONTACT if contact else 0
+
+
+def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
+    """Fill one SHADOW_UNIFORMS record from a ``ShadowFrame`` (or None: no shadows). Layer matrices map
+    positions relative to ``origin``, like the frame's."""
+    sd = out[0]
+    if shadow is None:
+        sd["cascade_count"] = 1
+        sd["max_distance"] = 0.0
+        return
+    config = shadow.config
+    n = config.cascade_count
+    sd["view_proj"][: shadow.layers] = column_major(shadow.layer_view_proj @ translation(origin))
+    for slot, (sc, direction) in enumerate(zip(shadow.cascades, shadow.directions, strict=True)):
+        sd["texel_world_size"][slot, :n] = sc.texel_world_size
+        sd["pcss_scale"][slot, :n] = sc.pcss_scale
+        sd["uv_scale_y"][slot, :n] = sc.uv_scale_y
+        sd["slope_scale"][slot, :n] = sc.width_x / sc.depth_range
+        sd["light_dir"][slot, :3] = direction
+    first = shadow.cascades[0]
+    sd["splits"][:] = 0
+    sd["splits"][:n] = first.splits
+    sd["cascade_count"] = n
+    sd["pcf_radius"] = config.pcf_radius
+    sd["resolution"] = config.resolution
+    sd["texel_size"] = 1.0 / config.resolution
+    sd["normal_offset"] = config.normal_offset
+    sd["blend_width"] = config.blend_width
+    sd["fade_width"] = config.distance_fade_width
+    sd["max_distance"] = first.max_distance
+    sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
+    sd["flags"] = (SHADOW_FLAG_BLOCKER_EARLY_OUT if config.pcss_blocker_early_out else 0) | (
+        0 if config.receiver_plane_bias else SHADOW_FLAG_RECEIVER_PLANE_OFF)

@@ -33,6 +33,10 @@ __all__ = [
     "distance_fade",
     "frustum_planes",
     "aabbs_outside_planes",
+    "ShadowFrame",
+    "plan_shadows",
+    "shadow_slots",
+    "bias_clamp_exponent",
     "MAX_CASCADES",
     "MAX_SHADOW_LIGHTS",
 ]
@@ -446,3 +450,76 @@ def aabbs_outside_planes(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> 
     p = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])  # (K, P, 3)
     dist = np.einsum("kpi,pi->kp", p, n) + planes[None, :, 3]
     return np.any(dist < 0, axis=1)
+
+
+# ---- the shadow frame: everything the passes need about shadows for one view ------------------------------
+
+# The caster slope-scaled depth bias is capped per cascade at this many texels' world size of depth. The
+# reference caps it at 0.005 in NDC depth, which is 0.5 m for a 100 m deep cascade: enough peter-panning to lose
+# the contact shadows of small features. Receivers at grazing angles get their margin from the receiver offset
+# instead (an offset of d along the normal is d / (N.L) of light depth), so a small cap costs no acne.
+SLOPE_BIAS_CLAMP_TEXELS = 2.0
+
+
+def bias_clamp_exponent(texel_world_size: float, depth_range: float) -> int:
+    """log2 of a cascade's depth-bias clamp (in NDC depth), rounded down to a power of two so that pipelines
+    (which hold the clamp as fixed state) come from a small cache instead of being rebuilt as cascades move."""
+    clamp = SLOPE_BIAS_CLAMP_TEXELS * texel_world_size / max(depth_range, 1e-9)
+    return int(np.clip(np.floor(np.log2(max(clamp, 2.0**-40))), -40, -1))
+
+
+@dataclass(frozen=True)
+class ShadowFrame:
+    """The shadows of one view: which lights get a shadow slot, their cascades, and the shadow-map layers.
+
+    Layer ``slot * cascade_count + c`` of the shadow map holds cascade ``c`` of slot ``slot``; that one index
+    addresses ``layer_view_proj``, the texture layers and the caster pass's views alike.
+    """
+
+    config: ShadowConfig
+    slots: tuple[int, ...]  # light index of each shadow slot, at most MAX_SHADOW_LIGHTS
+    cascades: tuple[ShadowCascades, ...]  # per slot
+    directions: np.ndarray  # (slots, 3) each slot's light direction (toward the scene)
+    layer_view_proj: np.ndarray  # (layers, 4, 4) world -> shadow NDC
+    bias_clamp_exponents: tuple[int, ...]  # per layer, see bias_clamp_exponent
+
+    @property
+    def cascade_count(self) -> int:
+        return self.config.cascade_count
+
+    @property
+    def layers(self) -> int:
+        return len(self.slots) * self.config.cascade_count
+
+    @property
+    def shadow_mode(self) -> str:
+        """The filter: 'hard', 'pcf' or 'pcss' (the forward pass's WGSL override SHADOW_FILTER)."""
+        return self.config.shadow_mode.value
+
+
+def shadow_slots(lights) -> tuple[int, ...]:
+    """Indices of the lights that get a shadow slot: the first MAX_SHADOW_LIGHTS with cast_shadows."""
+    return tuple(i for i, light in enumerate(lights) if light.cast_shadows)[:MAX_SHADOW_LIGHTS]
+
+
+def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None) -> ShadowFrame | None:
+    """The shadow frame for a view, or None when nothing casts a shadow (no config, no shadow-casting light,
+    or an empty scene)."""
+    if config is None or scene_aabb is None or scene_aabb.is_empty:
+        return None
+    slots = shadow_slots(lights)
+    if not slots:
+        return None
+    cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb) for i in slots)
+    exponents = tuple(
+        bias_clamp_exponent(float(tw), float(dr))
+        for sc in cascades for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
+    )
+    return ShadowFrame(
+        config=config,
+        slots=slots,
+        cascades=cascades,
+        directions=np.array([lights[i].direction for i in slots], dtype=np.float64),
+        layer_view_proj=np.concatenate([sc.view_proj for sc in cascades]),
+        bias_clamp_exponents=exponents,
+    )

@@ -1,18 +1,8 @@
 // Accumulation of sub-frames in linear space (render(..., accumulate=N)): `accumulate` adds one sub-frame's
 // HDR radiance and shadow visibility, weighted 1/N, into per-pixel sums; `resolve` tone-maps the mean
 // radiance into sRGB 8-bit colour. Fixed order of additions per pixel, so a fixed seed is bit-reproducible.
+//!include structs.wgsl
 //!include brdf.wgsl
-
-struct AccumParams {
-    size: vec2u,          // image width, height
-    weight: f32,          // 1 / N
-    first: u32,           // 1: overwrite the sums instead of adding
-    background: vec4f,    // linear RGBA where nothing was drawn
-    exposure: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
 
 @group(0) @binding(0) var<uniform> params: AccumParams;
 @group(0) @binding(1) var hdr_frame: texture_2d<f32>;

@@ -1,5 +1,5 @@
 // Screen-space contact shadows for the primary shadow-casting light (spec "Integration with Forward
-// Rendering", digest 7): from each pixel of the depth prepass, march toward the light over a short world
+// Rendering"): from each pixel of the depth prepass, march toward the light over a short world
 // distance in clip space; a sample that lands just behind the depth buffer (within the thickness tolerance)
 // is an occluder. Writes a mask, 1 = lit, that the forward pass multiplies into light 0's radiance.
 //!include structs.wgsl
@@ -8,15 +8,7 @@
 // receiver's own depth, and must be gone before the ray reaches a nearby occluder.
 const BIAS_FADE: f32 = 0.1;
 
-struct ContactParams {
-    light_dir: vec4f,     // xyz: direction of travel of the primary shadow-casting light
-    steps: u32,
-    max_distance: f32,    // metres
-    thickness: f32,       // metres of linear depth
-    frame_index: u32,
-}
-
-@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(0) var<uniform> frame: FrameUniforms;
 @group(0) @binding(1) var<uniform> params: ContactParams;
 @group(0) @binding(2) var depth_tex: texture_depth_2d;
 @group(0) @binding(3) var mask: texture_storage_2d<r32float, write>;

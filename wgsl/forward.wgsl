@@ -1,6 +1,6 @@
 // Forward pass: Cook-Torrance direct light from every light in the storage buffer, cascaded shadows per
 // shadow-casting light (blend_cascade_shadow), hemisphere ambient, exposure + ACES into an sRGB target.
-//!include bindings.wgsl
+//!include forward_bindings.wgsl
 //!include brdf.wgsl
 //!include shadow.wgsl
 
@@ -42,6 +42,11 @@ struct Shaded {
     cascade: i32,          // cascade of shadow slot 0, -1 beyond max_distance
     hdr: vec4f,            // linear radiance before exposure and tone map
 }
+
+// FrameUniforms.debug_mode (layouts.DEBUG_MODE_CODES).
+const DEBUG_CASCADES: u32 = 1u;
+const DEBUG_VISIBILITY: u32 = 2u;
+const DEBUG_NORMALS: u32 = 3u;
 
 fn cascade_debug_color(c: i32) -> vec3f {
     switch c {
@@ -117,11 +122,11 @@ fn shade(in: VsOut) -> Shaded {
     }
 
     var mapped = aces(hdr * frame.camera_pos_exposure.w);
-    if (frame.debug_mode == 1u) {
+    if (frame.debug_mode == DEBUG_CASCADES) {
         mapped = mix(mapped, cascade_debug_color(cascade), 0.5);
-    } else if (frame.debug_mode == 3u) {
+    } else if (frame.debug_mode == DEBUG_VISIBILITY) {
         mapped = vec3f(vis_out.x);
-    } else if (frame.debug_mode == 4u) {
+    } else if (frame.debug_mode == DEBUG_NORMALS) {
         mapped = n * 0.5 + 0.5;
     }
     let alpha = select(1.0, base.a, mat.alpha_mode == ALPHA_BLEND);

@@ -1,5 +1,7 @@
-// Cascaded shadow sampling library (spec "Shadow Sampling and Filtering", digest 6).
-// Expects bindings.wgsl: `shadow` (ShadowData), `shadow_map`, `shadow_gather` (a nearest sampler), `poisson`.
+// Cascaded shadow sampling library (spec "Shadow Sampling and Filtering").
+// Reads `shadow` (ShadowData), `shadow_map`, `shadow_gather` (a nearest sampler) and `poisson` from the
+// forward pass's bindings.
+//!include forward_bindings.wgsl
 //
 // Receiver-plane depth bias: the reference solves screen-space derivatives of the shadow UV and depth. Because
 // every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the
@@ -20,8 +22,9 @@ const MAX_RECEIVER_SLOPE: f32 = 100.0;
 const MIN_OFFSET_N_DOT_L: f32 = 0.2;
 // PCSS: the largest penumbra radius and blocker-search radius, in texels (digest 6: kMaxPenumbraTexels).
 const MAX_PENUMBRA_TEXELS: f32 = 64.0;
-const PCSS_FLAG_BLOCKER_EARLY_OUT: u32 = 1u;
-const RECEIVER_PLANE_OFF: u32 = 2u;
+// ShadowData.flags (layouts.SHADOW_FLAG_*).
+const SHADOW_FLAG_BLOCKER_EARLY_OUT: u32 = 1u;
+const SHADOW_FLAG_RECEIVER_PLANE_OFF: u32 = 2u;
 
 // Poisson disks (wgpu_csm/poisson.py, seeds 42 and 43 as the reference's script) live in the `poisson`
 // storage buffer: the 32 blocker-search points, then the 49 filter points. (A WGSL const array indexed at
@@ -52,7 +55,7 @@ fn cascade_lane(v: vec4f, c: u32) -> f32 {
 }
 
 fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
-    let m = shadow.view_proj[slot * 4u + c];
+    let m = shadow.view_proj[cascade_layer(slot, c)];
     let texel_world = cascade_lane(shadow.texel_world_size[slot], c);
     // Receiver offset (digest 6.3's normal offset, in cascade texels), applied along the light direction:
     // lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing
@@ -77,7 +80,7 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowPr
     let limit_u = MAX_RECEIVER_SLOPE * cascade_lane(shadow.slope_scale[slot], c);
     let limit_v = limit_u / cascade_lane(shadow.uv_scale_y[slot], c);
     out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
-    if ((shadow.flags & RECEIVER_PLANE_OFF) != 0u) {
+    if ((shadow.flags & SHADOW_FLAG_RECEIVER_PLANE_OFF) != 0u) {
         out.dz_duv = vec2f(0.0);
     }
     return out;
@@ -187,7 +190,7 @@ fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     if (blockers.count < 0.5) {
         return 1.0;
     }
-    if ((shadow.flags & PCSS_FLAG_BLOCKER_EARLY_OUT) != 0u && blockers.count >= blockers.total) {
+    if ((shadow.flags & SHADOW_FLAG_BLOCKER_EARLY_OUT) != 0u && blockers.count >= blockers.total) {
         return 0.0;
     }
     // Step 2: a directional light's penumbra is d * 2 tan(theta / 2) wide for a blocker d metres above the

@@ -1,7 +1,10 @@
 // GPU structs shared by every pass. Their byte layouts are mirrored by numpy dtypes in
 // wgpu_csm/layouts.py (checked by tests/test_layouts.py). Matrices are column-major.
+//
+// Positions on the GPU are relative to the render origin (a point near the camera, see docs/design.md): every
+// matrix here maps origin-relative positions, so large world coordinates keep float32 precision near the camera.
 
-struct Frame {
+struct FrameUniforms {
     view: mat4x4f,                 //   0
     proj: mat4x4f,                 //  64  reverse-Z, finite far
     view_proj: mat4x4f,            // 128
@@ -12,12 +15,11 @@ struct Frame {
     screen: vec4f,                 // 304  width, height, 1/width, 1/height
     light_count: u32,              // 320
     frame_index: u32,              // 324
-    debug_mode: u32,               // 328  0 none, 1 cascades, 3 visibility, 4 normals
+    debug_mode: u32,               // 328  DEBUG_* in forward.wgsl
     shadow_light_count: u32,       // 332  shadow-casting lights with a shadow slot (<= 4)
     near: f32,                     // 336
     far: f32,                      // 340
-    debug_layer: u32,              // 344  (reserved)
-    flags: u32,                    // 348  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
+    flags: u32,                    // 344  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
 }
 
 const FRAME_FLAG_CONTACT: u32 = 1u;
@@ -28,28 +30,27 @@ struct DirectionalLight {
     color_and_shadow: vec4f,         // 16  xyz linear colour, w 1.0 = casts shadows
 }
 
-// Cascade data for up to 4 shadow-casting lights ("slots") x 4 cascades. Per-slot vec4 lanes = cascades.
+// Cascade data for up to 4 shadow-casting lights ("slots") x 4 cascades. view_proj is indexed by shadow-map
+// layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl); per-slot vec4 lanes = cascades.
 struct ShadowData {
-    view_proj: array<mat4x4f, 16>,          //    0  [slot * 4 + cascade], texel-snapped, reverse-Z
+    view_proj: array<mat4x4f, 16>,          //    0  [layer], texel-snapped, reverse-Z
     texel_world_size: array<vec4f, 4>,      // 1024  metres per shadow texel
-    light_size_uv: array<vec4f, 4>,         // 1088  PCSS: 2 tan(theta/2) / width_x
-    pcss_scale: array<vec4f, 4>,            // 1152  PCSS: depth_range * 2 tan(theta/2) / width_x
-    uv_scale_y: array<vec4f, 4>,            // 1216  width_x / width_y
-    slope_scale: array<vec4f, 4>,           // 1280  width_x / depth_range (metres of u per metre of depth)
-    light_dir: array<vec4f, 4>,             // 1344  xyz = direction of travel of the slot's light
-    splits: vec4f,                          // 1408  far boundary of each cascade (planar view depth)
-    cascade_count: u32,                     // 1424
-    mode: u32,                              // 1428  0 hard, 1 pcf, 2 pcss
-    pcf_radius: u32,                        // 1432
-    resolution: u32,                        // 1436
-    texel_size: f32,                        // 1440  1 / resolution
-    normal_offset: f32,                     // 1444  in texels
-    blend_width: f32,                       // 1448
-    fade_width: f32,                        // 1452
-    max_distance: f32,                      // 1456
-    blocker_samples: u32,                   // 1460
-    pcf_samples: u32,                       // 1464
-    flags: u32,                             // 1468
+    pcss_scale: array<vec4f, 4>,            // 1088  PCSS: depth_range * 2 tan(theta/2) / width_x
+    uv_scale_y: array<vec4f, 4>,            // 1152  width_x / width_y
+    slope_scale: array<vec4f, 4>,           // 1216  width_x / depth_range (metres of u per metre of depth)
+    light_dir: array<vec4f, 4>,             // 1280  xyz = direction of travel of the slot's light
+    splits: vec4f,                          // 1344  far boundary of each cascade (planar view depth)
+    cascade_count: u32,                     // 1360
+    pcf_radius: u32,                        // 1364
+    resolution: u32,                        // 1368
+    texel_size: f32,                        // 1372  1 / resolution
+    normal_offset: f32,                     // 1376  in texels
+    blend_width: f32,                       // 1380
+    fade_width: f32,                        // 1384
+    max_distance: f32,                      // 1388
+    blocker_samples: u32,                   // 1392
+    pcf_samples: u32,                       // 1396
+    flags: u32,                             // 1400  SHADOW_FLAG_* in shadow.wgsl
 }
 
 struct Instance {
@@ -68,8 +69,32 @@ struct Material {
     double_sided: u32,         // 44
 }
 
-struct CascadeSlot {
-    view_proj: mat4x4f,
+// Which matrix a caster draw projects with (shadow_depth.wgsl): a shadow-map layer or the camera.
+struct CasterView {
+    layer: u32,                // 0  layer of ShadowData.view_proj, or CAMERA_VIEW
+}
+
+const CAMERA_VIEW: u32 = 0xFFFFFFFFu;
+
+// Screen-space contact shadows (contact_shadows.wgsl).
+struct ContactParams {
+    light_dir: vec4f,          //  0  xyz: direction of travel of the primary shadow-casting light
+    steps: u32,                // 16
+    max_distance: f32,         // 20  metres
+    thickness: f32,            // 24  metres of linear depth
+    frame_index: u32,          // 28
+}
+
+// Accumulation of sub-frames (accumulate.wgsl).
+struct AccumParams {
+    size: vec2u,               //  0  image width, height
+    weight: f32,               //  8  1 / N
+    first: u32,                // 12  1: overwrite the sums instead of adding
+    background: vec4f,         // 16  linear RGBA where nothing was drawn
+    exposure: f32,             // 32
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
 }
 
 const ALPHA_MASK: u32 = 1u;

@@ -1,6 +1,8 @@
 """GPU copies of a Scene: vertex/index buffers per mesh, material textures and records, instance records.
 
-Built once per scene; instance and material records are re-uploaded only when ``Scene.version`` changes.
+Built once per scene; instance and material records are re-uploaded only when ``Scene.version`` or the render
+origin changes. Instance transforms stay float64 on the CPU; the GPU gets them relative to the render origin
+(a point near the camera), so a scene placed at 1e7 m keeps float32 precision where it is seen.
 """
 
 from __future__ import annotations
@@ -67,10 +69,15 @@ class SceneGpu:
         self.draw_ids = np.zeros(self.draw_capacity, np.uint32)
         self._instances = np.zeros(k, INSTANCE)
         self.version = -1
+        self.origin = np.zeros(3)
         self.groups: DrawGroups | None = None
         self.material_alpha = np.zeros(0, np.int64)
         self.material_double_sided = np.zeros(0, bool)
         self.casts_shadow = np.zeros(0, bool)
+        # Per draw group, computed once per scene version: alpha mode, double-sidedness, closed mesh.
+        self.group_alpha = np.zeros(0, np.int64)
+        self.group_double_sided = np.zeros(0, bool)
+        self.group_closed = np.zeros(0, bool)
         self.update(scene)
 
     def _texture(self, image: np.ndarray, label: str):
@@ -93,10 +100,21 @@ class SceneGpu:
             )
         return tex.create_view()
 
-    def update(self, scene: Scene) -> None:
-        """Re-upload instance and material records if the scene changed since the last upload."""
+    def fits(self, scene: Scene) -> bool:
+        """Whether this upload can follow ``scene`` by ``update`` (no meshes, materials or instances added)."""
+        return (len(scene.meshes) == len(self.meshes) and len(scene.materials) == len(self.material_bind_groups)
+                and scene.instance_count <= len(self._instances))
+
+    def update(self, scene: Scene, origin=None) -> None:
+        """Re-upload instance and material records if the scene or the render origin changed since the last
+        upload."""
+        origin = self.origin if origin is None else np.asarray(origin, np.float64)
         if scene.version == self.version:
+            if not np.array_equal(origin, self.origin):
+                self.origin = origin.copy()
+                self._upload_instances(scene)
             return
+        self.origin = origin.copy()
         if len(scene.meshes) != len(self.meshes) or len(scene.materials) != len(self.material_bind_groups):
             raise RuntimeError("scene gained meshes or materials after upload; the renderer re-uploads it")
         k = scene.instance_count
@@ -117,17 +135,32 @@ class SceneGpu:
         if k:
             t = scene.transforms
             inst = self._instances[:k]
-            inst["model"] = column_major(t)
             normal = np.linalg.inv(t[:, :3, :3]).transpose(0, 2, 1)  # inverse-transpose, row-major
             cols = np.zeros((k, 3, 4), np.float32)
             cols[:, :, :3] = np.swapaxes(normal, 1, 2)  # column j of the matrix in cols[:, j]
             inst["normal_matrix"] = cols
             inst["material"] = scene.material_ids
-            self.device.queue.write_buffer(self.instance_buffer, 0, inst)
+            self._upload_instances(scene)
             sort_key = self.material_alpha * 2 + self.material_double_sided
             self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key)
             self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
         else:
             self.groups = build_groups(np.zeros(0), np.zeros(0), np.zeros(0))
             self.casts_shadow = np.zeros(0, bool)
+        self.group_alpha = self.material_alpha[self.groups.material]
+        self.group_double_sided = self.material_double_sided[self.groups.material]
+        self.group_closed = self.mesh_closed[self.groups.mesh] if len(self.mesh_closed) else np.zeros(0, bool)
         self.version = scene.version
+
+    def _upload_instances(self, scene: Scene) -> None:
+        """Model matrices relative to the render origin (float64 subtraction, then float32)."""
+        k = scene.instance_count
+        if not k:
+            return
+        t = scene.transforms
+        if self.origin.any():
+            t = t.copy()
+            t[:, :3, 3] -= self.origin
+        inst = self._instances[:k]
+        inst["model"] = column_major(t)
+        self.device.queue.write_buffer(self.instance_buffer, 0, inst)

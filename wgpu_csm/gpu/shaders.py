@@ -25,7 +25,7 @@ def shader_dir() -> Path:
     """The WGSL sources: inside the installed package (wheel), else the repository's top-level wgsl/."""
     here = Path(__file__).resolve().parent.parent
     for candidate in (here / "wgsl", here.parent / "wgsl"):
-        if (candidate / "bindings.wgsl").is_file():
+        if (candidate / "structs.wgsl").is_file():
             return candidate
     raise FileNotFoundError(f"WGSL sources not found next to {here} (looked in wgsl/ and ../wgsl/)")
 

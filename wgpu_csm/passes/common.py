@@ -47,14 +47,10 @@ def draw_instanced(rp, scene_gpu, draw) -> None:
     rp.draw_indexed(count, draw.count, 0, 0, draw.first)
 
 
-def caster_bind_group(device, layout, view_proj_buffer, scene_gpu):
-    """Group 0 of shadow_depth.wgsl: a view-projection slot (dynamic offset) and the scene's instance data."""
-    return device.create_bind_group(
-        layout=layout,
-        entries=[
-            {"binding": 0, "resource": {"buffer": view_proj_buffer, "offset": 0, "size": 64}},
-            {"binding": 1, "resource": {"buffer": scene_gpu.instance_buffer}},
-            {"binding": 2, "resource": {"buffer": scene_gpu.draw_ids_buffer}},
-            {"binding": 3, "resource": {"buffer": scene_gpu.material_buffer}},
-        ],
-    )
+def same_key(a: tuple, b: tuple | None, by_identity: int = 2) -> bool:
+    """A pass's "already drawn for this key" test: the first items (GPU objects) compared by identity, the rest
+    by value."""
+    if b is None:
+        return False
+    n = by_identity
+    return all(x is y for x, y in zip(a[:n], b[:n], strict=True)) and a[n:] == b[n:]

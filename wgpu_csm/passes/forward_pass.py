@@ -1,53 +1,47 @@
 """ForwardPass: reverse-Z depth (clear 0, compare greater), Cook-Torrance lighting with cascaded shadows,
-tone-mapped sRGB colour plus optional extra targets (normal + view depth, shadow visibility, cascade index,
-linear HDR). One pipeline per (target set, alpha mode class, cull mode), built on first use and cached."""
+tone-mapped sRGB colour plus the data targets the frame reads back (``outputs.TARGETS`` written by "forward").
+
+One pipeline per (target set, alpha class, cull mode, shadow filter), built on first use and cached; the
+fragment entry point is generated per target set. The pass builds its own group 0 from the frame data, the
+scene's buffers, the shadow map and the contact mask.
+"""
 
 from __future__ import annotations
 
 import wgpu
 
-from ..drawlist import Draw
-from ..gpu.resources import SceneGpu
+from ..gpu.bind_groups import BindGroupCache
 from ..gpu.shaders import create_shader_module
-from ..layouts import ALPHA_MODE_CODES
+from ..gpu.targets import DEPTH_FORMAT
+from ..layouts import ALPHA_MODE_CODES, SHADOW_FILTER
+from ..outputs import FORWARD_TARGETS, TARGETS
 from .common import SS, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
-DEPTH_FORMAT = wgpu.TextureFormat.depth32float
+__all__ = ["ForwardPass", "fragment_entry"]
 
-# Render targets by output name, in attachment order: (WGSL type, texture format, bytes per pixel).
-TARGETS = {
-    "color": ("vec4f", wgpu.TextureFormat.rgba8unorm_srgb, 4),
-    "normal_depth": ("vec4f", wgpu.TextureFormat.rgba32float, 16),
-    "visibility": ("vec4f", wgpu.TextureFormat.rgba16float, 8),
-    "cascade": ("i32", wgpu.TextureFormat.r8sint, 1),
-    "hdr": ("vec4f", wgpu.TextureFormat.rgba16float, 8),
-}
-
-
-def fragment_entry(targets: tuple[str, ...]) -> str:
-    """WGSL for ``fs_main`` writing the fields of ``Shaded`` that ``targets`` name, at locations 0..n-1."""
-    fields = "\n".join(f"    @location({i}) {t}: {TARGETS[t][0]}," for i, t in enumerate(targets))
-    copies = "\n".join(f"    out.{t} = s.{t};" for t in targets)
-    return (
-        f"struct FsOut {{\n{fields}\n}}\n\n@fragment\nfn fs_main(in: VsOut) -> FsOut {{\n"
-        f"    let s = shade(in);\n    var out: FsOut;\n{copies}\n    return out;\n}}\n"
-    )
-CLEAR = {
-    "normal_depth": (0.0, 0.0, 0.0, 0.0),
-    "visibility": (1.0, 1.0, 1.0, 1.0),
-    "cascade": (-1, 0, 0, 0),
-    "hdr": (0.0, 0.0, 0.0, 0.0),
-}
-
+BLEND = ALPHA_MODE_CODES["BLEND"]
 _BLEND_OVER = {
     "color": {"src_factor": "src-alpha", "dst_factor": "one-minus-src-alpha", "operation": "add"},
     "alpha": {"src_factor": "one", "dst_factor": "one-minus-src-alpha", "operation": "add"},
 }
 
 
+def fragment_entry(targets: tuple[str, ...]) -> str:
+    """WGSL for ``fs_main`` writing the fields of ``Shaded`` that ``targets`` name, at locations 0..n-1."""
+    fields = "\n".join(f"    @location({i}) {t}: {TARGETS[t].wgsl_type}," for i, t in enumerate(targets))
+    copies = "\n".join(f"    out.{t} = s.{t};" for t in targets)
+    return (
+        f"struct FsOut {{\n{fields}\n}}\n\n@fragment\nfn fs_main(in: VsOut) -> FsOut {{\n"
+        f"    let s = shade(in);\n    var out: FsOut;\n{copies}\n    return out;\n}}\n"
+    )
+
+
 class ForwardPass:
-    def __init__(self, device, material_layout) -> None:
+    def __init__(self, device, material_layout, frame_data, targets, shadow_pass) -> None:
         self.device = device
+        self.frame_data = frame_data
+        self.targets = targets
+        self.shadow_pass = shadow_pass
         self.layout0 = device.create_bind_group_layout(
             label="forward.group0",
             entries=[
@@ -68,6 +62,7 @@ class ForwardPass:
         self.pipeline_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])
         self._modules: dict[tuple[str, ...], object] = {}
         self._pipelines: dict[tuple, wgpu.GPURenderPipeline] = {}
+        self._bind_groups = BindGroupCache()
 
     def module(self, targets: tuple[str, ...]):
         mod = self._modules.get(targets)
@@ -76,13 +71,13 @@ class ForwardPass:
             self._modules[targets] = mod
         return mod
 
-    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, filter_code: int) -> wgpu.GPURenderPipeline:
-        key = (targets, blend, cull, filter_code)
+    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_mode: str) -> wgpu.GPURenderPipeline:
+        key = (targets, blend, cull, shadow_mode)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
             for t in targets:
-                entry = {"format": TARGETS[t][1]}
+                entry = {"format": TARGETS[t].format}
                 if blend:
                     if t in ("color", "hdr"):
                         entry["blend"] = _BLEND_OVER
@@ -100,19 +95,41 @@ class ForwardPass:
                     "depth_compare": wgpu.CompareFunction.greater,
                 },
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
-                          "constants": {"SHADOW_FILTER": filter_code}},
+                          "constants": {"SHADOW_FILTER": SHADOW_FILTER[shadow_mode]}},
             )
             self._pipelines[key] = pipe
         return pipe
 
-    def record(self, encoder, targets: dict, depth_view, bind_group0, scene_gpu: SceneGpu | None,
-               draws: list[Draw], background: tuple, filter_code: int) -> None:
-        names = tuple(t for t in TARGETS if t in targets)
+    def _bind_group0(self, plan, sg):
+        fd = self.frame_data
+        shadow_view = self.shadow_pass.array_view if plan.shadow is not None else fd.no_shadow_view
+        contact_view = self.targets.view("contact")
+        key = (sg, sg.instance_buffer, sg.draw_ids_buffer, sg.material_buffer, fd.light_buffer, shadow_view,
+               contact_view)
+        return self._bind_groups.get(key, lambda: self.device.create_bind_group(
+            layout=self.layout0,
+            entries=[
+                {"binding": 0, "resource": {"buffer": fd.frame_buffer}},
+                {"binding": 1, "resource": {"buffer": fd.light_buffer}},
+                {"binding": 2, "resource": {"buffer": sg.instance_buffer}},
+                {"binding": 3, "resource": {"buffer": sg.draw_ids_buffer}},
+                {"binding": 4, "resource": {"buffer": sg.material_buffer}},
+                {"binding": 5, "resource": {"buffer": fd.shadow_buffer}},
+                {"binding": 6, "resource": shadow_view},
+                {"binding": 7, "resource": fd.gather_sampler},
+                {"binding": 8, "resource": {"buffer": fd.poisson_buffer}},
+                {"binding": 9, "resource": contact_view},
+            ],
+        ))
+
+    def record(self, encoder, plan, sg) -> None:
+        names = tuple(t for t in FORWARD_TARGETS if t in plan.forward_targets)
         attachments = []
         for t in names:
+            clear = TARGETS[t].clear
             attachments.append({
-                "view": targets[t],
-                "clear_value": background if t == "color" else CLEAR[t],  # colour clears to the background
+                "view": self.targets.view(t),
+                "clear_value": plan.background if clear is None else clear,
                 "load_op": wgpu.LoadOp.clear,
                 "store_op": wgpu.StoreOp.store,
             })
@@ -120,25 +137,25 @@ class ForwardPass:
             label="forward",
             color_attachments=attachments,
             depth_stencil_attachment={
-                "view": depth_view,
+                "view": self.targets.depth_view,
                 "depth_clear_value": 0.0,
                 "depth_load_op": wgpu.LoadOp.clear,
                 "depth_store_op": wgpu.StoreOp.store,
             },
         )
-        if scene_gpu is not None and draws:
-            groups = scene_gpu.groups
-            rp.set_bind_group(0, bind_group0)
+        draws = plan.draws.camera
+        if draws:
+            shadow_mode = plan.shadow.shadow_mode if plan.shadow is not None else "hard"
+            rp.set_bind_group(0, self._bind_group0(plan, sg))
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:
-                mat = int(groups.material[d.group])
-                blend = scene_gpu.material_alpha[mat] == ALPHA_MODE_CODES["BLEND"]
-                cull = "none" if scene_gpu.material_double_sided[mat] else "back"
-                pipe = self.pipeline(names, bool(blend), cull, filter_code)
+                blend = bool(sg.group_alpha[d.group] == BLEND)
+                cull = "none" if sg.group_double_sided[d.group] else "back"
+                pipe = self.pipeline(names, blend, cull, shadow_mode)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe
-                rp.set_bind_group(1, scene_gpu.material_bind_groups[mat])
-                draw_instanced(rp, scene_gpu, d)
+                rp.set_bind_group(1, sg.material_bind_groups[int(sg.groups.material[d.group])])
+                draw_instanced(rp, sg, d)
         rp.end()

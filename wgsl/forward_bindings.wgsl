@@ -1,7 +1,7 @@
-// Bind groups of the forward pass. Group 0: per frame. Group 1: per material.
+// Bind groups of the forward pass (passes/forward_pass.py builds them). Group 0: per frame. Group 1: per material.
 //!include structs.wgsl
 
-@group(0) @binding(0) var<uniform> frame: Frame;
+@group(0) @binding(0) var<uniform> frame: FrameUniforms;
 @group(0) @binding(1) var<storage, read> lights: array<DirectionalLight>;
 @group(0) @binding(2) var<storage, read> instances: array<Instance>;
 @group(0) @binding(3) var<storage, read> draw_ids: array<u32>;

@@ -1,0 +1,94 @@
+"""Frame: one rendered frame's arrays, one attribute per output of the registry (``outputs.OUTPUTS``)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from .outputs import OUTPUTS, DecodeContext
+from .shadow import ShadowCascades
+
+__all__ = ["Frame"]
+
+
+class Frame:
+    """One rendered frame. Arrays are (H, W, ...) with row 0 at the top of the image.
+
+    Each output asked for in ``Renderer.render(outputs=...)`` is an attribute of that name; outputs not asked
+    for are ``None``. The outputs (from ``wgpu_csm.outputs.OUTPUTS``):
+
+    {outputs}
+
+    Also:
+        cascades: per light, its ShadowCascades (None for lights without shadows).
+        timings: seconds spent recording on the CPU, waiting for the GPU and readback, converting; and
+            ``shadow_maps_drawn`` (0 when the maps of the previous frame were still right and were kept).
+    """
+
+    def __init__(self, width: int, height: int, arrays: dict[str, np.ndarray] | None = None,
+                 cascades: list[ShadowCascades | None] | None = None, timings: dict | None = None) -> None:
+        self.width = width
+        self.height = height
+        self.arrays: dict[str, np.ndarray] = dict(arrays or {})
+        self.cascades: list[ShadowCascades | None] = list(cascades or [])
+        self.timings: dict = dict(timings or {})
+
+    @classmethod
+    def decode(cls, raw: dict[str, np.ndarray], outputs, context: DecodeContext, **kwargs) -> Frame:
+        """A Frame from read-back target images (``raw``: target name -> (H, W, channels) array)."""
+        width, height = context.size
+        arrays = {name: OUTPUTS[name].decode(raw[OUTPUTS[name].target], context) for name in outputs}
+        return cls(width, height, arrays, **kwargs)
+
+    def __getattr__(self, name: str):
+        if name in OUTPUTS:
+            return self.__dict__.get("arrays", {}).get(name)
+        raise AttributeError(f"'Frame' object has no attribute {name!r}")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(OUTPUTS))
+
+    def __repr__(self) -> str:
+        have = ", ".join(f"{k}={v.dtype}{list(v.shape)}" for k, v in self.arrays.items())
+        return f"Frame(width={self.width}, height={self.height}, {have})"
+
+    def _repr_png_(self) -> bytes | None:
+        if self.color is None:
+            return None
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(self.color, "RGBA").save(buf, format="PNG")
+        return buf.getvalue()
+
+    def side_by_side(self):
+        """A PIL image of colour | primary visibility (grey) | cascade index (red, green, blue, yellow) for the
+        outputs this frame has, for a quick look in a notebook."""
+        from PIL import Image
+
+        panels = []
+        if self.color is not None:
+            panels.append(self.color[..., :3])
+        if self.visibility is not None and len(self.visibility):
+            g = np.round(np.clip(self.visibility[0], 0, 1) * 255).astype(np.uint8)
+            panels.append(np.stack([g, g, g], axis=-1))
+        if self.cascade is not None:
+            palette = np.array([[255, 51, 51], [51, 255, 51], [51, 51, 255], [255, 255, 51], [40, 40, 40]], np.uint8)
+            panels.append(palette[np.where(self.cascade < 0, 4, self.cascade)])
+        if not panels:
+            raise ValueError("this frame has none of the outputs color, visibility, cascade")
+        return Image.fromarray(np.concatenate(panels, axis=1))
+
+    def save(self, path: str) -> str:
+        """Write the colour image as PNG; returns the path."""
+        if self.color is None:
+            raise ValueError("this frame has no colour output; render with outputs including 'color'")
+        from PIL import Image
+
+        Image.fromarray(self.color, "RGBA").save(path)
+        return path
+
+
+Frame.__doc__ = Frame.__doc__.replace(
+    "{outputs}", "\n    ".join(f"{name}: {o.doc}." for name, o in OUTPUTS.items()))

@@ -1,0 +1,148 @@
+"""The registry of render outputs: every image a frame can hand back, declared once (no wgpu here).
+
+Two tables:
+
+- ``TARGETS``: the GPU images the passes write (texture format, bytes per pixel, clear value, the WGSL type of
+  the forward pass's fragment output, which pass writes it, and how a read-back row decodes to numpy).
+- ``OUTPUTS``: what a user asks for by name. Each names the target it comes from, how to decode it into the
+  array ``Frame`` holds, and the file formats a batch job can write it in.
+
+``Renderer.render`` validates ``outputs=`` against this table and reads back only the targets the asked-for
+outputs need; ``Frame`` gets one field per output; the forward pass generates its fragment entry point and
+colour attachments from the targets it writes; the batch writers and the CLI help read the file formats.
+Adding an output is one ``Output`` entry (plus a ``Target`` if it needs a new image) and its shader write.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Target", "Output", "FileFormat", "TARGETS", "OUTPUTS", "FORWARD_TARGETS", "targets_for"]
+
+
+@dataclass(frozen=True)
+class Target:
+    """A screen-size image written by one pass and readable back."""
+
+    name: str
+    format: str  # wgpu texture format
+    bytes_per_pixel: int
+    dtype: type  # numpy dtype of one channel as read back
+    channels: int
+    written_by: str  # "forward" (a colour attachment) or "contact" (a compute pass's storage texture)
+    wgsl_type: str | None = None  # forward targets: the fragment output type (a field of WGSL `Shaded`)
+    clear: tuple | None = None  # forward targets: clear value; None = the renderer's background colour
+
+
+@dataclass(frozen=True)
+class FileFormat:
+    """How a batch job writes one output: ``encode(array, options)`` gives the arrays to save, one per file
+    (PNG for 'png*' formats, else .npy); several arrays become files numbered 0..n-1."""
+
+    name: str
+    extension: str
+    encode: Callable[[np.ndarray, dict], list[np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Output:
+    name: str
+    target: str
+    decode: Callable[[np.ndarray, DecodeContext], np.ndarray]
+    doc: str
+    file_formats: tuple[FileFormat, ...]  # the first is the default
+
+    def file_format(self, name: str | None) -> FileFormat:
+        if name is None:
+            return self.file_formats[0]
+        for f in self.file_formats:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+
+@dataclass(frozen=True)
+class DecodeContext:
+    """What decoding needs to know about the frame: which light each shadow slot holds."""
+
+    light_count: int
+    shadow_slots: tuple[int, ...]  # light index of each shadow slot
+    contact_drawn: bool = False
+    size: tuple[int, int] = (0, 0)  # (width, height)
+
+
+def _visibility(raw: np.ndarray, ctx: DecodeContext) -> np.ndarray:
+    # One lane per shadow slot; lights without a slot (no shadows) are lit everywhere.
+    lanes = raw.astype(np.float32)
+    vis = np.ones((ctx.light_count, *raw.shape[:2]), np.float32)
+    for slot, light in enumerate(ctx.shadow_slots):
+        vis[light] = lanes[..., slot]
+    return vis
+
+
+def _depth(raw: np.ndarray, _ctx) -> np.ndarray:
+    d = raw[..., 3].copy()
+    d[d <= 0] = np.inf  # cleared to 0 where nothing was drawn
+    return d
+
+
+def _contact(raw: np.ndarray, ctx: DecodeContext) -> np.ndarray:
+    if not ctx.contact_drawn:
+        return np.ones(raw.shape[:2], np.float32)
+    return raw[..., 0].copy()
+
+
+def _unit_png(value: np.ndarray, _options) -> list[np.ndarray]:
+    return [np.round(np.clip(value, 0, 1) * 255).astype(np.uint8)]
+
+
+def _depth_png16(value: np.ndarray, options: dict) -> list[np.ndarray]:
+    # Linear depth in units of depth_png_scale metres; 0 = nothing drawn, 65535 = beyond range.
+    q = np.where(np.isfinite(value), np.round(value / options["depth_png_scale"]), 0)
+    return [np.clip(q, 0, 65535).astype(np.uint16)]
+
+
+_NPY = FileFormat("npy", "npy", lambda value, _options: [value])
+_PNG = FileFormat("png", "png", lambda value, _options: [value])
+
+TARGETS: dict[str, Target] = {t.name: t for t in (
+    # Forward-pass colour attachments, in attachment order.
+    Target("color", "rgba8unorm-srgb", 4, np.uint8, 4, "forward", "vec4f", None),
+    Target("normal_depth", "rgba32float", 16, np.float32, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    Target("visibility", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (1.0, 1.0, 1.0, 1.0)),
+    Target("cascade", "r8sint", 1, np.int8, 1, "forward", "i32", (-1, 0, 0, 0)),
+    Target("hdr", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    # The contact-shadow ray march's mask (a storage texture of a compute pass).
+    Target("contact", "r32float", 4, np.float32, 1, "contact"),
+)}
+FORWARD_TARGETS = tuple(name for name, t in TARGETS.items() if t.written_by == "forward")
+
+OUTPUTS: dict[str, Output] = {o.name: o for o in (
+    Output("color", "color", lambda raw, _ctx: raw,
+           "(H, W, 4) uint8 sRGB, tone-mapped", (_PNG,)),
+    Output("depth", "normal_depth", _depth,
+           "(H, W) float32 linear view depth in metres (planar), inf where empty",
+           (_NPY, FileFormat("png16", "png", _depth_png16))),
+    Output("normal", "normal_depth", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3]),
+           "(H, W, 3) float32 world-space shading normals facing the camera, 0 where empty", (_NPY,)),
+    Output("visibility", "visibility", _visibility,
+           "(L, H, W) float32 per light: 1 lit, 0 shadowed (before N.L)",
+           (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value]))),
+    Output("cascade", "cascade", lambda raw, _ctx: raw[..., 0].astype(np.int8),
+           "(H, W) int8 cascade of the primary shadow light, -1 where none",
+           (_NPY, FileFormat("png", "png", lambda value, _options: [(value.astype(np.int16) + 1).astype(np.uint8)]))),
+    Output("hdr", "hdr", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
+           "(H, W, 3) float32 linear radiance before exposure and tone mapping", (_NPY,)),
+    Output("contact", "contact", _contact,
+           "(H, W) float32 contact-shadow mask of the primary shadow light, 1 = lit", (_NPY, FileFormat(
+               "png", "png", _unit_png))),
+)}
+
+
+def targets_for(outputs) -> set[str]:
+    """The targets the given outputs are decoded from."""
+    return {OUTPUTS[o].target for o in outputs}
+

@@ -1,0 +1,94 @@
+"""ViewPlan: everything one frame (or one sub-frame of an accumulation) draws, decided before anything is recorded.
+
+``plan_view`` is a pure function of the scene, camera, lights, shadow config and render settings (no wgpu): it
+picks the render origin, the shadow frame (``shadow.plan_shadows``), the culled draw lists
+(``drawlist.cull_view``), the targets the forward pass writes and the ones read back. The passes then read the
+plan and nothing else, in a fixed order (see ``Renderer``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
+from .light import DirectionalLight
+from .outputs import TARGETS, targets_for
+from .shadow import ShadowConfig, ShadowFrame, plan_shadows
+
+__all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
+
+# The render origin is the camera position rounded to this grid (metres): positions on the GPU are then within
+# ~ORIGIN_GRID of the camera plus the distance seen, and instance transforms are re-uploaded only when the camera
+# crosses a grid line, not on every move. float32 keeps ~3e-5 m steps at 256 m.
+ORIGIN_GRID = 256.0
+
+
+def render_origin(camera_position) -> np.ndarray:
+    """The camera position snapped to ORIGIN_GRID (the origin is (0, 0, 0) while the camera is near it)."""
+    return np.round(np.asarray(camera_position, np.float64) / ORIGIN_GRID) * ORIGIN_GRID + 0.0
+
+
+@dataclass(frozen=True)
+class ViewPlan:
+    camera: Camera  # aspect matched to the image
+    origin: np.ndarray  # render origin (world metres), subtracted on the CPU in float64
+    lights: tuple[DirectionalLight, ...]
+    shadow: ShadowFrame | None  # None: no shadows this frame
+    draws: ViewDraws
+    forward_targets: frozenset[str]  # targets the forward pass writes (colour always)
+    readback: frozenset[str]  # targets copied back to the CPU
+    contact: bool  # contact shadows (depth prepass + ray march) this frame
+    debug_view: str | None
+    frame_index: int
+    scene_version: int
+    size: tuple[int, int]
+    exposure: float
+    ambient_sky: np.ndarray
+    ambient_ground: np.ndarray
+    background: tuple[float, float, float, float]
+    subframe: tuple[int, int] | None = None  # (i, n) inside an accumulation of n sub-frames
+
+
+def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
+              debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
+              subframe: tuple[int, int] | None = None, readback: bool = True) -> ViewPlan:
+    """The plan of one view. ``scene_gpu`` supplies the draw groups and per-instance shadow-caster flags."""
+    lights = tuple(lights)
+    shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None)
+    if scene.instance_count:
+        lo, hi = scene.instance_aabbs()
+        layers = shadow.layer_view_proj if shadow is not None else ()
+        draws = cull_view(scene_gpu.groups, lo, hi, scene_gpu.casts_shadow, camera.view_projection, layers)
+    else:
+        draws = EMPTY_DRAWS
+    wanted = targets_for(outputs)
+    forward = {t for t in wanted if TARGETS[t].written_by == "forward"}
+    if subframe is None:
+        forward |= {"color"}  # the forward pass always draws colour (attachment 0), read back or not
+    else:
+        # The accumulation averages HDR and visibility and resolves colour itself.
+        forward = (forward - {"color"}) | {"hdr", "visibility"}
+        if subframe[0] < subframe[1] - 1:
+            wanted = set()  # only the last sub-frame is read back
+    return ViewPlan(
+        camera=camera,
+        origin=render_origin(camera.position),
+        lights=lights,
+        shadow=shadow,
+        draws=draws,
+        forward_targets=frozenset(forward),
+        readback=frozenset(wanted) if readback else frozenset(),
+        contact=shadow is not None and shadow.config.contact_shadows,
+        debug_view=debug_view,
+        frame_index=int(frame_index),
+        scene_version=scene.version,
+        size=tuple(size),
+        exposure=exposure,
+        ambient_sky=ambient_sky,
+        ambient_ground=ambient_ground,
+        background=background,
+        subframe=subframe,
+    )

@@ -1,4 +1,5 @@
-"""Poisson-disk sample sets for PCSS (digest 6.1), generated reproducibly and uploaded once to a storage buffer.
+"""Poisson-disk sample sets for PCSS (spec "Shadow Sampling and
+Filtering"), generated reproducibly and uploaded once to a storage buffer.
 
 The generator is the reference's dart throwing: ``random.Random(seed)``, candidates at angle U(0, 2 pi) and
 radius sqrt(U(0, 1)) (uniform over the unit disc), accepted when at least 0.7 / sqrt(N) from every accepted

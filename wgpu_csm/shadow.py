@@ -1,4 +1,4 @@
-"""Cascaded shadow map configuration and cascade math (spec "Cascade Computation", digest 4 and 8).
+"""Cascaded shadow map configuration and cascade math (spec "Cascade Computation" and "Configuration Parameters").
 
 Pure numpy: this module never imports wgpu. ``compute_shadow_cascades`` follows himalaya's
 ``compute_shadow_cascades()`` step by step (PSSM splits, per-slice light view centred on the slice, tight XY
@@ -272,7 +272,8 @@ class ShadowCascades:
 
 
 def pssm_splits(near: float, far: float, count: int, lam: float) -> np.ndarray:
-    """Far boundary of each cascade: lambda * C_log + (1 - lambda) * C_lin, i = 1..count (digest 4.3)."""
+    """Far boundary of each cascade: lambda * C_log + (1 - lambda) * C_lin, i = 1..count (PSSM's practical split
+    scheme)."""
     t = np.arange(1, count + 1, dtype=np.float64) / count
     c_log = near * (far / near) ** t
     c_lin = near + (far - near) * t
@@ -314,7 +315,7 @@ def compute_shadow_cascades(
     config: ShadowConfig,
     scene_aabb: AABB | None,
 ) -> ShadowCascades:
-    """Cascade view-projections for one directional light (digest 4, steps 1-6).
+    """Cascade view-projections for one directional light (spec "Cascade Computation"; steps in docs/design.md).
 
     ``light_dir`` is the light's direction of travel (toward the scene). An empty or zero-size ``scene_aabb``
     is fine: the cascades then cover only the frustum slices.

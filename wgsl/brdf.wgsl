@@ -1,7 +1,7 @@
-// Cook-Torrance specular (GGX D, height-correlated Smith V, Schlick F) and the tone map (digest 9).
+// Cook-Torrance specular (GGX D, height-correlated Smith V, Schlick F) and the ACES tone map (docs/design.md, "Lighting").
 
 const PI: f32 = 3.14159265358979;
-const MIN_ROUGHNESS: f32 = 0.045;  // D_GGX is singular at roughness 0 (digest 9: the reference does not clamp)
+const MIN_ROUGHNESS: f32 = 0.045;  // D_GGX is singular at roughness 0 (the reference renderer does not clamp)
 
 fn d_ggx(n_dot_h: f32, a: f32) -> f32 {
     let a2 = a * a;

@@ -19,7 +19,7 @@ fn ign_temporal(pixel: vec2f, frame_index: u32) -> f32 {
 }
 
 fn linear_depth(d: f32) -> f32 {
-    // Reverse-Z finite far: P[2][3] / (d + P[2][2]) (digest 1.3); WGSL matrices are column-major.
+    // Reverse-Z finite far: P[2][3] / (d + P[2][2]) (spec "Reverse-Z Projection"); WGSL matrices are column-major.
     return frame.proj[3][2] / (d + frame.proj[2][2]);
 }
 

@@ -20,7 +20,7 @@ override SHADOW_FILTER: u32 = SHADOW_MODE_PCF;
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
 // The receiver offset grows as 1 / N.L; capping it here bounds the light leak at contacts (5 texels).
 const MIN_OFFSET_N_DOT_L: f32 = 0.2;
-// PCSS: the largest penumbra radius and blocker-search radius, in texels (digest 6: kMaxPenumbraTexels).
+// PCSS: the largest penumbra radius and blocker-search radius, in texels (the reference's kMaxPenumbraTexels).
 const MAX_PENUMBRA_TEXELS: f32 = 64.0;
 // ShadowData.flags (layouts.SHADOW_FLAG_*).
 const SHADOW_FLAG_BLOCKER_EARLY_OUT: u32 = 1u;
@@ -57,7 +57,7 @@ fn cascade_lane(v: vec4f, c: u32) -> f32 {
 fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
     let m = shadow.view_proj[cascade_layer(slot, c)];
     let texel_world = cascade_lane(shadow.texel_world_size[slot], c);
-    // Receiver offset (digest 6.3's normal offset, in cascade texels), applied along the light direction:
+    // Receiver offset (the reference's normal offset, in cascade texels), applied along the light direction:
     // lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing
     // receivers free of acne; the lateral part of a normal offset would only move the shadow edge, by
     // d / (N.L) on the receiver (centimetres on a grazing wall). So we keep the depth part alone.
@@ -126,7 +126,7 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
     return select(0.0, 1.0, p.depth + dot(p.dz_duv, centre - p.uv) >= d);
 }
 
-// (2r+1)^2 grid of bilinear 2x2 comparison taps with box weights (digest 6.5), receiver plane per texel.
+// (2r+1)^2 grid of bilinear 2x2 comparison taps with box weights, receiver plane per texel.
 fn sample_shadow_pcf(p: ShadowProj) -> f32 {
     let r = i32(shadow.pcf_radius);
     var sum = 0.0;
@@ -143,12 +143,12 @@ fn rotate_sample(s: vec2f, rot: vec2f) -> vec2f {
     return vec2f(s.x * rot.x - s.y * rot.y, s.x * rot.y + s.y * rot.x);
 }
 
-// Interleaved gradient noise (Jimenez 2014), digest 6.2.
+// Interleaved gradient noise (Jimenez 2014).
 fn interleaved_gradient_noise(pixel: vec2f) -> f32 {
     return fract(52.9829189 * fract(dot(pixel, vec2f(0.06711056, 0.00583715))));
 }
 
-// Per-pixel Poisson rotation (cos, sin): IGN plus a golden-ratio step per frame (digest 6.2).
+// Per-pixel Poisson rotation (cos, sin): IGN plus a golden-ratio step per frame.
 fn pcss_rotation(pixel: vec2f, frame_index: u32) -> vec2f {
     let angle = 6.28318530718 * fract(interleaved_gradient_noise(pixel) + f32(frame_index % 64u) * 0.6180339887);
     return vec2f(cos(angle), sin(angle));
@@ -179,7 +179,7 @@ fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResul
     return r;
 }
 
-// PCSS (digest 6.7-6.8): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
+// PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
 fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     let texel = shadow.texel_size;
     let scale = cascade_lane(shadow.pcss_scale[slot], c);

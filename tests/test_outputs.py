@@ -1,0 +1,55 @@
+"""The output registry (wgpu_csm/outputs.py) drives what a frame hands back, the README's table and the batch
+files: every registered output reaches numpy with the shape and dtype it declares, and a file in every format."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+
+import numpy as np
+
+import wgpu_csm as wc
+from wgpu_csm.frame import Frame
+from wgpu_csm.outputs import FORWARD_TARGETS, OUTPUTS, TARGETS
+
+README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+W, H = 48, 32
+# The leading "(H, W, ...)" of each doc, with L the number of lights.
+SHAPE = re.compile(r"^\(([^)]*)\) (\w+)")
+
+
+def test_registry_is_consistent():
+    for name, out in OUTPUTS.items():
+        assert out.target in TARGETS, name
+        assert out.file_formats, f"{name} has no file format"
+        assert SHAPE.match(out.doc), f"{name}: doc must start with its shape and dtype"
+    for name in FORWARD_TARGETS:
+        assert TARGETS[name].wgsl_type, f"forward target {name} needs its WGSL type"
+
+
+def test_every_output_reaches_numpy_as_declared(renderers):
+    r = renderers(W, H)
+    cam = wc.Camera(position=(0, 3, 6), pitch=-0.45, aspect=W / H)
+    lights = [wc.DirectionalLight(direction=(-0.4, -1, -0.3)), wc.DirectionalLight(direction=(0.5, -1, 0.2))]
+    f = r.render(wc.demo_scene(), cam, lights, shadows=wc.ShadowConfig(contact_shadows=True),
+                 outputs=tuple(OUTPUTS))
+    assert isinstance(f, Frame) and set(f.arrays) == set(OUTPUTS)
+    sizes = {"H": H, "W": W, "L": len(lights), "3": 3, "4": 4}
+    for name, out in OUTPUTS.items():
+        dims, dtype = SHAPE.match(out.doc).groups()
+        want = tuple(sizes[d.strip()] for d in dims.split(","))
+        value = getattr(f, name)
+        assert value.shape == want and value.dtype == np.dtype(dtype), (name, value.shape, value.dtype)
+        assert np.all(np.isfinite(value) | np.isinf(value)) and not np.isnan(value.astype(np.float64)).any(), name
+    g = r.render(wc.demo_scene(), cam, lights, outputs=("depth",))
+    assert g.color is None and g.depth is not None and "depth" in dir(g)
+
+
+def test_readme_table_lists_the_registry():
+    text = README.read_text()
+    table = text.split("<!-- outputs-table")[1].split("<!-- end outputs-table -->")[0]
+    rows = re.findall(r"^\| `(\w+)` \| (.*?) \| (.*?) \|$", table, re.M)
+    assert [r[0] for r in rows] == list(OUTPUTS), "README's output table must list the registry in order"
+    for name, doc, formats in rows:
+        assert doc == OUTPUTS[name].doc, name
+        assert formats == ", ".join(f.name for f in OUTPUTS[name].file_formats), name

@@ -3,6 +3,7 @@ files: every registered output reaches numpy with the shape and dtype it declare
 
 from __future__ import annotations
 
+import math
 import pathlib
 import re
 
@@ -53,3 +54,34 @@ def test_readme_table_lists_the_registry():
     for name, doc, formats in rows:
         assert doc == OUTPUTS[name].doc, name
         assert formats == ", ".join(f.name for f in OUTPUTS[name].file_formats), name
+
+
+def test_ids_and_albedo_name_what_each_pixel_sees(renderers):
+    # Closed form: a top-down camera over boxes at known places; the pixel under each box's centre must carry that
+    # box's instance and material (+1), the ground its own, the sky 0; albedo is the material's linear base colour
+    # (float16 target: 1e-3).
+    r = renderers(W, H)
+    s = wc.Scene()
+    ground_mat = wc.Material(base_color=(0.5, 0.5, 0.5, 1.0))
+    s.add(wc.plane(6.0), ground_mat)
+    mats = [wc.Material(base_color=(0.9, 0.1, 0.1, 1.0)), wc.Material(base_color=(0.1, 0.8, 0.2, 1.0))]
+    places = [(-1.5, 0.0), (0.0, 0.8), (1.5, -0.6)]
+    for k, (x, z) in enumerate(places):
+        t = np.eye(4)
+        t[:3, 3] = (x, 0.25, z)
+        s.add(wc.box(0.5), mats[k % 2], t)
+    cam = wc.Camera(position=(0, 8, 0), pitch=-math.pi / 2 + 1e-6, fov=math.radians(50), aspect=W / H)
+    f = r.render(s, cam, [wc.DirectionalLight()], outputs=("instance_id", "material_id", "albedo", "depth"))
+    vp = cam.copy()
+    vp.aspect = W / H
+    for k, (x, z) in enumerate(places):
+        clip = vp.view_projection @ np.array([x, 0.5, z, 1.0])
+        px = int((clip[0] / clip[3] * 0.5 + 0.5) * W)
+        py = int((0.5 - clip[1] / clip[3] * 0.5) * H)
+        assert f.instance_id[py, px] == k + 2, (k, f.instance_id[py, px])  # instance 0 is the ground
+        assert f.material_id[py, px] == s.materials.index(mats[k % 2]) + 1
+        np.testing.assert_allclose(f.albedo[py, px], mats[k % 2].base_color[:3], atol=1e-3)
+    empty = np.isinf(f.depth)
+    assert empty.any() and np.all(f.instance_id[empty] == 0) and np.all(f.material_id[empty] == 0)
+    ground = f.instance_id == 1
+    assert ground.mean() > 0.3 and np.all(f.material_id[ground] == s.materials.index(ground_mat) + 1)

@@ -105,6 +105,21 @@ def _depth_png16(value: np.ndarray, options: dict) -> list[np.ndarray]:
     return [np.clip(q, 0, 65535).astype(np.uint16)]
 
 
+def _id_png16(value: np.ndarray, _options) -> list[np.ndarray]:
+    if value.size and int(value.max()) > 65535:
+        raise ValueError(f"ids up to {int(value.max())} do not fit a 16-bit PNG; write them as npy")
+    return [value.astype(np.uint16)]
+
+
+def _id_preview(value: np.ndarray, _options) -> list[np.ndarray]:
+    # A colour per id (golden-ratio hues, fixed by the id alone), black background: for looking, not reading back.
+    h = (value.astype(np.float64) * 0.6180339887498949) % 1.0
+    rgb = np.stack([np.abs(h * 6 - 3) - 1, 2 - np.abs(h * 6 - 2), 2 - np.abs(h * 6 - 4)], axis=-1)
+    img = np.round(np.clip(rgb, 0, 1) * (0.35 + 0.65 * (value[..., None] > 0)) * 255).astype(np.uint8)
+    img[value == 0] = 0
+    return [img]
+
+
 _NPY = FileFormat("npy", "npy", lambda value, _options: [value])
 _PNG = FileFormat("png", "png", lambda value, _options: [value])
 
@@ -115,6 +130,8 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("visibility", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (1.0, 1.0, 1.0, 1.0)),
     Target("cascade", "r8sint", 1, np.int8, 1, "forward", "i32", (-1, 0, 0, 0)),
     Target("hdr", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    Target("ids", "rg32uint", 8, np.uint32, 2, "forward", "vec2u", (0, 0, 0, 0)),
+    Target("albedo", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
     # The contact-shadow ray march's mask (a storage texture of a compute pass).
     Target("contact", "r32float", 4, np.float32, 1, "contact"),
 )}
@@ -136,6 +153,14 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
            (_NPY, FileFormat("png", "png", lambda value, _options: [(value.astype(np.int16) + 1).astype(np.uint8)]))),
     Output("hdr", "hdr", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
            "(H, W, 3) float32 linear radiance before exposure and tone mapping", (_NPY,)),
+    Output("instance_id", "ids", lambda raw, _ctx: raw[..., 0].copy(),
+           "(H, W) uint32 instance k + 1 for scene instance k, 0 = background",
+           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview))),
+    Output("material_id", "ids", lambda raw, _ctx: raw[..., 1].copy(),
+           "(H, W) uint32 material m + 1 for scene material m, 0 = background",
+           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview))),
+    Output("albedo", "albedo", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
+           "(H, W, 3) float32 linear base colour after textures, 0 where empty", (_NPY,)),
     Output("contact", "contact", _contact,
            "(H, W) float32 contact-shadow mask of the primary shadow light, 1 = lit", (_NPY, FileFormat(
                "png", "png", _unit_png))),

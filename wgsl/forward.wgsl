@@ -17,6 +17,7 @@ struct VsOut {
     @location(2) uv: vec2f,
     @location(3) @interpolate(flat) material: u32,
     @location(4) view_depth: f32,
+    @location(5) @interpolate(flat) instance: u32,
 }
 
 @vertex
@@ -30,6 +31,7 @@ fn vs_main(v: VsIn, @builtin(instance_index) draw: u32) -> VsOut {
     out.uv = v.uv;
     out.material = inst.material;
     out.view_depth = -(frame.view * world).z;
+    out.instance = draw_ids[draw];
     return out;
 }
 
@@ -41,6 +43,8 @@ struct Shaded {
     visibility: vec4f,     // one lane per shadow slot: 1 lit, 0 shadowed
     cascade: i32,          // cascade of shadow slot 0, -1 beyond max_distance
     hdr: vec4f,            // linear radiance before exposure and tone map
+    ids: vec2u,            // instance + 1, material + 1 (0 = background)
+    albedo: vec4f,         // linear base colour after textures
 }
 
 // FrameUniforms.debug_mode (layouts.DEBUG_MODE_CODES).
@@ -137,5 +141,7 @@ fn shade(in: VsOut) -> Shaded {
     out.visibility = vis_out;
     out.cascade = cascade;
     out.hdr = vec4f(hdr, alpha);
+    out.ids = vec2u(in.instance + 1u, in.material + 1u);
+    out.albedo = vec4f(base.rgb, alpha);
     return out;
 }

@@ -39,8 +39,9 @@ class Target:
 
 @dataclass(frozen=True)
 class FileFormat:
-    """How a batch job writes one output: ``encode(array, options)`` gives the arrays to save, one per file
-    (PNG for 'png*' formats, else .npy); several arrays become files numbered 0..n-1."""
+    """How a batch job writes one output: ``encode(array, options)`` gives what to save, one item per file: an
+    array for .png and .npy, a {channel name: (H, W) array} dict for .exr. Several items become files numbered
+    0..n-1."""
 
     name: str
     extension: str
@@ -120,6 +121,16 @@ def _id_preview(value: np.ndarray, _options) -> list[np.ndarray]:
     return [img]
 
 
+def _exr(channels):
+    """An EXR file format whose channels come from ``channels(value)``."""
+    return FileFormat("exr", "exr", lambda value, _options: [channels(value)])
+
+
+def _exr_rgb(prefix: str, dtype):
+    names = [f"{prefix}{c}" for c in "RGB"] if prefix else ["R", "G", "B"]
+    return _exr(lambda v: {n: v[..., i].astype(dtype) for i, n in enumerate(names)})
+
+
 _NPY = FileFormat("npy", "npy", lambda value, _options: [value])
 _PNG = FileFormat("png", "png", lambda value, _options: [value])
 
@@ -142,25 +153,30 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
            "(H, W, 4) uint8 sRGB, tone-mapped", (_PNG,)),
     Output("depth", "normal_depth", _depth,
            "(H, W) float32 linear view depth in metres (planar), inf where empty",
-           (_NPY, FileFormat("png16", "png", _depth_png16))),
+           (_NPY, FileFormat("png16", "png", _depth_png16), _exr(lambda v: {"Z": v.astype(np.float32)}))),
     Output("normal", "normal_depth", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3]),
-           "(H, W, 3) float32 world-space shading normals facing the camera, 0 where empty", (_NPY,)),
+           "(H, W, 3) float32 world-space shading normals facing the camera, 0 where empty",
+           (_NPY, _exr(lambda v: {f"N.{a}": v[..., i].astype(np.float32) for i, a in enumerate("XYZ")}))),
     Output("visibility", "visibility", _visibility,
            "(L, H, W) float32 per light: 1 lit, 0 shadowed (before N.L)",
-           (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value]))),
+           (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value]),
+            _exr(lambda v: {f"visibility.L{k}": v[k].astype(np.float32) for k in range(len(v))}))),
     Output("cascade", "cascade", lambda raw, _ctx: raw[..., 0].astype(np.int8),
            "(H, W) int8 cascade of the primary shadow light, -1 where none",
            (_NPY, FileFormat("png", "png", lambda value, _options: [(value.astype(np.int16) + 1).astype(np.uint8)]))),
     Output("hdr", "hdr", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
-           "(H, W, 3) float32 linear radiance before exposure and tone mapping", (_NPY,)),
+           "(H, W, 3) float32 linear radiance before exposure and tone mapping", (_NPY, _exr_rgb("", np.float16))),
     Output("instance_id", "ids", lambda raw, _ctx: raw[..., 0].copy(),
            "(H, W) uint32 instance k + 1 for scene instance k, 0 = background",
-           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview))),
+           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview),
+            _exr(lambda v: {"instance_id": v.astype(np.uint32)}))),
     Output("material_id", "ids", lambda raw, _ctx: raw[..., 1].copy(),
            "(H, W) uint32 material m + 1 for scene material m, 0 = background",
-           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview))),
+           (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview),
+            _exr(lambda v: {"material_id": v.astype(np.uint32)}))),
     Output("albedo", "albedo", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
-           "(H, W, 3) float32 linear base colour after textures, 0 where empty", (_NPY,)),
+           "(H, W, 3) float32 linear base colour after textures, 0 where empty",
+           (_NPY, _exr_rgb("albedo.", np.float16))),
     Output("contact", "contact", _contact,
            "(H, W) float32 contact-shadow mask of the primary shadow light, 1 = lit", (_NPY, FileFormat(
                "png", "png", _unit_png))),

@@ -19,6 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ._validate import check_accumulation, check_size
 from .camera import Camera
 from .light import DirectionalLight
 from .scene import Scene
@@ -367,12 +368,10 @@ def render_batch(
     Returns: the manifest dict: job header (size, outputs, config, seed, ...) and ``frame_records`` per frame
     (camera, lights, file names, timings). Raises BatchError (a ValueError) for bad arguments before any frame.
     """
-    from .renderer import _check_size, check_accumulation
-
     if not isinstance(scene, Scene):
         raise BatchError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
     try:
-        size = _check_size(*size)
+        size = check_size(*size)
     except (TypeError, ValueError) as exc:
         raise BatchError(f"size: {exc}") from None
     if config is False:

@@ -11,17 +11,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._validate import check_count
 from .bounds import AABB
 from .camera import Camera
 from .light import DirectionalLight, sun_direction
 
 __all__ = ["orbit", "turntable", "look_at_path", "random_views", "sun_sweep", "time_of_day"]
-
-
-def _check_count(n: int, name: str = "n") -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
-    return int(n)
 
 
 def _camera_at(position, target, fov: float, aspect: float, near: float, far: float) -> Camera:
@@ -37,7 +32,7 @@ def orbit(target: Sequence[float], radius: float, n: int, *, elevation: float = 
 
     Azimuth 0 puts the camera on the target's +Z side; ``sweep`` (radians) is the arc covered (a full circle
     by default, without repeating the first view)."""
-    n = _check_count(n)
+    n = check_count(n)
     if not (radius > 0 and math.isfinite(radius)):
         raise ValueError(f"radius must be > 0, got {radius!r}")
     target = np.asarray(target, float)
@@ -81,7 +76,7 @@ def look_at_path(key_points: Sequence[Sequence[float]], n: int, *, target: Seque
                  far: float = 1000.0) -> list[Camera]:
     """``n`` cameras along a smooth (Catmull-Rom) path through ``key_points``, looking at ``target`` or, without
     one, along the path."""
-    n = _check_count(n)
+    n = check_count(n)
     pts = np.asarray(key_points, float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2 or not np.all(np.isfinite(pts)):
         raise ValueError("key_points must be at least 2 finite 3-D points")
@@ -103,7 +98,7 @@ def random_views(target: Sequence[float], radius: float, n: int, *, seed: int = 
                  fov: float = math.radians(50.0), aspect: float = 4.0 / 3.0) -> list[Camera]:
     """``n`` cameras at uniformly random directions on the sphere band between the elevations (radians),
     ``radius`` from ``target`` and looking at it; the same ``seed`` gives the same views."""
-    n = _check_count(n)
+    n = check_count(n)
     rng = np.random.default_rng(seed)
     target = np.asarray(target, float)
     lo, hi = math.sin(min_elevation), math.sin(max_elevation)
@@ -121,7 +116,7 @@ def sun_sweep(n: int, *, azimuth: tuple[float, float] = (math.radians(90), math.
               elevation: tuple[float, float] = (math.radians(10), math.radians(10)),
               intensity: float = 3.0, color: Sequence[float] = (1.0, 1.0, 1.0)) -> list[DirectionalLight]:
     """``n`` suns moving linearly from (azimuth[0], elevation[0]) to (azimuth[1], elevation[1]) (radians)."""
-    n = _check_count(n)
+    n = check_count(n)
     ts = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
     return [DirectionalLight(sun_direction(azimuth[0] + t * (azimuth[1] - azimuth[0]),
                                            elevation[0] + t * (elevation[1] - elevation[0])),
@@ -132,7 +127,7 @@ def time_of_day(n: int, *, max_elevation: float = math.radians(60.0), sunrise_az
                 intensity: float = 3.0) -> list[DirectionalLight]:
     """``n`` suns from just after sunrise to just before sunset: azimuth turns 180 degrees from
     ``sunrise_azimuth`` while elevation follows max_elevation * sin(pi * t), a simple day arc."""
-    n = _check_count(n)
+    n = check_count(n)
     ts = (np.arange(n) + 0.5) / n
     return [DirectionalLight(sun_direction(sunrise_azimuth + math.pi * t, max(max_elevation * math.sin(math.pi * t),
                                                                               math.radians(1.0))),

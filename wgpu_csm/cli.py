@@ -16,13 +16,19 @@ __all__ = ["main"]
 
 
 def _size(text: str) -> tuple[int, int]:
+    from ._validate import check_size
+
+    parts = text.lower().split("x")
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
+        if len(parts) != 2:
+            raise ValueError
+        w, h = (int(v) for v in parts)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"size must look like 1280x720, got {text!r}") from None
-    if not (1 <= w <= 8192 and 1 <= h <= 8192):
-        raise argparse.ArgumentTypeError(f"width and height must be in [1, 8192], got {text!r}")
-    return w, h
+        raise argparse.ArgumentTypeError(f"size must look like WIDTHxHEIGHT, e.g. 640x480, got {text!r}") from None
+    try:
+        return check_size(w, h)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (in {text!r})") from None
 
 
 def _cmd_info(_args) -> int:

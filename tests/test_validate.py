@@ -1,0 +1,74 @@
+"""The shared validators in wgpu_csm._validate: ranges, messages, and the same behaviour as the copies they
+replace (renderer.py keeps its own until it imports these; cameras.py and batch.py already do)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wgpu_csm import _validate as v
+from wgpu_csm import cameras as camsets
+
+SIZES = [(1, 1), (8192, 8192), (0, 5), (5, 0), (8193, 5), (-1, 5), (2.0, 5), (True, 5), (np.int64(7), 3), ("6", 4)]
+ACCUMULATIONS = [(1, 0), (1024, 5), (0, 0), (1025, 0), (2, -1), (1.0, 0), (True, 0), (2, True), (2, 2.0),
+                 (np.int32(3), np.int64(4))]
+COLOURS = [(1, 2, 3), (1, 2, 3, 4), (1, 2), (-1, 0, 0), (np.nan, 0, 0), "red", [[1, 2, 3]]]
+COUNTS = [1, 5, np.int64(3), 0, -2, 1.0, True, "3", None]
+
+
+def outcome(fn, *args):
+    try:
+        out = fn(*args)
+    except Exception as exc:  # noqa: BLE001 - comparing the two implementations' behaviour exactly
+        return type(exc), str(exc)
+    return "ok", repr(out.tolist() if isinstance(out, np.ndarray) else out)
+
+
+def test_check_size_limits_and_messages():
+    assert v.check_size(np.int64(640), 480) == (640, 480)
+    assert type(v.check_size(np.int64(640), 480)[0]) is int
+    with pytest.raises(ValueError, match=r"width must be an integer in \[1, 8192\], got 0"):
+        v.check_size(0, 10)
+    with pytest.raises(ValueError, match=r"height must be an integer in \[1, 8192\], got 8193"):
+        v.check_size(10, 8193)
+
+
+def test_check_accumulation_check_rgb_check_count_messages():
+    with pytest.raises(ValueError, match=r"accumulate must be an integer in \[1, 1024\], got 0"):
+        v.check_accumulation(0, 0)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
+        v.check_accumulation(1, -1)
+    np.testing.assert_array_equal(v.check_rgb((0.1, 0.2, 0.3), "ambient"), [0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="ambient must be 3 .or 4. finite values >= 0"):
+        v.check_rgb((1, -1, 0), "ambient")
+    assert v.check_count(np.int64(4), "frames") == 4
+    with pytest.raises(ValueError, match="frames must be an integer >= 1, got 0"):
+        v.check_count(0, "frames")
+
+
+@pytest.mark.parametrize("args", SIZES)
+def test_check_size_matches_the_renderer_copy(args):
+    from wgpu_csm import renderer
+
+    assert outcome(v.check_size, *args) == outcome(renderer._check_size, *args)
+
+
+@pytest.mark.parametrize("args", ACCUMULATIONS)
+def test_check_accumulation_matches_the_renderer_copy(args):
+    from wgpu_csm import renderer
+
+    assert outcome(v.check_accumulation, *args) == outcome(renderer.check_accumulation, *args)
+
+
+@pytest.mark.parametrize("value", COLOURS, ids=repr)
+def test_check_rgb_matches_the_renderer_copy(value):
+    from wgpu_csm import renderer
+
+    assert outcome(v.check_rgb, value, "c") == outcome(renderer._check_rgb, value, "c")
+
+
+@pytest.mark.parametrize("n", COUNTS, ids=repr)
+def test_camera_sets_use_check_count(n):
+    expected = outcome(v.check_count, n)
+    got = outcome(lambda k: len(camsets.orbit((0, 0, 0), 5.0, k)), n)
+    assert got[0] == expected[0] and (got[0] == "ok" or got[1] == expected[1])

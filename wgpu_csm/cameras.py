@@ -1,4 +1,5 @@
-"""Camera sets and light sweeps for batch renders (pure numpy, no wgpu).
+"""Camera sets and light sweeps for batch renders (pure numpy, no wgpu), and the camera-file schema
+(``load_camera_file``, JSON or YAML) that ``python -m wgpu_csm render --cameras`` reads.
 
 Every function returns plain ``Camera`` / ``DirectionalLight`` lists, so they combine freely with
 ``render_batch`` or a hand-written loop.
@@ -6,8 +7,11 @@ Every function returns plain ``Camera`` / ``DirectionalLight`` lists, so they co
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -16,7 +20,8 @@ from .bounds import AABB
 from .camera import Camera
 from .light import DirectionalLight, sun_direction
 
-__all__ = ["orbit", "turntable", "look_at_path", "random_views", "sun_sweep", "time_of_day"]
+__all__ = ["orbit", "turntable", "look_at_path", "random_views", "sun_sweep", "time_of_day", "load_camera_file",
+           "CameraFile", "CameraFileError"]
 
 
 def _camera_at(position, target, fov: float, aspect: float, near: float, far: float) -> Camera:
@@ -132,3 +137,172 @@ def time_of_day(n: int, *, max_elevation: float = math.radians(60.0), sunrise_az
     return [DirectionalLight(sun_direction(sunrise_azimuth + math.pi * t, max(max_elevation * math.sin(math.pi * t),
                                                                               math.radians(1.0))),
                              intensity=intensity) for t in ts]
+
+
+# ---- camera files -------------------------------------------------------------------------------------------
+
+CAMERA_FIELDS = ("position", "look_at", "yaw", "pitch", "fov_deg", "near", "far")
+LIGHT_FIELDS = ("direction", "color", "intensity", "cast_shadows")
+
+
+class CameraFileError(ValueError):
+    """A camera file is missing, unreadable or malformed, or holds a bad value. The message names the file and
+    the line (for a syntax error) or the field and the frame (for a bad value)."""
+
+
+class CameraFile(NamedTuple):
+    """What a camera file holds: the cameras, and the lights when the file gives them (else None): one list
+    for every frame, or one list per frame."""
+
+    cameras: list[Camera]
+    lights: list[DirectionalLight] | list[list[DirectionalLight]] | None
+
+
+def _parse_text(path: str, data: bytes):
+    bad = [data.find(b"\x00")]  # the first NUL byte or invalid UTF-8 sequence
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        bad.append(exc.start)
+    bad = [b for b in bad if b >= 0]
+    if bad:
+        at = min(bad)
+        line = data[:at].count(b"\n") + 1
+        raise CameraFileError(f"{path}, line {line}: not a text file (byte 0x{data[at]:02x} at offset {at}); "
+                              "camera files are JSON or YAML")
+    if path.lower().endswith((".yaml", ".yml")):
+        try:
+            import yaml
+        except ImportError:
+            raise CameraFileError(f"{path}: YAML camera files need PyYAML: pip install pyyaml "
+                                  "(or use JSON)") from None
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise CameraFileError(f"{path}{where}: not valid YAML ({problem})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CameraFileError(f"{path}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
+
+
+def _number(value, where: str, field: str, what: str = "a finite number") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CameraFileError(f"{where}: {field} must be {what}, got {value!r}")
+    return float(value)
+
+
+def _vec3(value, where: str, field: str) -> list[float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3 or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value):
+        raise CameraFileError(f"{where}: {field} must be 3 finite numbers [x, y, z], got {value!r}")
+    return [float(v) for v in value]
+
+
+def _check_fields(entry, where: str, allowed: tuple[str, ...], required: str) -> None:
+    if not isinstance(entry, dict):
+        raise CameraFileError(f"{where}: expected an object with {', '.join(allowed)}, got {entry!r}")
+    unknown = [k for k in entry if k not in allowed]
+    if unknown:
+        raise CameraFileError(f"{where}: unknown field {unknown[0]!r}; fields are {', '.join(allowed)}")
+    if required not in entry:
+        raise CameraFileError(f"{where}: needs a {required!r}")
+
+
+def _camera_from(entry, where: str, aspect: float) -> Camera:
+    _check_fields(entry, where, CAMERA_FIELDS, "position")
+    position = _vec3(entry["position"], where, "position")
+    if "look_at" in entry and ("yaw" in entry or "pitch" in entry):
+        raise CameraFileError(f"{where}: give look_at or yaw/pitch, not both")
+    yaw = _number(entry.get("yaw", 0.0), where, "yaw", "a finite number of radians")
+    pitch = _number(entry.get("pitch", 0.0), where, "pitch", "a finite number of radians")
+    fov_deg = _number(entry.get("fov_deg", 50.0), where, "fov_deg", "a number of degrees in (0, 180)")
+    if not 0.0 < fov_deg < 180.0:
+        raise CameraFileError(f"{where}: fov_deg must be a number of degrees in (0, 180), got {entry['fov_deg']!r}")
+    near = _number(entry.get("near", 0.1), where, "near", "a finite number of metres > 0")
+    far = _number(entry.get("far", 1000.0), where, "far", "a finite number of metres > near")
+    try:
+        cam = Camera(position=position, yaw=yaw, pitch=pitch, fov=math.radians(fov_deg), near=near, far=far,
+                     aspect=aspect)
+    except ValueError as exc:  # pitch, near or far out of range: the Camera's message names the field
+        raise CameraFileError(f"{where}: {exc}") from None
+    if "look_at" in entry:
+        target = _vec3(entry["look_at"], where, "look_at")
+        try:
+            cam.look_at(target)
+        except ValueError as exc:
+            raise CameraFileError(f"{where}: look_at: {exc}") from None
+    return cam
+
+
+def _light_from(entry, where: str) -> DirectionalLight:
+    _check_fields(entry, where, LIGHT_FIELDS, "direction")
+    direction = _vec3(entry["direction"], where, "direction")
+    color = _vec3(entry.get("color", [1.0, 1.0, 1.0]), where, "color")
+    intensity = _number(entry.get("intensity", 3.0), where, "intensity", "a finite number >= 0")
+    cast = entry.get("cast_shadows", True)
+    if not isinstance(cast, bool):
+        raise CameraFileError(f"{where}: cast_shadows must be true or false, got {cast!r}")
+    try:
+        return DirectionalLight(direction=direction, color=color, intensity=intensity, cast_shadows=cast)
+    except ValueError as exc:  # zero direction, negative colour or intensity: the message names the field
+        raise CameraFileError(f"{where}: {exc}") from None
+
+
+def load_camera_file(path: str | os.PathLike, aspect: float) -> CameraFile:
+    """Cameras (and optionally lights) from a JSON or YAML (``.yaml`` / ``.yml``) file::
+
+        {"cameras": [{"position": [x, y, z], "look_at": [x, y, z]},          # or "yaw": r, "pitch": r (radians)
+                     {"position": [...], "yaw": 0.5, "fov_deg": 40, "near": 0.1, "far": 500}],
+         "lights": [{"direction": [x, y, z], "color": [r, g, b], "intensity": 3, "cast_shadows": true}]}
+
+    ``lights`` is one list for every frame, or a list of lists, one per frame (a single camera or light set is
+    broadcast to the other's length, as in ``render_batch``). Defaults: yaw = pitch = 0, fov_deg 50, near 0.1,
+    far 1000; light colour white, intensity 3, casting shadows. Every camera gets ``aspect``.
+
+    Raises ``CameraFileError`` (a ValueError) naming the file and line for a syntax error, or the field and the
+    frame for a bad value; unknown fields are errors too (a misspelt ``fov`` is not silently ignored).
+    """
+    aspect = float(aspect)
+    if not (math.isfinite(aspect) and aspect > 0):
+        raise ValueError(f"aspect must be a finite number > 0, got {aspect!r}")
+    p = os.fspath(path)
+    if os.path.isdir(p):
+        raise CameraFileError(f"{p} is a folder, not a camera file")
+    if not os.path.isfile(p):
+        raise CameraFileError(f"camera file not found: {p}")
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read()
+    except OSError as exc:
+        raise CameraFileError(f"{p}: cannot read it ({exc.strerror or exc})") from None
+    doc = _parse_text(p, data)
+    if not isinstance(doc, dict):
+        got = "an empty file" if doc is None else f"a {type(doc).__name__}"
+        raise CameraFileError(f"{p}: expected an object with a non-empty 'cameras' list, got {got}")
+    unknown = [k for k in doc if k not in ("cameras", "lights")]
+    if unknown:
+        raise CameraFileError(f"{p}: unknown key {unknown[0]!r}; a camera file has 'cameras' and 'lights'")
+    raw_cams = doc.get("cameras")
+    if not isinstance(raw_cams, list) or not raw_cams:
+        raise CameraFileError(f"{p}: 'cameras' must be a non-empty list of cameras, got {raw_cams!r}")
+    cams = [_camera_from(c, f"{p}: frame {i} (cameras[{i}])", aspect) for i, c in enumerate(raw_cams)]
+    if "lights" not in doc:
+        return CameraFile(cams, None)
+    raw = doc["lights"]
+    shape = "a list of lights (one set for every frame) or a list of lists (one set per frame)"
+    if not isinstance(raw, list):
+        raise CameraFileError(f"{p}: 'lights' must be {shape}, got {raw!r}")
+    if raw and all(isinstance(s, list) for s in raw):
+        if len(cams) > 1 and len(raw) > 1 and len(cams) != len(raw):
+            raise CameraFileError(f"{p}: {len(cams)} cameras and {len(raw)} per-frame light sets: give equal "
+                                  "counts, or one of either")
+        sets = [[_light_from(x, f"{p}: frame {k} (lights[{k}][{j}])") for j, x in enumerate(s)]
+                for k, s in enumerate(raw)]
+        return CameraFile(cams, sets)
+    if any(isinstance(s, list) for s in raw):
+        raise CameraFileError(f"{p}: 'lights' must be {shape}, not a mix of both")
+    return CameraFile(cams, [_light_from(x, f"{p}: lights[{j}]") for j, x in enumerate(raw)])

@@ -137,54 +137,6 @@ def _parse_shadow_setting(text: str) -> tuple[str, object]:
     return key, raw
 
 
-def _load_camera_file(path: str, aspect: float):
-    """Cameras (and optionally per-frame lights) from JSON or YAML:
-    {"cameras": [{"position": [x, y, z], "look_at": [x, y, z] | "yaw": r, "pitch": r, "fov_deg": 50}],
-     "lights": [{"direction": [...], "intensity": 3}] or [[...], [...]] one list per frame}"""
-    import json
-    import math
-
-    import wgpu_csm as wc
-
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"camera file not found: {path}")
-    with open(path) as fh:
-        text = fh.read()
-    if path.lower().endswith((".yaml", ".yml")):
-        try:
-            import yaml
-        except ImportError:
-            raise ValueError("YAML camera files need PyYAML: pip install pyyaml (or use JSON)") from None
-        data = yaml.safe_load(text)
-    else:
-        try:
-            data = json.loads(text)
-        except ValueError as exc:
-            raise ValueError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("cameras"), list) or not data["cameras"]:
-        raise ValueError(f"{path}: expected an object with a non-empty 'cameras' list")
-    cams = []
-    for i, c in enumerate(data["cameras"]):
-        if not isinstance(c, dict) or "position" not in c:
-            raise ValueError(f"{path}: cameras[{i}] needs a 'position'")
-        cam = wc.Camera(position=c["position"], yaw=c.get("yaw", 0.0), pitch=c.get("pitch", 0.0),
-                        fov=math.radians(c.get("fov_deg", 50.0)), near=c.get("near", 0.1), far=c.get("far", 1000.0),
-                        aspect=aspect)
-        if "look_at" in c:
-            cam.look_at(c["look_at"])
-        cams.append(cam)
-
-    def light(d):
-        return wc.DirectionalLight(direction=d["direction"], color=d.get("color", (1, 1, 1)),
-                                   intensity=d.get("intensity", 3.0), cast_shadows=d.get("cast_shadows", True))
-
-    lights = None
-    if "lights" in data:
-        raw = data["lights"]
-        lights = [[light(x) for x in s] for s in raw] if raw and isinstance(raw[0], list) else [light(x) for x in raw]
-    return cams, lights
-
-
 def _cmd_render(args) -> int:
     import math
 
@@ -207,8 +159,12 @@ def _cmd_render(args) -> int:
         raise ValueError(f"choose one camera set, got --{' and --'.join(chosen)}")
     fov = math.radians(args.fov)
     if args.cameras:
-        cams, file_lights = _load_camera_file(args.cameras, aspect)
-        lights = file_lights or lights
+        try:
+            cams, file_lights = camsets.load_camera_file(args.cameras, aspect)
+        except camsets.CameraFileError as exc:
+            raise ValueError(f"--cameras {exc}") from None
+        if file_lights is not None:
+            lights = file_lights
     elif args.random:
         cams = camsets.random_views(box.center, _framing_radius(box, fov, aspect), args.random, seed=args.seed,
                                     fov=fov, aspect=aspect)

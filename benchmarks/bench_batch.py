@@ -24,7 +24,7 @@ from wgpu_csm.batch import render_batch
 
 def run(scene, cams, sun, cfg, size, frames_dir, **kw) -> tuple[float, dict]:
     t = time.perf_counter()
-    m = render_batch(scene, cams, [sun], cfg, outputs=("color", "depth", "visibility"), out_dir=frames_dir,
+    m = render_batch(scene, cams, [sun], shadows=cfg, outputs=("color", "depth", "visibility"), out_dir=frames_dir,
                      size=size, progress=False, **kw)
     return time.perf_counter() - t, m
 

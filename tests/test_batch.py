@@ -111,8 +111,8 @@ def test_render_batch_writes_frames_and_manifest(tmp_path):
 
 
 def test_batch_is_deterministic(tmp_path):
-    a = small_job(tmp_path, "a", config=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
-    b = small_job(tmp_path, "b", config=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
+    a = small_job(tmp_path, "a", shadows=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
+    b = small_job(tmp_path, "b", shadows=wc.ShadowConfig(shadow_mode="pcss"), accumulate=2, seed=3)
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     assert _strip(a) == _strip(b)
 

@@ -14,6 +14,7 @@ import os
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -128,7 +129,7 @@ class _Job:
     outputs: tuple[str, ...]
     formats: dict[str, str]
     size: tuple[int, int]
-    config: ShadowConfig | None
+    shadows: ShadowConfig | None
     accumulate: int
     seed: int
     jitter_light: bool
@@ -141,7 +142,7 @@ class _Job:
             "size": list(self.size),
             "outputs": list(self.outputs),
             "formats": self.formats,
-            "shadows": config_record(self.config),
+            "shadows": config_record(self.shadows),
             "accumulate": self.accumulate,
             "seed": self.seed,
             "jitter_light": self.jitter_light,
@@ -303,7 +304,7 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
                 break
             cam, lights = frames[i]
             t0 = time.perf_counter()
-            frame = renderer.render(scene, cam, lights, shadows=job.config, outputs=job.outputs,
+            frame = renderer.render(scene, cam, lights, shadows=job.shadows, outputs=job.outputs,
                                     accumulate=job.accumulate, seed=job.seed + i, jitter_light=job.jitter_light,
                                     frame_index=i)
             t_render = time.perf_counter() - t0
@@ -324,11 +325,40 @@ def _dask_chunk(scene: Scene, frames, indices, job: _Job) -> list[dict]:
     return entries
 
 
+class _Unset:
+    def __repr__(self) -> str:
+        return "<unset>"
+
+
+_UNSET = _Unset()
+
+
+def _shadows_argument(shadows, config) -> ShadowConfig | None:
+    """The ``shadows`` argument with the renderer's meaning; the deprecated ``config`` mapped onto it."""
+    if config is not _UNSET:
+        warnings.warn("render_batch(config=...) is deprecated and will be removed in the next release: use "
+                      "shadows=, as in Renderer.render (a ShadowConfig, None for no shadows; ShadowConfig() when "
+                      "omitted). Note the change: config=None meant default shadows, shadows=None means none.",
+                      DeprecationWarning, stacklevel=3)
+        if not (isinstance(shadows, str) and shadows == "default"):
+            raise BatchError("give shadows= or the deprecated config=, not both")
+        shadows = ShadowConfig() if config is None else (None if config is False else config)
+    if isinstance(shadows, str) and shadows == "default":
+        return ShadowConfig()
+    if shadows is False:
+        warnings.warn("render_batch(shadows=False) is deprecated: use shadows=None for no shadows",
+                      DeprecationWarning, stacklevel=3)
+        return None
+    if shadows is not None and not isinstance(shadows, ShadowConfig):
+        raise BatchError(f"shadows must be a ShadowConfig or None (no shadows), got {type(shadows).__name__}")
+    return shadows
+
+
 def render_batch(
     scene: Scene,
     cameras: Sequence[Camera],
     lights: Sequence[DirectionalLight] | Sequence[Sequence[DirectionalLight]] = (),
-    config: ShadowConfig | None | bool = None,
+    shadows: ShadowConfig | None | str = "default",
     *,
     outputs: Sequence[str] | str = ("color",),
     out_dir: str = "renders",
@@ -343,6 +373,7 @@ def render_batch(
     writers: int = 2,
     client=None,
     chunk_size: int | None = None,
+    config=_UNSET,
 ) -> dict:
     """Render every (camera, light set) to files in ``out_dir`` and return the manifest (also saved there).
 
@@ -351,7 +382,7 @@ def render_batch(
         cameras: the views (see ``wgpu_csm.cameras`` for orbits, turntables, paths, random views).
         lights: one light list for every frame, or one list per frame (e.g. ``cameras.time_of_day``);
             a single camera or light set is broadcast to the other's length.
-        config: a ShadowConfig; ``None`` (default) uses ``ShadowConfig()``, ``False`` renders without shadows.
+        shadows: as in ``Renderer.render``: a ShadowConfig, ``None`` for no shadows; omitted, ``ShadowConfig()``.
         outputs: names from OUTPUT_FORMATS, as a sequence or a comma-separated string.
         out_dir: folder for the frames and ``manifest.json`` (created; must be writable).
         size: (width, height) in pixels.
@@ -364,6 +395,8 @@ def render_batch(
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
             with one renderer for its lifetime; files land in ``out_dir`` (shared storage) and one manifest.
         chunk_size: frames per Dask task (default: frames / (2 x workers)).
+        config: deprecated spelling of ``shadows`` with another meaning (``None`` = default shadows,
+            ``False`` = none); warns with a DeprecationWarning.
 
     Returns: the manifest dict: job header (size, outputs, config, seed, ...) and ``frame_records`` per frame
     (camera, lights, file names, timings). Raises BatchError (a ValueError) for bad arguments before any frame.
@@ -374,12 +407,7 @@ def render_batch(
         size = check_size(*size)
     except (TypeError, ValueError) as exc:
         raise BatchError(f"size: {exc}") from None
-    if config is False:
-        config = None
-    elif config is None:
-        config = ShadowConfig()
-    elif not isinstance(config, ShadowConfig):
-        raise BatchError(f"config must be a ShadowConfig, got {type(config).__name__}")
+    shadows = _shadows_argument(shadows, config)
     try:
         check_accumulation(accumulate, seed)
     except ValueError as exc:
@@ -389,7 +417,7 @@ def render_batch(
     outputs, formats = _check_outputs(outputs, formats)
     frames = _frames(cameras, lights)
     out_dir = _prepare_dir(out_dir)
-    job = _Job(out_dir, outputs, formats, size, config, int(accumulate), int(seed), bool(jitter_light),
+    job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
                float(depth_png_scale))
 
     renderer = None

@@ -151,7 +151,7 @@ def _cmd_render(args) -> int:
     if args.model and not args.no_ground:
         ground_under(scene, wc)
     settings = dict(args.shadow or [])
-    config = None if args.no_shadows else wc.ShadowConfig(**settings)
+    shadows = None if args.no_shadows else wc.ShadowConfig(**settings)
     sun = wc.DirectionalLight(direction=wc.sun_direction(math.radians(args.sun[0]), math.radians(args.sun[1])))
     lights = [sun]
     chosen = [n for n in ("orbit", "turntable", "random", "cameras") if getattr(args, n)]
@@ -174,7 +174,7 @@ def _cmd_render(args) -> int:
     if args.sun_sweep:
         lights = [[lt] for lt in camsets.time_of_day(args.sun_sweep)]
     formats = dict(f.split("=", 1) for f in args.format) if args.format else None
-    manifest = render_batch(scene, cams, lights, config if config is not None else False, outputs=args.outputs,
+    manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs,
                             out_dir=args.out, size=(w, h), formats=formats, accumulate=args.accumulate,
                             seed=args.seed, jitter_light=args.jitter_light, progress=not args.no_progress,
                             resume=args.resume)

@@ -107,7 +107,7 @@ def test_render_batch_writes_frames_and_manifest(tmp_path):
     casc = np.load(folder / rec["files"]["cascade"])
     assert depth.shape == SIZE[::-1] and vis.shape == (1, *SIZE[::-1]) and casc.dtype == np.int8
     assert m["shadows"]["cascade_count"] == 4 and rec["camera"]["fov"] > 0
-    assert not [n for n in os.listdir(folder) if n.startswith(".tmp-")], "no temporary files left behind"
+    assert not [n for n in os.listdir(folder) if n.startswith(batch.TEMP_PREFIX)], "no temporary files left behind"
 
 
 def test_batch_is_deterministic(tmp_path):
@@ -131,7 +131,7 @@ def test_interrupted_batch_keeps_finished_frames_and_resumes(tmp_path, monkeypat
     def failing_write(self, index, frame, names):
         if index == 2:
             raise OSError("disk full (simulated)")
-        original(self, index, frame, names)
+        return original(self, index, frame, names)
 
     monkeypatch.setattr(batch._Job, "write", failing_write)
     with pytest.raises(OSError, match="disk full"):

@@ -1,21 +1,28 @@
 """Offscreen batch rendering: many views to files, with a manifest, resume and optional Dask scale-out.
 
 One renderer (device, pipelines) serves the whole batch; while the GPU renders frame i+1, writer threads encode
-and write frame i. Every file is written to a temporary name and renamed, so a frame on disk is always
-complete; ``manifest.json`` (also written atomically, as frames finish) says which frames are done, and
-``resume=True`` skips them.
+and write frame i. Every file is encoded in memory, written to a temporary name (``.wgpu-csm-tmp-...``) and
+renamed, so a frame on disk is always complete, and its size and SHA-256 go into ``manifest.json``. The
+manifest (also written atomically, as frames finish) records the job's identity: a hash of the scene's arrays,
+every frame's camera and lights, the ShadowConfig, outputs, formats, size, seed and the package version.
+``resume=True`` refuses a manifest of another job, naming what differs, and re-renders every frame whose files
+are missing or do not match their recorded size and checksum.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
+import hashlib
+import io
 import json
 import os
-import tempfile
+import re
+import secrets
 import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -23,13 +30,14 @@ import numpy as np
 from ._validate import check_accumulation, check_size
 from .camera import Camera
 from .light import DirectionalLight
-from .scene import Scene
+from .scene import Material, Scene
 from .shadow import ShadowConfig
 
-__all__ = ["render_batch", "BatchError", "OUTPUT_FORMATS", "MANIFEST_NAME"]
+__all__ = ["render_batch", "scene_digest", "BatchError", "ResumeError", "BatchWriteError", "BatchInterrupted",
+           "OUTPUT_FORMATS", "MANIFEST_NAME", "TEMP_PREFIX"]
 
 MANIFEST_NAME = "manifest.json"
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2  # 2: job identity (scene hash, per-frame camera/light hashes) and per-file size + SHA-256
 # Output name -> file formats it can be written in (the first is the default).
 OUTPUT_FORMATS = {
     "color": ("png",),
@@ -40,40 +48,115 @@ OUTPUT_FORMATS = {
     "cascade": ("npy", "png"),
     "contact": ("npy", "png"),
 }
+# Temporary files: TEMP_PREFIX + "<pid>-<8 hex>-" + the final name. Only names of exactly this shape are
+# removed when a job starts in a folder (left over by a killed job).
+TEMP_PREFIX = ".wgpu-csm-tmp-"
+_TEMP_RE = re.compile(r"^\.wgpu-csm-tmp-\d+-[0-9a-f]{8}-")
+_DISK_FULL = (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
+# The one low-level write every file goes through (tests inject ENOSPC and short writes here).
+_os_write = os.write
 
 
 class BatchError(ValueError):
     """A batch job was asked for something it cannot do (the message says what)."""
 
 
-# ---- helpers ------------------------------------------------------------------------------------------------
+class ResumeError(BatchError):
+    """``resume=True`` found a manifest it cannot continue: unreadable, malformed, or of another job."""
 
 
-def _atomic_write(path: str, write: Callable[[str], None]) -> None:
-    directory = os.path.dirname(path) or "."
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=directory)
-    os.close(fd)
+class BatchWriteError(OSError):
+    """Writing a frame or the manifest failed (a full disk, a quota, an I/O error). Nothing half-written is left:
+    the manifest on disk lists only complete, checksummed frames, so the job can be resumed. ``errno`` is the
+    underlying error's; the message names the folder."""
+
+    def __str__(self) -> str:
+        return self.strerror or super().__str__()
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM turned into KeyboardInterrupt) during ``render_batch``: the frames finished so far
+    are on disk and in the manifest. ``completed`` and ``frames`` count them; ``manifest`` is the dict."""
+
+    def __init__(self, completed: int, frames: int, manifest: dict) -> None:
+        super().__init__(f"interrupted after {completed} of {frames} frames")
+        self.completed, self.frames, self.manifest = completed, frames, manifest
+
+
+# ---- files --------------------------------------------------------------------------------------------------
+
+
+def _temp_path(path: str) -> str:
+    directory, base = os.path.split(path)
+    return os.path.join(directory, f"{TEMP_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-{base}")
+
+
+def _atomic_write(path: str, data: bytes) -> dict:
+    """Write ``data`` to ``path`` through a temporary file and a rename; returns its size and SHA-256.
+    On any failure (ENOSPC, a short write, an interrupt) the temporary file is removed and ``path`` untouched."""
+    tmp = _temp_path(path)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
-        write(tmp)
+        try:
+            view = memoryview(data)
+            while view:
+                n = _os_write(fd, view)
+                if n <= 0:  # a write that makes no progress: the device is full
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), tmp)
+                view = view[n:]
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
+        try:
             os.unlink(tmp)
+        except OSError:
+            pass
         raise
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
 
-def _save_png(path: str, array: np.ndarray) -> None:
+def _png_bytes(array: np.ndarray) -> bytes:
     from PIL import Image
 
-    _atomic_write(path, lambda tmp: Image.fromarray(array).save(tmp, format="PNG"))
+    buf = io.BytesIO()
+    Image.fromarray(array).save(buf, format="PNG")
+    return buf.getvalue()
 
 
-def _save_npy(path: str, array: np.ndarray) -> None:
-    def write(tmp: str) -> None:
-        with open(tmp, "wb") as fh:
-            np.save(fh, array)
+def _npy_bytes(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
 
-    _atomic_write(path, write)
+
+def _file_sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_error(exc: OSError, folder: str) -> BatchWriteError:
+    what = os.strerror(exc.errno) if exc.errno else (exc.strerror or str(exc))
+    return BatchWriteError(exc.errno, f"{what} writing {folder}")
+
+
+def _clean_temporaries(out_dir: str) -> int:
+    """Remove the temporary files a killed job left in ``out_dir`` (only names of our exact pattern)."""
+    removed = 0
+    for name in os.listdir(out_dir):
+        if _TEMP_RE.match(name):
+            try:
+                os.unlink(os.path.join(out_dir, name))
+                removed += 1
+            except FileNotFoundError:
+                pass
+    return removed
+
+
+# ---- records and identity -----------------------------------------------------------------------------------
 
 
 def camera_record(cam: Camera) -> dict:
@@ -95,6 +178,39 @@ def config_record(config: ShadowConfig | None) -> dict | None:
             v = getattr(config, f.name)
             out[f.name] = v.value if hasattr(v, "value") else v
     return out
+
+
+def _record_hash(record) -> str:
+    """A short hash of a JSON record (floats are written by repr, which round-trips exactly)."""
+    text = json.dumps(record, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def scene_digest(scene: Scene) -> str:
+    """SHA-256 of everything in a Scene that reaches the image: each mesh's positions, normals, uvs and indices,
+    each material's factors, modes and texture pixels, and the instances (mesh, material, transform). Names are
+    left out. Computed once per batch job."""
+    h = hashlib.sha256()
+
+    def add(tag: str, value) -> None:
+        if isinstance(value, np.ndarray):
+            a = np.ascontiguousarray(value)
+            h.update(f"{tag}:{a.dtype.str}{a.shape};".encode())
+            h.update(a.data)
+        else:
+            h.update(f"{tag}={value!r};".encode())
+
+    for k, mesh in enumerate(scene.meshes):
+        for name in ("positions", "normals", "uvs", "indices"):
+            add(f"mesh{k}.{name}", getattr(mesh, name))
+    for k, mat in enumerate(scene.materials):
+        for f in dataclasses.fields(Material):
+            if f.name != "name":
+                add(f"material{k}.{f.name}", getattr(mat, f.name))
+    add("mesh_ids", scene.mesh_ids)
+    add("material_ids", scene.material_ids)
+    add("transforms", np.asarray(scene.transforms, dtype=np.float64))
+    return h.hexdigest()
 
 
 def _frames(cameras, lights) -> list[tuple[Camera, list[DirectionalLight]]]:
@@ -120,6 +236,20 @@ def _frames(cameras, lights) -> list[tuple[Camera, list[DirectionalLight]]]:
             for i in range(n)]
 
 
+def _frame_hashes(frames) -> dict[str, list[str]]:
+    """Per-frame hashes of the camera and the light set (objects shared between frames are hashed once)."""
+    memo: dict[tuple[str, int], str] = {}
+
+    def once(kind: str, obj, record) -> str:
+        key = (kind, id(obj))
+        if key not in memo:
+            memo[key] = _record_hash(record(obj))
+        return memo[key]
+
+    return {"camera": [once("c", cam, camera_record) for cam, _ in frames],
+            "lights": [once("l", lights, lambda s: [light_record(lt) for lt in s]) for _, lights in frames]}
+
+
 # ---- the job ------------------------------------------------------------------------------------------------
 
 
@@ -135,10 +265,13 @@ class _Job:
     jitter_light: bool
     depth_png_scale: float
 
-    def header(self, frames: int, adapter: str) -> dict:
+    def header(self, frames, scene: dict) -> dict:
+        from . import __version__
+
         return {
             "version": MANIFEST_VERSION,
-            "frames": frames,
+            "package_version": __version__,
+            "frames": len(frames),
             "size": list(self.size),
             "outputs": list(self.outputs),
             "formats": self.formats,
@@ -147,7 +280,9 @@ class _Job:
             "seed": self.seed,
             "jitter_light": self.jitter_light,
             "depth_png_scale_m": self.depth_png_scale if self.formats.get("depth") == "png16" else None,
-            "adapter": adapter,
+            "scene": scene,
+            "frame_hashes": _frame_hashes(frames),
+            "adapter": None,
         }
 
     def file_names(self, index: int, light_count: int) -> dict[str, object]:
@@ -161,26 +296,49 @@ class _Job:
                 names[out] = f"{index:05d}_{out}.{ext}"
         return names
 
-    def write(self, index: int, frame, names: dict) -> None:
-        d = self.out_dir
+    def _encoded(self, frame, names: dict):
+        """(file name, bytes) for each file of a frame, encoded in memory."""
         for out in self.outputs:
             fmt = self.formats[out]
             value = getattr(frame, out)
             if out == "color":
-                _save_png(os.path.join(d, names[out]), value)
+                yield names[out], _png_bytes(value)
             elif out == "depth" and fmt == "png16":
                 # Linear depth in units of depth_png_scale metres; 0 = nothing drawn, 65535 = beyond range.
                 q = np.where(np.isfinite(value), np.round(value / self.depth_png_scale), 0)
-                _save_png(os.path.join(d, names[out]), np.clip(q, 0, 65535).astype(np.uint16))
+                yield names[out], _png_bytes(np.clip(q, 0, 65535).astype(np.uint16))
             elif out == "visibility" and fmt == "png":
                 for k, name in enumerate(names[out]):
-                    _save_png(os.path.join(d, name), np.round(np.clip(value[k], 0, 1) * 255).astype(np.uint8))
+                    yield name, _png_bytes(np.round(np.clip(value[k], 0, 1) * 255).astype(np.uint8))
             elif out in ("cascade", "contact") and fmt == "png":
                 img = (value.astype(np.int16) + 1).astype(np.uint8) if out == "cascade" else \
                     np.round(np.clip(value, 0, 1) * 255).astype(np.uint8)
-                _save_png(os.path.join(d, names[out]), img)
+                yield names[out], _png_bytes(img)
             else:
-                _save_npy(os.path.join(d, names[out]), value)
+                yield names[out], _npy_bytes(value)
+
+    def write(self, index: int, frame, names: dict) -> dict[str, dict]:
+        """Write a frame's files; returns {file name: {"bytes", "sha256"}}. If one file fails, the frame's files
+        written so far are removed too (the frame is not in the manifest, resume renders it again) and a
+        BatchWriteError names the folder."""
+        written: dict[str, dict] = {}
+        try:
+            for name, data in self._encoded(frame, names):
+                written[name] = _atomic_write(os.path.join(self.out_dir, name), data)
+        except BaseException as exc:
+            for name in written:
+                try:
+                    os.unlink(os.path.join(self.out_dir, name))
+                except OSError:
+                    pass
+            if isinstance(exc, OSError) and not isinstance(exc, BatchWriteError):
+                raise _write_error(exc, self.out_dir) from None
+            raise
+        return written
+
+
+def _flat_files(files: dict) -> list[str]:
+    return [f for v in files.values() for f in (v if isinstance(v, list) else [v])]
 
 
 def _check_outputs(outputs, formats) -> tuple[tuple[str, ...], dict[str, str]]:
@@ -190,7 +348,12 @@ def _check_outputs(outputs, formats) -> tuple[tuple[str, ...], dict[str, str]]:
     unknown = [o for o in outputs if o not in OUTPUT_FORMATS]
     if unknown or not outputs:
         raise BatchError(f"outputs must be a non-empty subset of {tuple(OUTPUT_FORMATS)}, got {outputs!r}")
+    twice = sorted({o for o in outputs if outputs.count(o) > 1})
+    if twice:
+        raise BatchError(f"outputs lists {twice[0]!r} more than once: {outputs!r}")
     chosen = {o: OUTPUT_FORMATS[o][0] for o in outputs}
+    if formats is not None and not isinstance(formats, dict):
+        raise BatchError(f"formats must be a dict of output -> format, got {type(formats).__name__}")
     for o, fmt in (formats or {}).items():
         if o not in OUTPUT_FORMATS:
             raise BatchError(f"formats: unknown output {o!r}; outputs are {tuple(OUTPUT_FORMATS)}")
@@ -204,66 +367,196 @@ def _prepare_dir(out_dir: str) -> str:
     path = os.path.abspath(os.fspath(out_dir))
     try:
         os.makedirs(path, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-", delete=True)
-        probe.close()
+        probe = _temp_path(os.path.join(path, "write-test"))
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        os.unlink(probe)
     except OSError as exc:
-        raise BatchError(f"out_dir {path!r} is not a writable folder: {exc.strerror or exc}") from None
+        reason = "a file of that name is in the way" if isinstance(exc, (FileExistsError, NotADirectoryError)) \
+            else (exc.strerror or str(exc))
+        err = BatchError(f"out_dir {path!r} is not a writable folder: {reason}")
+        err.reason = reason
+        raise err from None
     return path
 
 
 class _Manifest:
-    """The manifest on disk, rewritten atomically (at most every ``interval`` seconds, and at the end)."""
+    """The manifest on disk, rewritten atomically (at most every ``interval`` seconds, and at the end).
+    ``on_disk`` counts the frames listed by the last manifest that reached the disk."""
 
     def __init__(self, path: str, header: dict, done: dict[int, dict], interval: float = 0.5) -> None:
         self.path, self.header, self.done, self.interval = path, header, done, interval
         self.lock = threading.Lock()
         self._last = 0.0
+        self.on_disk = 0
+        self.run = {"rendered": 0, "kept": len(done), "invalid": 0, "temporaries_removed": 0}
 
     def add(self, entry: dict) -> None:
         with self.lock:
             self.done[entry["index"]] = entry
+            self.run["rendered"] += 1
             if time.perf_counter() - self._last >= self.interval:
                 self._write_locked()
 
     def as_dict(self, complete: bool) -> dict:
         frames = [self.done[i] for i in sorted(self.done)]
-        return {**self.header, "complete": complete, "completed_frames": len(frames), "frame_records": frames}
+        return {**self.header, "complete": complete, "completed_frames": len(frames), "last_run": dict(self.run),
+                "frame_records": frames}
 
     def write(self, complete: bool = False) -> None:
         with self.lock:
             self._write_locked(complete)
 
+    def try_write(self) -> None:
+        """Write if possible; after a failure the previous manifest (consistent, only fewer frames) stays."""
+        try:
+            self.write(complete=len(self.done) == self.header["frames"])
+        except OSError:
+            pass
+
     def _write_locked(self, complete: bool = False) -> None:
         data = self.as_dict(complete)
-
-        def write(tmp: str) -> None:
-            with open(tmp, "w") as fh:
-                json.dump(data, fh, indent=1)
-
-        _atomic_write(self.path, write)
+        try:
+            _atomic_write(self.path, json.dumps(data, indent=1).encode())
+        except OSError as exc:
+            raise _write_error(exc, os.path.dirname(self.path)) from None
+        self.on_disk = len(self.done)
         self._last = time.perf_counter()
 
 
-def _load_done(path: str, header: dict) -> dict[int, dict]:
-    if not os.path.isfile(path):
-        return {}
+# ---- resume -------------------------------------------------------------------------------------------------
+
+
+def _read_manifest(path: str) -> dict | None:
+    """The previous manifest, checked for shape (BatchError if it is not one); None if there is none."""
+    if not os.path.lexists(path):
+        return None
     try:
-        with open(path) as fh:
-            old = json.load(fh)
+        with open(path, "rb") as fh:
+            old = json.loads(fh.read().decode("utf-8"))
     except (OSError, ValueError) as exc:
-        raise BatchError(f"cannot resume: {path} is unreadable ({exc})") from None
-    keys = ("frames", "size", "outputs", "formats", "shadows", "accumulate", "seed", "jitter_light")
-    changed = [k for k in keys if old.get(k) != header.get(k)]
-    if changed:
-        raise BatchError(f"cannot resume: {path} belongs to a job with other {', '.join(changed)}; "
-                         "use another output folder or leave resume off")
-    out_dir = os.path.dirname(path)
-    done = {}
-    for rec in old.get("frame_records", []):
-        files = [f for v in rec.get("files", {}).values() for f in (v if isinstance(v, list) else [v])]
-        if all(os.path.isfile(os.path.join(out_dir, f)) for f in files):
-            done[int(rec["index"])] = rec
-    return done
+        raise ResumeError(f"cannot resume: {path} is unreadable ({exc})") from None
+    if not isinstance(old, dict):
+        raise ResumeError(f"cannot resume: {path} is not a wgpu-csm batch manifest (its top level is a "
+                         f"{type(old).__name__}, not an object)")
+    if old.get("version") != MANIFEST_VERSION:
+        raise ResumeError(f"cannot resume: {path} has manifest version {old.get('version')!r}; this wgpu-csm "
+                         f"writes version {MANIFEST_VERSION} (with the job's identity and file checksums) and "
+                         "cannot verify the old one. Use another output folder, or leave resume off")
+    hashes = old.get("frame_hashes")
+    if not isinstance(old.get("scene"), dict) or not isinstance(hashes, dict) or not all(
+            isinstance(hashes.get(k), list) for k in ("camera", "lights")):
+        raise ResumeError(f"cannot resume: {path} lacks the job's identity ('scene' and 'frame_hashes')")
+    records = old.get("frame_records")
+    if not isinstance(records, list):
+        raise ResumeError(f"cannot resume: {path} has no 'frame_records' list")
+    seen = set()
+    for k, rec in enumerate(records):
+        index = rec.get("index") if isinstance(rec, dict) else None
+        if isinstance(index, bool) or not isinstance(index, int):
+            raise ResumeError(f"cannot resume: {path}: frame_records[{k}] has no integer 'index'")
+        if index in seen:
+            raise ResumeError(f"cannot resume: {path}: frame {index} is listed twice in frame_records")
+        if not isinstance(rec.get("files"), dict) or not isinstance(rec.get("checksums"), dict):
+            raise ResumeError(f"cannot resume: {path}: frame {index} has no 'files' and 'checksums'")
+        seen.add(index)
+    return old
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return repr(v)
+
+
+def _record_diff(old, new) -> str:
+    """'field old -> new' for the fields of two records (dicts or lists of dicts) that differ."""
+    if isinstance(old, list) and isinstance(new, list):
+        if len(old) != len(new):
+            return f"{len(old)} lights -> {len(new)}"
+        parts = [f"light {j}: {d}" for j, (a, b) in enumerate(zip(old, new, strict=True)) if (d := _record_diff(a, b))]
+        return "; ".join(parts)
+    if isinstance(old, dict) and isinstance(new, dict):
+        parts = []
+        for k in new:
+            a, b = old.get(k), new.get(k)
+            if a != b:
+                fa, fb = _fmt(a), _fmt(b)
+                parts.append(f"{k} {fa} -> {fb}" if fa != fb else f"{k} {a!r} -> {b!r}")
+        return ", ".join(parts)
+    return ""
+
+
+def _identity_differences(old: dict, header: dict, frames) -> list[str]:
+    """What differs between the job that wrote ``old`` and this one, in words (empty: the same job)."""
+    diffs = []
+    if old.get("package_version") != header["package_version"]:
+        diffs.append(f"it was written by wgpu-csm {old.get('package_version')}, this is {header['package_version']}")
+    o, n = old.get("scene") or {}, header["scene"]
+    if o.get("model_sha256") != n.get("model_sha256"):
+        diffs.append(f"it was written for a different model ({o.get('model') or 'no model file'}, sha256 "
+                     f"{str(o.get('model_sha256'))[:16]}; this job's {n.get('model') or 'no model file'} has "
+                     f"sha256 {str(n.get('model_sha256'))[:16]})")
+    else:
+        extra = [k for k in sorted(set(o) | set(n)) if k not in ("sha256", "model", "model_sha256")
+                 and o.get(k) != n.get(k)]
+        diffs += [f"scene {k} was {o.get(k)!r}, this job has {n.get(k)!r}" for k in extra]
+        if not extra and o.get("sha256") != n.get("sha256"):
+            diffs.append(f"it was written for a different scene (its geometry, materials or transforms differ: "
+                         f"sha256 {str(o.get('sha256'))[:16]}, this job's {n['sha256'][:16]})")
+    for key, label in (("frames", "frame count"), ("size", "size"), ("outputs", "outputs"), ("formats", "formats"),
+                       ("accumulate", "accumulate"), ("seed", "seed"), ("jitter_light", "jitter_light"),
+                       ("depth_png_scale_m", "depth PNG scale (m)")):
+        if old.get(key) != header[key]:
+            diffs.append(f"{label} was {_fmt(old.get(key))}, this job has {_fmt(header[key])}")
+    os_, ns = old.get("shadows"), header["shadows"]
+    if (os_ is None) != (ns is None):
+        diffs.append("it was rendered without shadows, this job has shadows" if os_ is None
+                     else "it was rendered with shadows, this job has none")
+    elif os_ != ns:
+        diffs.append(f"shadow config differs ({_record_diff(os_, ns)})")
+    old_hashes = old.get("frame_hashes") or {}
+    records = {r["index"]: r for r in old.get("frame_records", [])}
+    for kind, label, record in (("camera", "camera", lambda f: camera_record(f[0])),
+                                ("lights", "lights", lambda f: [light_record(lt) for lt in f[1]])):
+        before, now = old_hashes.get(kind) or [], header["frame_hashes"][kind]
+        bad = [i for i in range(min(len(before), len(now))) if before[i] != now[i]]
+        if not bad:
+            continue
+        i = bad[0]
+        detail = _record_diff(records[i].get(kind), record(frames[i])) if i in records else ""
+        verb = "differs" if kind == "camera" else "differ"
+        head = f"frame {i}'s {label} {verb}" if len(bad) == 1 else \
+            f"the {label}{'s' if kind == 'camera' else ''} of {len(bad)} frames differ, first frame {i}'s"
+        diffs.append(head + (f": {detail}" if detail else ""))
+    return diffs
+
+
+def _verified_frames(old: dict, job: _Job, frames) -> tuple[dict[int, dict], int]:
+    """The previous frames whose every file exists with its recorded size and SHA-256 (read back and hashed),
+    and how many failed that check (they are rendered again)."""
+    records = old["frame_records"]
+
+    def ok(rec) -> bool:
+        i = rec["index"]
+        if rec["files"] != job.file_names(i, len(frames[i][1])):
+            return False
+        for name in _flat_files(rec["files"]):
+            info = rec["checksums"].get(name)
+            path = os.path.join(job.out_dir, name)
+            try:
+                if (not isinstance(info, dict) or not os.path.isfile(path)
+                        or os.path.getsize(path) != info.get("bytes") or _file_sha256(path) != info.get("sha256")):
+                    return False
+            except OSError:
+                return False
+        return True
+
+    with ThreadPoolExecutor(max_workers=4, thread_name_prefix="wgpu-csm-verify") as pool:
+        good = list(pool.map(ok, records))
+    done = {rec["index"]: rec for rec, g in zip(records, good, strict=True) if g}
+    return done, len(records) - len(done)
 
 
 # ---- rendering ----------------------------------------------------------------------------------------------
@@ -289,15 +582,16 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
     def finish(i, frame, names, cam, lights, t_render):
         try:
             t0 = time.perf_counter()
-            job.write(i, frame, names)
+            checksums = job.write(i, frame, names)
             on_done({"index": i, "camera": camera_record(cam), "lights": [light_record(lt) for lt in lights],
-                     "files": names, "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0,
-                                                 **frame.timings}})
+                     "files": names, "checksums": checksums,
+                     "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0, **frame.timings}})
         except BaseException as exc:  # noqa: BLE001 - re-raised on the rendering thread below
             errors.append(exc)
         finally:
             pending.release()
 
+    # On an interrupt the with-block still waits for the writers: frames already rendered are finished.
     with ThreadPoolExecutor(max_workers=max(1, writers), thread_name_prefix="wgpu-csm-writer") as pool:
         for i in indices:
             if errors:
@@ -354,6 +648,19 @@ def _shadows_argument(shadows, config) -> ShadowConfig | None:
     return shadows
 
 
+def _check_scene_info(scene_info) -> dict:
+    if scene_info is None:
+        return {}
+    if not isinstance(scene_info, dict) or "sha256" in scene_info or not all(isinstance(k, str) for k in scene_info):
+        raise BatchError("scene_info must be a dict with string keys (other than 'sha256'), e.g. "
+                         "{'model': 'duck.glb', 'model_sha256': '...'}")
+    try:
+        json.dumps(scene_info)
+    except (TypeError, ValueError) as exc:
+        raise BatchError(f"scene_info must be JSON-serialisable: {exc}") from None
+    return dict(scene_info)
+
+
 def render_batch(
     scene: Scene,
     cameras: Sequence[Camera],
@@ -373,13 +680,14 @@ def render_batch(
     writers: int = 2,
     client=None,
     chunk_size: int | None = None,
+    scene_info: dict | None = None,
     config=_UNSET,
 ) -> dict:
     """Render every (camera, light set) to files in ``out_dir`` and return the manifest (also saved there).
 
     Args:
         scene: the scene, shared by all frames.
-        cameras: the views (see ``wgpu_csm.cameras`` for orbits, turntables, paths, random views).
+        cameras: the views (see ``wgpu_csm.cameras`` for orbits, turntables, paths, random views, camera files).
         lights: one light list for every frame, or one list per frame (e.g. ``cameras.time_of_day``);
             a single camera or light set is broadcast to the other's length.
         shadows: as in ``Renderer.render``: a ShadowConfig, ``None`` for no shadows; omitted, ``ShadowConfig()``.
@@ -389,20 +697,33 @@ def render_batch(
         formats: per-output file format, e.g. ``{"depth": "png16"}`` (16-bit PNG in ``depth_png_scale`` metres).
         accumulate, seed, jitter_light: as in ``Renderer.render``; frame i uses seed ``seed + i``.
         progress: show a tqdm progress bar.
-        resume: skip frames that the folder's manifest lists as complete and whose files exist.
+        resume: keep the frames of the folder's manifest whose files match their recorded size and SHA-256,
+            render the rest. A manifest of another job (scene, cameras, lights, shadows, outputs, formats, size,
+            seed, accumulation, package version) is refused with a BatchError naming what differs.
         writers: threads encoding and writing files while the next frame renders (0: write each frame before
             rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
             with one renderer for its lifetime; files land in ``out_dir`` (shared storage) and one manifest.
         chunk_size: frames per Dask task (default: frames / (2 x workers)).
+        scene_info: more of the scene's identity, recorded under the manifest's ``scene`` and compared on resume
+            (except the key ``model``, a display name), e.g. the model file's SHA-256 as the CLI records it.
+            The scene's arrays are always hashed (``scene_digest``), once per job.
         config: deprecated spelling of ``shadows`` with another meaning (``None`` = default shadows,
             ``False`` = none); warns with a DeprecationWarning.
 
-    Returns: the manifest dict: job header (size, outputs, config, seed, ...) and ``frame_records`` per frame
-    (camera, lights, file names, timings). Raises BatchError (a ValueError) for bad arguments before any frame.
+    Returns: the manifest dict: job header (size, outputs, shadows, seed, scene hash, per-frame camera and light
+    hashes, ...), ``last_run`` (frames rendered, kept and found invalid by this call) and ``frame_records`` per
+    finished frame (camera, lights, file names, their sizes and SHA-256, timings).
+
+    Raises: BatchError (a ValueError) for bad arguments or a manifest of another job, before any frame;
+    BatchWriteError (an OSError) when a file cannot be written, e.g. "No space left on device writing <folder>";
+    BatchInterrupted (a KeyboardInterrupt) on Ctrl-C. In each case the manifest on disk lists exactly the
+    complete frames, and ``resume=True`` continues the job.
     """
     if not isinstance(scene, Scene):
         raise BatchError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
+    if not (isinstance(size, (tuple, list)) and len(size) == 2):
+        raise BatchError(f"size must be (width, height), got {size!r}")
     try:
         size = check_size(*size)
     except (TypeError, ValueError) as exc:
@@ -412,23 +733,46 @@ def render_batch(
         check_accumulation(accumulate, seed)
     except ValueError as exc:
         raise BatchError(str(exc)) from None
-    if not (depth_png_scale > 0):
-        raise BatchError(f"depth_png_scale must be > 0 metres, got {depth_png_scale!r}")
+    if not (isinstance(depth_png_scale, (int, float)) and np.isfinite(depth_png_scale) and depth_png_scale > 0):
+        raise BatchError(f"depth_png_scale must be a finite number > 0 (metres), got {depth_png_scale!r}")
+    if isinstance(writers, bool) or not isinstance(writers, int) or not 0 <= writers <= 64:
+        raise BatchError(f"writers must be an integer in [0, 64], got {writers!r}")
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
+                                   or chunk_size < 1):
+        raise BatchError(f"chunk_size must be an integer >= 1 or None, got {chunk_size!r}")
+    info = _check_scene_info(scene_info)
     outputs, formats = _check_outputs(outputs, formats)
     frames = _frames(cameras, lights)
     out_dir = _prepare_dir(out_dir)
     job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
                float(depth_png_scale))
+    header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
+    manifest_path = os.path.join(out_dir, MANIFEST_NAME)
+    done: dict[int, dict] = {}
+    invalid = 0
+    if resume:
+        old = _read_manifest(manifest_path)
+        if old is not None:
+            diffs = _identity_differences(old, header, frames)
+            if diffs:
+                raise ResumeError(f"cannot resume: {manifest_path} was written for another job: {'; '.join(diffs)}. "
+                                  "Use another output folder, or leave resume off to start over")
+            for k, rec in enumerate(old["frame_records"]):  # same job, so the same frame count
+                if not 0 <= rec["index"] < len(frames):
+                    raise ResumeError(f"cannot resume: {manifest_path}: frame_records[{k}] has index "
+                                      f"{rec['index']}, outside [0, {len(frames) - 1}]")
+            done, invalid = _verified_frames(old, job, frames)
+    removed = _clean_temporaries(out_dir)
 
     renderer = None
-    adapter = "dask workers"
     if client is None:
         renderer = _renderer_for(size)
-        adapter = renderer.adapter_summary
-    header = job.header(len(frames), adapter)
-    manifest_path = os.path.join(out_dir, MANIFEST_NAME)
-    done = _load_done(manifest_path, header) if resume else {}
+        header["adapter"] = renderer.adapter_summary
+    else:
+        header["adapter"] = "dask workers"
     manifest = _Manifest(manifest_path, header, dict(done))
+    manifest.run.update(invalid=invalid, temporaries_removed=removed)
+    manifest.write(complete=len(done) == len(frames))  # the job's identity is on disk before any frame
     todo = [i for i in range(len(frames)) if i not in done]
 
     bar = None
@@ -442,6 +786,7 @@ def render_batch(
         if bar is not None:
             bar.update(1)
 
+    futures: list = []
     try:
         if client is None:
             _render_frames(scene, frames, todo, job, renderer, on_done, writers)
@@ -458,8 +803,41 @@ def render_batch(
             for fut in as_completed(futures):
                 for entry in fut.result():
                     on_done(entry)
-    finally:
-        if bar is not None:
-            bar.close()
-        manifest.write(complete=len(manifest.done) == len(frames))
-    return manifest.as_dict(len(manifest.done) == len(frames))
+    except KeyboardInterrupt:
+        if futures:
+            client.cancel(futures)
+        if renderer is not None:  # it may have been stopped mid-frame: the next job gets a fresh one
+            _WORKER_RENDERERS.pop(size, None)
+        _close(bar)
+        manifest.try_write()
+        raise BatchInterrupted(manifest.on_disk, len(frames), manifest.as_dict(False)) from None
+    except BatchWriteError as exc:
+        if futures:
+            client.cancel(futures)
+        _close(bar)
+        manifest.try_write()
+        raise BatchWriteError(exc.errno, f"{exc}: {manifest.on_disk} of {len(frames)} frames are complete and "
+                                         f"listed in {MANIFEST_NAME}; {_remedy(exc)} and resume") from None
+    except BaseException:
+        if futures:
+            client.cancel(futures)
+        _close(bar)
+        manifest.try_write()
+        raise
+    _close(bar)
+    complete = len(manifest.done) == len(frames)
+    try:
+        manifest.write(complete=complete)
+    except BatchWriteError as exc:
+        raise BatchWriteError(exc.errno, f"{exc}: the manifest lists {manifest.on_disk} of {len(frames)} frames; "
+                                         f"{_remedy(exc)} and resume") from None
+    return manifest.as_dict(complete)
+
+
+def _remedy(exc: OSError) -> str:
+    return "free some space" if exc.errno in _DISK_FULL else "fix that"
+
+
+def _close(bar) -> None:
+    if bar is not None:
+        bar.close()

@@ -1,0 +1,301 @@
+"""Resume only what is the same job and verified on disk; temporary files of a killed job are cleaned; a full disk
+is one message and leaves a consistent manifest; ``shadows=`` means what it means in Renderer.render."""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import math
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import wgpu_csm as wc
+from wgpu_csm import batch
+from wgpu_csm import cameras as camsets
+
+SIZE = (32, 24)
+
+
+def job(folder, cams=None, lights=None, scene=None, **kw):
+    """A 3-frame orbit of the demo scene, colour and depth at 32x24; keywords go to render_batch."""
+    cams = cams if cams is not None else camsets.orbit((0, 0.5, 0), 9.0, 3, aspect=SIZE[0] / SIZE[1])
+    lights = lights if lights is not None else [wc.DirectionalLight(direction=(-0.4, -1, -0.3))]
+    args = dict(outputs=("color", "depth"), out_dir=str(folder), size=SIZE, progress=False)
+    args.update(kw)
+    return batch.render_batch(scene if scene is not None else wc.demo_scene(), cams, lights, **args)
+
+
+def frame_files(folder):
+    return {n: (folder / n).read_bytes() for n in sorted(os.listdir(folder)) if n[:5].isdigit()}
+
+
+def verified(folder, manifest):
+    """Every frame the manifest lists has files of its recorded size and SHA-256."""
+    for rec in manifest["frame_records"]:
+        for name, info in rec["checksums"].items():
+            data = (folder / name).read_bytes()
+            assert len(data) == info["bytes"] and hashlib.sha256(data).hexdigest() == info["sha256"], name
+        assert sorted(rec["checksums"]) == sorted(batch._flat_files(rec["files"]))
+    return True
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    """One finished 3-frame job; tests copy it."""
+    folder = tmp_path_factory.mktemp("done") / "out"
+    manifest = job(folder)
+    return folder, manifest
+
+
+def copy_of(done, tmp_path):
+    folder = tmp_path / "out"
+    shutil.copytree(done[0], folder)
+    return folder
+
+
+def test_the_manifest_records_the_jobs_identity_and_checksums(done):
+    folder, m = done
+    assert m["version"] == batch.MANIFEST_VERSION and m["package_version"] == wc.__version__
+    assert m["scene"]["sha256"] == batch.scene_digest(wc.demo_scene())
+    assert len(m["frame_hashes"]["camera"]) == 3 == len(set(m["frame_hashes"]["camera"]))
+    assert len(set(m["frame_hashes"]["lights"])) == 1
+    assert verified(folder, m)
+    assert m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 0, "temporaries_removed": 0}
+
+
+def test_the_same_job_resumes_without_rendering(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    before = {n: os.stat(folder / n).st_mtime_ns for n in frame_files(folder)}
+    m = job(folder, resume=True)
+    assert m["complete"] and m["last_run"]["rendered"] == 0 and m["last_run"]["kept"] == 3
+    assert before == {n: os.stat(folder / n).st_mtime_ns for n in before}
+
+
+def moved_scene():
+    s = wc.demo_scene()
+    t = np.array(s.transforms[-1])
+    t[1, 3] += 0.01
+    s.set_transform(s.instance_count - 1, t)
+    return s
+
+
+def recoloured_scene():
+    s = wc.demo_scene()
+    s.materials[0].base_color = (0.1, 0.2, 0.3, 1.0)
+    return s
+
+
+ORBIT = dict(target=(0, 0.5, 0), radius=9.0, n=3)
+OTHER_JOBS = [
+    ("scene moved", dict(scene=moved_scene), "different scene"),
+    ("material", dict(scene=recoloured_scene), "different scene"),
+    ("fov", dict(cams=lambda: camsets.orbit(**ORBIT, fov=math.radians(30), aspect=4 / 3)),
+     "the cameras of 3 frames differ, first frame 0's: fov 0.872665 -> 0.523599"),
+    ("one camera", dict(cams=lambda: camsets.orbit(**ORBIT, aspect=4 / 3)[:2] + [wc.Camera(position=(0, 1, 9))]),
+     "frame 2's camera differs: position"),
+    ("sun", dict(lights=lambda: [wc.DirectionalLight(direction=(0.4, -1, -0.3))]),
+     "the lights of 3 frames differ, first frame 0's: light 0: direction"),
+    ("intensity", dict(lights=lambda: [wc.DirectionalLight(direction=(-0.4, -1, -0.3), intensity=2)]),
+     "intensity 3 -> 2"),
+    ("shadow field", dict(shadows=lambda: wc.ShadowConfig(cascade_count=3)),
+     "shadow config differs (cascade_count 4 -> 3)"),
+    ("no shadows", dict(shadows=lambda: None), "rendered with shadows, this job has none"),
+    ("outputs", dict(outputs=lambda: ("color",)), "outputs was"),
+    ("formats", dict(formats=lambda: {"depth": "png16"}), "formats was"),
+    ("size", dict(size=lambda: (16, 12)), "size was [32, 24], this job has [16, 12]"),
+    ("seed", dict(seed=lambda: 1), "seed was 0, this job has 1"),
+    ("accumulate", dict(accumulate=lambda: 2), "accumulate was 1"),
+    ("frames", dict(cams=lambda: camsets.orbit((0, 0.5, 0), 9.0, 4, aspect=4 / 3)),
+     "frame count was 3, this job has 4"),
+    ("model file", dict(scene_info=lambda: {"model": "duck.glb", "model_sha256": "ab" * 32}),
+     "different model (no model file, sha256 None; this job's duck.glb has sha256 abababab"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), [c[1:] for c in OTHER_JOBS], ids=[c[0] for c in OTHER_JOBS])
+def test_resume_refuses_another_jobs_folder_naming_what_differs(done, tmp_path, change, message):
+    folder = copy_of(done, tmp_path)
+    before = (folder / "manifest.json").read_bytes()
+    kw = {k: v() for k, v in change.items()}
+    with pytest.raises(batch.ResumeError) as err:
+        job(folder, resume=True, **kw)
+    assert message in str(err.value) and "another output folder" in str(err.value), str(err.value)
+    assert (folder / "manifest.json").read_bytes() == before, "a refused resume writes nothing"
+
+
+def test_resume_refuses_another_package_version(done, tmp_path, monkeypatch):
+    folder = copy_of(done, tmp_path)
+    monkeypatch.setattr(wc, "__version__", "9.9.9")
+    with pytest.raises(batch.ResumeError, match="written by wgpu-csm 0.1.0, this is 9.9.9"):
+        job(folder, resume=True)
+
+
+def test_resume_renders_again_what_is_missing_resized_or_changed(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    original = frame_files(folder)
+    (folder / "00000_color.png").unlink()                                              # missing
+    (folder / "00001_depth.npy").write_bytes(original["00001_depth.npy"][:-7])          # another size
+    flipped = bytearray(original["00002_color.png"])
+    flipped[len(flipped) // 2] ^= 0xFF
+    (folder / "00002_color.png").write_bytes(bytes(flipped))                            # same size, other bytes
+    kept = os.stat(folder / "00001_color.png").st_mtime_ns
+    m = job(folder, resume=True)
+    assert m["complete"] and m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 3, "temporaries_removed": 0}
+    assert frame_files(folder) == original, "re-rendered frames are byte-identical"
+    assert verified(folder, m)
+    assert os.stat(folder / "00001_color.png").st_mtime_ns != kept, "the whole frame is rendered again"
+
+
+def test_resume_keeps_the_verified_frames_and_renders_the_rest(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    original = frame_files(folder)
+    (folder / "00001_color.png").write_bytes(b"not a png")
+    m = job(folder, resume=True)
+    assert m["last_run"]["kept"] == 2 and m["last_run"]["invalid"] == 1 and m["last_run"]["rendered"] == 1
+    assert frame_files(folder) == original
+
+
+def test_temporaries_of_a_killed_job_are_removed_on_resume_and_only_ours(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    ours = [f"{batch.TEMP_PREFIX}4242-0123abcd-00001_color.png", f"{batch.TEMP_PREFIX}7-deadbeef-manifest.json"]
+    theirs = [".tmp-0123.png", "notes.txt", f"{batch.TEMP_PREFIX}notes.txt", "x.wgpu-csm-tmp-1-0123abcd-y"]
+    for n in ours + theirs:
+        (folder / n).write_bytes(b"partial")
+    m = job(folder, resume=True)
+    left = set(os.listdir(folder))
+    assert not left & set(ours) and set(theirs) <= left
+    assert m["last_run"]["temporaries_removed"] == 2 and m["last_run"]["kept"] == 3
+
+
+class FullDisk:
+    """Stands in for os.write: for files whose temporary name contains ``target``, writes ``partial`` bytes,
+    then fails with ENOSPC (or, with ``zero``, makes no progress, which the writer also reads as a full disk)."""
+
+    def __init__(self, target, partial=100, zero=False):
+        self.target, self.partial, self.zero, self.hits = target, partial, zero, 0
+
+    def __call__(self, fd, data):
+        if self.target in os.readlink(f"/proc/self/fd/{fd}"):
+            self.hits += 1
+            if self.hits == 1 and self.partial:
+                return os.write(fd, bytes(data[:self.partial]))  # a short write
+            if self.zero:
+                return 0
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return os.write(fd, data)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="names the file being written through /proc")
+@pytest.mark.parametrize("zero", [False, True], ids=["ENOSPC", "no-progress"])
+def test_a_full_disk_is_one_message_and_resume_completes(done, tmp_path, monkeypatch, zero):
+    folder = tmp_path / "out"
+    disk = FullDisk("00001_depth", zero=zero)
+    monkeypatch.setattr(batch, "_os_write", disk)
+    with pytest.raises(batch.BatchWriteError) as err:
+        job(folder, writers=0)
+    assert err.value.errno == errno.ENOSPC and disk.hits >= 2
+    assert str(err.value).startswith(f"No space left on device writing {folder}: 1 of 3 frames are complete")
+    names = os.listdir(folder)
+    assert not [n for n in names if n.startswith(batch.TEMP_PREFIX)], "no temporary file left"
+    assert "00001_color.png" not in names and "00001_depth.npy" not in names, "no half-written frame"
+    m = json.loads((folder / "manifest.json").read_text())
+    assert [r["index"] for r in m["frame_records"]] == [0] and not m["complete"] and verified(folder, m)
+    monkeypatch.setattr(batch, "_os_write", os.write)
+    m = job(folder, resume=True)
+    assert m["complete"] and m["last_run"]["kept"] == 1 and frame_files(folder) == frame_files(done[0])
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="names the file being written through /proc")
+def test_a_full_disk_while_writing_the_manifest_keeps_the_previous_one(tmp_path, monkeypatch):
+    folder = tmp_path / "out"
+    real = batch._Manifest._write_locked
+    calls = []
+
+    def write_locked(self, complete=False):
+        calls.append(complete)
+        if len(calls) >= 2:  # the first write (identity, no frames) succeeds; later ones hit a full disk
+            monkeypatch.setattr(batch, "_os_write", FullDisk("manifest.json", partial=0))
+        real(self, complete)
+
+    monkeypatch.setattr(batch._Manifest, "_write_locked", write_locked)
+    with pytest.raises(batch.BatchWriteError, match=f"No space left on device writing {folder}"):
+        job(folder, writers=1)
+    m = json.loads((folder / "manifest.json").read_text())
+    assert m["frame_records"] == [] and not m["complete"]
+    assert not [n for n in os.listdir(folder) if n.startswith(batch.TEMP_PREFIX)]
+
+
+def test_scene_digest_sees_geometry_materials_textures_and_transforms_not_names():
+    def scene(**kw):
+        s = wc.Scene()
+        mesh = wc.box(1.0)
+        if kw.get("vertex"):
+            mesh.positions[0, 0] += 1e-6
+        tex = np.zeros((2, 2, 4), np.uint8)
+        if kw.get("texel"):
+            tex[1, 1, 0] = 1
+        mat = wc.Material(base_color=(0.5, 0.5, 0.5, 1.0), base_color_texture=tex, name=kw.get("name", "m"),
+                          roughness=kw.get("roughness", 0.6))
+        t = np.eye(4)
+        t[0, 3] = kw.get("x", 0.0)
+        s.add(mesh, mat, t)
+        return s
+
+    ref = batch.scene_digest(scene())
+    assert batch.scene_digest(scene()) == ref and batch.scene_digest(scene(name="other")) == ref
+    for change in ({"vertex": True}, {"texel": True}, {"roughness": 0.7}, {"x": 1e-9}):
+        assert batch.scene_digest(scene(**change)) != ref, change
+
+
+def test_shadows_has_the_renderers_meaning_and_config_is_deprecated(tmp_path):
+    one = [wc.Camera(position=(0, 2, 8))]
+    assert job(tmp_path / "a", cams=one)["shadows"]["cascade_count"] == 4, "omitted: ShadowConfig()"
+    assert job(tmp_path / "b", cams=one, shadows=None)["shadows"] is None, "None: no shadows"
+    assert job(tmp_path / "c", cams=one, shadows=wc.ShadowConfig(cascade_count=2))["shadows"]["cascade_count"] == 2
+    with pytest.warns(DeprecationWarning, match="config=.*deprecated.*shadows="):
+        assert job(tmp_path / "d", cams=one, config=None)["shadows"]["cascade_count"] == 4, "old: None = default"
+    with pytest.warns(DeprecationWarning):
+        assert job(tmp_path / "e", cams=one, config=False)["shadows"] is None
+    with pytest.warns(DeprecationWarning), pytest.raises(batch.BatchError, match="not both"):
+        job(tmp_path / "f", cams=one, config=wc.ShadowConfig(), shadows=None)
+    with pytest.raises(batch.BatchError, match="shadows must be a ShadowConfig or None"):
+        job(tmp_path / "g", cams=one, shadows="pcf")
+    assert frame_files(tmp_path / "a") == frame_files(tmp_path / "d")
+    assert frame_files(tmp_path / "b") == frame_files(tmp_path / "e")
+
+
+def test_a_corrupt_manifest_of_the_same_job_is_refused(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    m = json.loads((folder / "manifest.json").read_text())
+    m["frame_records"][1]["index"] = 7
+    (folder / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(batch.ResumeError, match=r"frame_records\[1\] has index 7, outside \[0, 2\]"):
+        job(folder, resume=True)
+    del m["frame_records"][1]["index"]
+    (folder / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(batch.ResumeError, match=r"frame_records\[1\] has no integer 'index'"):
+        job(folder, resume=True)
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    (dict(size=(0, 24)), r"size: width must be an integer in \[1, 8192\], got 0"),
+    (dict(size=640), r"size must be \(width, height\)"),
+    (dict(outputs=("color", "color")), "'color' more than once"),
+    (dict(formats=["png16"]), "formats must be a dict"),
+    (dict(accumulate=0), r"accumulate must be an integer in \[1, 1024\]"),
+    (dict(seed=-1), "seed must be an integer >= 0"),
+    (dict(depth_png_scale=float("nan")), "depth_png_scale must be a finite number > 0"),
+    (dict(writers=-1), r"writers must be an integer in \[0, 64\]"),
+    (dict(chunk_size=0), "chunk_size must be an integer >= 1"),
+    (dict(scene_info={"sha256": "x"}), "scene_info must be a dict"),
+    (dict(scene_info={"model": object()}), "scene_info must be JSON-serialisable"),
+    (dict(shadows="pcss"), "shadows must be a ShadowConfig or None"),
+], ids=lambda v: next(iter(v)) if isinstance(v, dict) else "")
+def test_render_batch_argument_errors_name_the_argument(tmp_path, kw, message):
+    with pytest.raises(batch.BatchError, match=message):
+        job(tmp_path / "out", **kw)
+    assert not (tmp_path / "out").exists(), "nothing is created for bad arguments"

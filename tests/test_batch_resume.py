@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import wgpu_csm as wc
-from wgpu_csm import batch
+from wgpu_csm import batch, cli
 from wgpu_csm import cameras as camsets
 
 SIZE = (32, 24)
@@ -227,6 +227,40 @@ def test_a_full_disk_while_writing_the_manifest_keeps_the_previous_one(tmp_path,
     m = json.loads((folder / "manifest.json").read_text())
     assert m["frame_records"] == [] and not m["complete"]
     assert not [n for n in os.listdir(folder) if n.startswith(batch.TEMP_PREFIX)]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="names the file being written through /proc")
+def test_the_cli_says_no_space_left_on_device(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(batch, "_os_write", FullDisk("00000_color"))
+    rc = cli.main(["render", "--orbit", "2", "--size", "32x24", "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 1 and f"error: No space left on device writing {tmp_path / 'o'}" in err and "requested" not in err
+
+
+def test_the_cli_refuses_to_resume_another_model(tmp_path, capsys):
+    import trimesh
+
+    box, ball = tmp_path / "box.ply", tmp_path / "ball.ply"
+    trimesh.creation.box((1, 1, 1)).export(box)
+    trimesh.creation.icosphere(1).export(ball)
+    out = str(tmp_path / "o")
+    base = ["render", "--orbit", "2", "--size", "32x24", "--out", out, "--no-progress"]
+    assert cli.main([*base, str(box)]) == 0
+    m = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert m["scene"]["model"] == "box.ply" and m["scene"]["model_sha256"] == batch._file_sha256(str(box))
+    capsys.readouterr()
+    for extra, message in ((["--resume", str(ball)], "different model (box.ply, sha256"),
+                           (["--resume", str(box), "--no-ground"], "scene ground was True, this job has False"),
+                           (["--resume", str(box), "--sun", "100", "30"], "lights of 2 frames differ"),
+                           (["--resume", str(box), "--elevation", "40"], "cameras of 2 frames differ"),
+                           (["--resume", str(box), "--fov", "30"], "fov 0.872665 -> 0.523599"),
+                           (["--resume", str(box), "--shadow", "pcf_radius=2"], "pcf_radius 1 -> 2"),
+                           (["--resume", str(box), "--seed", "4"], "seed was 0, this job has 4")):
+        assert cli.main([*base, *extra]) == 2
+        err = capsys.readouterr().err
+        assert "cannot resume" in err and message in err, err
+    assert cli.main([*base, "--resume", str(box)]) == 0
+    assert "wrote 0 frames (kept 2 verified" in capsys.readouterr().out
 
 
 def test_scene_digest_sees_geometry_materials_textures_and_transforms_not_names():

@@ -9,10 +9,17 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import time
 
-__all__ = ["main"]
+__all__ = ["main", "UsageError"]
+
+MAX_FRAMES = 100_000  # file names carry five digits: 00000 .. 99999
+
+
+class UsageError(ValueError):
+    """Bad command-line input found after parsing (a combination of options, a file's content): exit 2."""
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -29,6 +36,64 @@ def _size(text: str) -> tuple[int, int]:
         return check_size(w, h)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"{exc} (in {text!r})") from None
+
+
+def _int_in(lo: int, hi: int | None = None, what: str = "an integer"):
+    """An argparse type: an integer in [lo, hi] (hi None: no upper limit)."""
+    rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what} {rng}, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"must be {what} {rng}, got {text!r}")
+        return v
+
+    return parse
+
+
+def _degrees_in(lo: float | None, hi: float | None):
+    """An argparse type: a finite number of degrees in the open interval (lo, hi) (None: unbounded)."""
+    rng = "" if lo is None else f" in ({lo:g}, {hi:g})"
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not math.isfinite(v) or (lo is not None and not lo < v < hi):
+            raise argparse.ArgumentTypeError(f"must be a finite number of degrees{rng}, got {text!r}")
+        return v
+
+    return parse
+
+
+_COUNT = _int_in(1, MAX_FRAMES, "a frame count")
+
+
+def _outputs_list(text: str) -> tuple[str, ...]:
+    from .batch import BatchError, _check_outputs
+
+    try:
+        return _check_outputs(text, None)[0]
+    except BatchError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _format_setting(text: str) -> tuple[str, str]:
+    from .batch import OUTPUT_FORMATS
+
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"takes OUTPUT=FORMAT, e.g. depth=png16, got {text!r}")
+    out, fmt = (t.strip() for t in text.split("=", 1))
+    if out not in OUTPUT_FORMATS:
+        raise argparse.ArgumentTypeError(f"unknown output {out!r} in {text!r}; outputs: {', '.join(OUTPUT_FORMATS)}")
+    if fmt not in OUTPUT_FORMATS[out]:
+        raise argparse.ArgumentTypeError(f"{out} can be written as {' or '.join(OUTPUT_FORMATS[out])}, "
+                                         f"got {fmt!r}")
+    return out, fmt
 
 
 def _cmd_info(_args) -> int:
@@ -111,74 +176,188 @@ def _parse_shadow_setting(text: str) -> tuple[str, object]:
     from .shadow import ShadowConfig
 
     if "=" not in text:
-        raise argparse.ArgumentTypeError(f"--shadow takes FIELD=VALUE, got {text!r}")
+        raise argparse.ArgumentTypeError(f"takes FIELD=VALUE, e.g. shadow_mode=pcss, got {text!r}")
     key, raw = (t.strip() for t in text.split("=", 1))
     fields = {f.name: f for f in dataclasses.fields(ShadowConfig) if f.init}
     if key not in fields:
-        raise argparse.ArgumentTypeError(f"--shadow: unknown field {key!r}; fields: {', '.join(fields)}")
+        raise argparse.ArgumentTypeError(f"unknown field {key!r}; fields: {', '.join(fields)}")
     default = fields[key].default
     low = raw.lower()
     if low in ("none", "null"):
         return key, None
     if isinstance(default, bool):
         if low not in ("true", "false", "1", "0", "yes", "no", "on", "off"):
-            raise argparse.ArgumentTypeError(f"--shadow {key} takes true or false, got {raw!r}")
+            raise argparse.ArgumentTypeError(f"{key} takes true or false, got {raw!r}")
         return key, low in ("true", "1", "yes", "on")
     if isinstance(default, int) and not isinstance(default, bool):
         try:
             return key, int(raw)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"--shadow {key} takes an integer, got {raw!r}") from None
+            raise argparse.ArgumentTypeError(f"{key} takes an integer, got {raw!r}") from None
     if isinstance(default, float) or default is None:
         try:
             return key, float(raw)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"--shadow {key} takes a number, got {raw!r}") from None
+            raise argparse.ArgumentTypeError(f"{key} takes a number, got {raw!r}") from None
     return key, raw
 
 
-def _cmd_render(args) -> int:
-    import math
+def _file_sha256(path: str) -> str:
+    from .batch import _file_sha256 as digest
 
-    import wgpu_csm as wc
-    from wgpu_csm import cameras as camsets
-    from wgpu_csm.batch import render_batch
+    return digest(path)
 
-    w, h = args.size
-    aspect = w / h
-    scene = wc.load(args.model) if args.model else wc.demo_scene()
-    box = scene.aabb  # frame the model itself, not the ground added under it
-    if args.model and not args.no_ground:
-        ground_under(scene, wc)
-    settings = dict(args.shadow or [])
-    shadows = None if args.no_shadows else wc.ShadowConfig(**settings)
-    sun = wc.DirectionalLight(direction=wc.sun_direction(math.radians(args.sun[0]), math.radians(args.sun[1])))
-    lights = [sun]
+
+def _check_render_args(args) -> None:
+    """Every combination of options that cannot work, or would be silently ignored, is an error (exit 2)."""
     chosen = [n for n in ("orbit", "turntable", "random", "cameras") if getattr(args, n)]
     if len(chosen) > 1:
-        raise ValueError(f"choose one camera set, got --{' and --'.join(chosen)}")
-    fov = math.radians(args.fov)
+        raise UsageError(f"choose one camera set, got --{' and --'.join(chosen)}")
+    if args.fov is not None and args.cameras:
+        raise UsageError("--fov has no effect with --cameras: give fov_deg per camera in the file")
+    if args.elevation is not None and (args.cameras or args.random):
+        raise UsageError(f"--elevation only applies to --orbit / --turntable, not --{chosen[0]}")
+    if args.sun is not None:
+        if args.sun_sweep:
+            raise UsageError("--sun and --sun-sweep both set the sun: choose one")
+        if not -90.0 <= args.sun[1] <= 90.0:
+            raise UsageError(f"--sun: elevation must be in [-90, 90] degrees, got {args.sun[1]:g}")
+    if args.no_shadows and args.shadow:
+        raise UsageError("--shadow has no effect with --no-shadows: choose one")
+    if args.jitter_light and args.accumulate == 1:
+        raise UsageError("--jitter-light needs --accumulate N with N >= 2 (it spreads the sun over the sub-frames)")
+    formats: dict[str, str] = {}
+    for out, fmt in args.format or []:
+        if out not in args.outputs:
+            raise UsageError(f"--format {out}={fmt}: {out} is not among --outputs ({','.join(args.outputs)})")
+        if formats.get(out, fmt) != fmt:
+            raise UsageError(f"--format gives {out} twice: {formats[out]} and {fmt}")
+        formats[out] = fmt
+    args.format = formats or None
+    if args.model is not None:
+        if os.path.isdir(args.model):
+            raise UsageError(f"MODEL {args.model} is a folder, not a model file")
+        if not os.path.isfile(args.model):
+            raise UsageError(f"model file not found: {args.model}")
+
+
+def _shadow_config(args):
+    from .shadow import ShadowConfig
+
+    if args.no_shadows:
+        return None
+    settings = dict(args.shadow or [])
+    try:
+        return ShadowConfig(**settings)
+    except (TypeError, ValueError) as exc:
+        given = " ".join(f"{k}={v}" for k, v in settings.items())
+        raise UsageError(f"--shadow {given}: {exc}") from None
+
+
+def _cameras_and_lights(args, box, aspect):
+    import wgpu_csm as wc
+    from wgpu_csm import cameras as camsets
+
+    sun_az, sun_el = args.sun if args.sun is not None else (215.0, 40.0)
+    lights = [wc.DirectionalLight(direction=wc.sun_direction(math.radians(sun_az), math.radians(sun_el)))]
+    fov = math.radians(args.fov if args.fov is not None else 50.0)
     if args.cameras:
         try:
             cams, file_lights = camsets.load_camera_file(args.cameras, aspect)
         except camsets.CameraFileError as exc:
-            raise ValueError(f"--cameras {exc}") from None
+            raise UsageError(f"--cameras {exc}") from None
         if file_lights is not None:
+            if args.sun is not None:
+                raise UsageError(f"--sun has no effect: {args.cameras} gives the lights")
             lights = file_lights
     elif args.random:
         cams = camsets.random_views(box.center, _framing_radius(box, fov, aspect), args.random, seed=args.seed,
                                     fov=fov, aspect=aspect)
     else:
         n = args.orbit or args.turntable or 1
-        cams = camsets.turntable(box, n, elevation=math.radians(args.elevation), fov=fov, aspect=aspect)
+        elevation = args.elevation if args.elevation is not None else 25.0
+        cams = camsets.turntable(box, n, elevation=math.radians(elevation), fov=fov, aspect=aspect)
     if args.sun_sweep:
         lights = [[lt] for lt in camsets.time_of_day(args.sun_sweep)]
-    formats = dict(f.split("=", 1) for f in args.format) if args.format else None
-    manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs,
-                            out_dir=args.out, size=(w, h), formats=formats, accumulate=args.accumulate,
-                            seed=args.seed, jitter_light=args.jitter_light, progress=not args.no_progress,
-                            resume=args.resume)
-    print(f"wrote {manifest['completed_frames']} of {manifest['frames']} frames to {os.path.abspath(args.out)} "
+        if len(cams) > 1 and args.sun_sweep > 1 and len(cams) != args.sun_sweep:
+            raise UsageError(f"--sun-sweep {args.sun_sweep} gives {args.sun_sweep} suns for {len(cams)} cameras: "
+                             "use the same count, or one of either")
+    frames = max(len(cams), len(lights) if lights and isinstance(lights[0], list) else 1)
+    if frames > MAX_FRAMES:
+        raise UsageError(f"{frames} frames: at most {MAX_FRAMES} per job (file names have five digits)")
+    return cams, lights
+
+
+def _interrupt_handlers():
+    """SIGINT and SIGTERM raise KeyboardInterrupt once (the batch then finishes the frames being written and
+    saves the manifest); a second signal during that clean-up is ignored, a third exits at once."""
+    count = [0]
+
+    def handler(signum, _frame):
+        count[0] += 1
+        if count[0] == 1:
+            raise KeyboardInterrupt
+        if count[0] >= 3:
+            os._exit(130)
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, handler)
+        except ValueError:  # not the main thread (main() called from a worker thread): leave signals alone
+            break
+    return previous
+
+
+def _cmd_render(args) -> int:
+    import wgpu_csm as wc
+    from wgpu_csm.batch import BatchError, BatchInterrupted, _prepare_dir, render_batch
+
+    _check_render_args(args)
+    shadows = _shadow_config(args)
+    w, h = args.size
+    aspect = w / h
+    previous = _interrupt_handlers()
+    try:
+        if args.model:
+            scene = wc.load(args.model)
+            info = {"model": os.path.basename(args.model), "model_sha256": _file_sha256(args.model),
+                    "ground": not args.no_ground}
+        else:
+            scene = wc.demo_scene()
+            info = {"model": "demo scene"}
+        box = scene.aabb  # frame the model itself, not the ground added under it
+        if args.model and not args.no_ground:
+            ground_under(scene, wc)
+        cams, lights = _cameras_and_lights(args, box, aspect)
+        try:
+            _prepare_dir(args.out)
+        except BatchError as exc:
+            raise UsageError(f"--out {args.out} is not a writable folder ({exc.reason})") from None
+        manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out, size=(w, h),
+                                formats=args.format, accumulate=args.accumulate, seed=args.seed,
+                                jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
+                                scene_info=info)
+    except BatchInterrupted as exc:
+        print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted before the first frame; rerun with --resume", file=sys.stderr)
+        return 130
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    run = manifest["last_run"]
+    notes = []
+    if run["kept"]:
+        notes.append(f"kept {run['kept']} verified from the previous run")
+    if run["invalid"]:
+        notes.append(f"rendered {run['invalid']} again: their files were missing or changed")
+    if run["temporaries_removed"]:
+        notes.append(f"removed {run['temporaries_removed']} temporary file(s) of an interrupted run")
+    plural = "" if run["rendered"] == 1 else "s"
+    print(f"wrote {run['rendered']} frame{plural}{' (' + '; '.join(notes) + ')' if notes else ''}: "
+          f"{manifest['completed_frames']} of {manifest['frames']} frames in {os.path.abspath(args.out)} "
           f"(manifest.json)")
     return 0
 
@@ -191,44 +370,52 @@ def _framing_radius(box, fov: float, aspect: float) -> float:
 
 
 def _add_render_parser(sub) -> None:
+    from ._validate import MAX_ACCUMULATE
     from .batch import OUTPUT_FORMATS
 
     p = sub.add_parser(
         "render", help="render many views of a model (or the demo scene) to files with a manifest",
         description="Render a camera set to files: one file per output per frame, and manifest.json describing "
-                    "every frame (camera, lights, config, files, timings). Frames are written atomically; "
-                    "--resume skips the frames a previous run finished.",
+                    "the job (model hash, every camera and light, shadow config, files with their sizes and "
+                    "SHA-256). Frames are written atomically; --resume keeps the verified frames of the same job "
+                    "and renders the rest. Ctrl-C or SIGTERM stop after the frames in flight (exit 130).",
     )
     p.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
     cams = p.add_argument_group("camera set (one of)")
-    cams.add_argument("--orbit", type=int, metavar="N", help="N views on a circle around the scene")
-    cams.add_argument("--turntable", type=int, metavar="N", help="same as --orbit (a turntable of the model)")
-    cams.add_argument("--random", type=int, metavar="N", help="N random views on a sphere (uses --seed)")
+    cams.add_argument("--orbit", type=_COUNT, metavar="N", help="N views on a circle around the scene")
+    cams.add_argument("--turntable", type=_COUNT, metavar="N", help="same as --orbit (a turntable of the model)")
+    cams.add_argument("--random", type=_COUNT, metavar="N", help="N random views on a sphere (uses --seed)")
     cams.add_argument("--cameras", metavar="FILE", help="JSON or YAML file with 'cameras' (and optional 'lights')")
-    p.add_argument("--elevation", type=float, default=25.0, help="orbit elevation in degrees (default 25)")
-    p.add_argument("--fov", type=float, default=50.0, help="vertical field of view in degrees (default 50)")
-    p.add_argument("--sun", type=float, nargs=2, default=(215.0, 40.0), metavar=("AZ", "EL"),
-                   help="sun azimuth and elevation in degrees (default 215 40)")
-    p.add_argument("--sun-sweep", type=int, metavar="N", help="N suns over a day (sunrise to sunset), one per frame")
+    p.add_argument("--elevation", type=_degrees_in(-90.0, 90.0),
+                   help="orbit elevation in degrees, in (-90, 90) (default 25)")
+    p.add_argument("--fov", type=_degrees_in(0.0, 180.0),
+                   help="vertical field of view in degrees, in (0, 180) (default 50)")
+    p.add_argument("--sun", type=_degrees_in(None, None), nargs=2, metavar=("AZ", "EL"),
+                   help="sun azimuth and elevation (-90 to 90) in degrees (default 215 40)")
+    p.add_argument("--sun-sweep", type=_COUNT, metavar="N", help="N suns over a day (sunrise to sunset), one per frame")
     p.add_argument("--size", type=_size, default=(640, 480), help="WxH (default 640x480)")
-    p.add_argument("--outputs", default="color",
+    p.add_argument("--outputs", type=_outputs_list, default=("color",),
                    help=f"comma-separated outputs: {','.join(OUTPUT_FORMATS)} (default color)")
-    p.add_argument("--format", action="append", metavar="OUTPUT=FMT",
+    p.add_argument("--format", action="append", type=_format_setting, metavar="OUTPUT=FMT",
                    help="file format for an output, e.g. depth=png16 (16-bit PNG in millimetres) or visibility=png")
     p.add_argument("--shadow", action="append", type=_parse_shadow_setting, metavar="FIELD=VALUE",
                    help="set any ShadowConfig field, e.g. --shadow shadow_mode=pcss --shadow cascade_count=3")
     p.add_argument("--no-shadows", action="store_true", help="render without shadows")
-    p.add_argument("--accumulate", type=int, default=1, help="sub-frames averaged per frame (default 1)")
+    p.add_argument("--accumulate", type=_int_in(1, MAX_ACCUMULATE), default=1,
+                   help=f"sub-frames averaged per frame, 1-{MAX_ACCUMULATE} (default 1)")
     p.add_argument("--jitter-light", action="store_true", help="with --accumulate: spread the sun over its disc")
-    p.add_argument("--seed", type=int, default=0, help="seed for random views and accumulation (default 0)")
+    p.add_argument("--seed", type=_int_in(0), default=0, help="seed for random views and accumulation (default 0)")
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
-    p.add_argument("--resume", action="store_true", help="skip frames already completed in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the frames of the same job already in --out whose files match their checksums")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-ground", action="store_true", help="do not add a ground plane under a loaded model")
     p.set_defaults(func=_cmd_render)
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .batch import BatchWriteError
+
     parser = argparse.ArgumentParser(prog="wgpu_csm", description="wgpu-csm: cascaded shadow maps on WebGPU")
     sub = parser.add_subparsers(dest="command", required=True)
     p_info = sub.add_parser("info", help="print the graphics adapter in use")
@@ -247,12 +434,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except BatchWriteError as exc:  # the disk, not the arguments: the job can be resumed
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except (FileNotFoundError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # NoAdapterError and friends
         print(f"error: {exc}", file=sys.stderr)
         return 3
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

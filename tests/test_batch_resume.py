@@ -333,3 +333,15 @@ def test_render_batch_argument_errors_name_the_argument(tmp_path, kw, message):
     with pytest.raises(batch.BatchError, match=message):
         job(tmp_path / "out", **kw)
     assert not (tmp_path / "out").exists(), "nothing is created for bad arguments"
+
+
+@pytest.mark.parametrize("array", [np.zeros((48, 64), np.float32), np.arange(24, dtype=np.int8).reshape(2, 3, 4),
+                                   np.ones((1, 5, 7), np.float32)[:, :, ::2]], ids=["f32", "i8", "strided"])
+def test_npy_files_hold_exactly_what_np_save_writes(tmp_path, array):
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, array)
+    info = batch._atomic_write(str(tmp_path / "a.npy"), batch._npy_chunks(array))
+    assert (tmp_path / "a.npy").read_bytes() == buf.getvalue()
+    assert info == {"bytes": len(buf.getvalue()), "sha256": hashlib.sha256(buf.getvalue()).hexdigest()}

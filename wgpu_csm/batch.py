@@ -91,19 +91,24 @@ def _temp_path(path: str) -> str:
     return os.path.join(directory, f"{TEMP_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-{base}")
 
 
-def _atomic_write(path: str, data: bytes) -> dict:
-    """Write ``data`` to ``path`` through a temporary file and a rename; returns its size and SHA-256.
-    On any failure (ENOSPC, a short write, an interrupt) the temporary file is removed and ``path`` untouched."""
+def _atomic_write(path: str, data) -> dict:
+    """Write ``data`` (bytes, or a list of buffers written one after the other) to ``path`` through a temporary
+    file and a rename; returns its size and SHA-256. On any failure (ENOSPC, a short write, an interrupt) the
+    temporary file is removed and ``path`` is untouched."""
+    chunks = [memoryview(c).cast("B") for c in (data if isinstance(data, list) else [data])]
+    digest, size = hashlib.sha256(), 0
     tmp = _temp_path(path)
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         try:
-            view = memoryview(data)
-            while view:
-                n = _os_write(fd, view)
-                if n <= 0:  # a write that makes no progress: the device is full
-                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), tmp)
-                view = view[n:]
+            for view in chunks:
+                digest.update(view)
+                size += len(view)
+                while view:
+                    n = _os_write(fd, view)
+                    if n <= 0:  # a write that makes no progress: the device is full
+                        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), tmp)
+                    view = view[n:]
         finally:
             os.close(fd)
         os.replace(tmp, path)
@@ -113,7 +118,7 @@ def _atomic_write(path: str, data: bytes) -> dict:
         except OSError:
             pass
         raise
-    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    return {"bytes": size, "sha256": digest.hexdigest()}
 
 
 def _png_bytes(array: np.ndarray) -> bytes:
@@ -124,10 +129,12 @@ def _png_bytes(array: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _npy_bytes(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    np.save(buf, array)
-    return buf.getvalue()
+def _npy_chunks(array: np.ndarray) -> list:
+    """The bytes ``np.save`` writes, as [header, the array's own buffer]: no copy of the pixels."""
+    a = np.ascontiguousarray(array)
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, np.lib.format.header_data_from_array_1_0(a))
+    return [header.getvalue(), a.reshape(-1).view(np.uint8)]
 
 
 def _file_sha256(path: str) -> str:
@@ -315,7 +322,7 @@ class _Job:
                     np.round(np.clip(value, 0, 1) * 255).astype(np.uint8)
                 yield names[out], _png_bytes(img)
             else:
-                yield names[out], _npy_bytes(value)
+                yield names[out], _npy_chunks(value)
 
     def write(self, index: int, frame, names: dict) -> dict[str, dict]:
         """Write a frame's files; returns {file name: {"bytes", "sha256"}}. If one file fails, the frame's files

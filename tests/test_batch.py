@@ -156,7 +156,7 @@ def test_interrupted_batch_keeps_finished_frames_and_resumes(tmp_path, monkeypat
 def test_batch_argument_errors(tmp_path):
     scene, cam = wc.demo_scene(), wc.Camera()
     with pytest.raises(batch.BatchError, match="outputs"):
-        batch.render_batch(scene, [cam], [], outputs=("color", "albedo"), out_dir=str(tmp_path), progress=False)
+        batch.render_batch(scene, [cam], [], outputs=("color", "specular"), out_dir=str(tmp_path), progress=False)
     with pytest.raises(batch.BatchError, match="formats"):
         batch.render_batch(scene, [cam], [], formats={"color": "jpg"}, out_dir=str(tmp_path), progress=False)
     with pytest.raises(batch.BatchError, match="cameras"):
@@ -211,7 +211,7 @@ def test_cli_yaml_camera_file_with_per_frame_lights(tmp_path):
     ("args", "message"),
     [
         (["missing.glb"], "not found"),
-        (["--outputs", "color,albedo"], "outputs"),
+        (["--outputs", "color,specular"], "outputs"),
         (["--shadow", "cascade_count=9"], "cascade_count"),
         (["--shadow", "nonsense=1"], "unknown field"),
         (["--out", "/proc/wgpu-csm-cannot-write"], "writable"),

@@ -1,5 +1,5 @@
 """The shared validators in wgpu_csm._validate: ranges, messages, and the same behaviour as the copies they
-replace (renderer.py keeps its own until it imports these; cameras.py and batch.py already do)."""
+replace (the renderer, cameras.py, batch.py and the CLI import these)."""
 
 from __future__ import annotations
 
@@ -46,25 +46,34 @@ def test_check_accumulation_check_rgb_check_count_messages():
         v.check_count(0, "frames")
 
 
+def test_the_renderer_uses_the_shared_validators():
+    from wgpu_csm import renderer
+
+    assert renderer.check_size is v.check_size and renderer.check_accumulation is v.check_accumulation
+    assert renderer.check_rgb is v.check_rgb
+
+
 @pytest.mark.parametrize("args", SIZES)
-def test_check_size_matches_the_renderer_copy(args):
-    from wgpu_csm import renderer
-
-    assert outcome(v.check_size, *args) == outcome(renderer._check_size, *args)
-
-
-@pytest.mark.parametrize("args", ACCUMULATIONS)
-def test_check_accumulation_matches_the_renderer_copy(args):
-    from wgpu_csm import renderer
-
-    assert outcome(v.check_accumulation, *args) == outcome(renderer.check_accumulation, *args)
+def test_check_size_accepts_integers_in_range_and_names_the_bad_side(args):
+    w, h = args
+    ok = all(not isinstance(x, bool) and isinstance(x, (int, np.integer)) and 1 <= x <= 8192 for x in args)
+    if ok:
+        assert v.check_size(w, h) == (int(w), int(h))
+    else:
+        bad = "width" if not (not isinstance(w, bool) and isinstance(w, (int, np.integer)) and 1 <= w <= 8192) \
+            else "height"
+        with pytest.raises(ValueError, match=f"{bad} must be an integer in \\[1, 8192\\]"):
+            v.check_size(w, h)
 
 
 @pytest.mark.parametrize("value", COLOURS, ids=repr)
-def test_check_rgb_matches_the_renderer_copy(value):
-    from wgpu_csm import renderer
-
-    assert outcome(v.check_rgb, value, "c") == outcome(renderer._check_rgb, value, "c")
+def test_check_rgb_names_the_colour(value):
+    good = value in [(1, 2, 3), (1, 2, 3, 4), [[1, 2, 3]]]  # nested lists flatten to 3 values
+    if good:
+        assert v.check_rgb(value, "background").shape in ((3,), (4,))
+    else:
+        with pytest.raises(ValueError, match="background must be 3 .or 4. finite values >= 0"):
+            v.check_rgb(value, "background")
 
 
 @pytest.mark.parametrize("n", COUNTS, ids=repr)

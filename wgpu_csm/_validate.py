@@ -36,7 +36,10 @@ def check_accumulation(accumulate, seed) -> None:
 
 def check_rgb(value, name: str) -> np.ndarray:
     """A colour as a float64 array of 3 (or 4) finite values >= 0; ValueError naming ``name`` otherwise."""
-    c = np.asarray(value, dtype=np.float64).reshape(-1)
+    try:
+        c = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}") from None
     if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0):
         raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}")
     return c

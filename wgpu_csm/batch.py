@@ -19,6 +19,7 @@ import json
 import os
 import re
 import secrets
+import tempfile
 import threading
 import time
 import warnings
@@ -30,6 +31,8 @@ import numpy as np
 from ._validate import check_accumulation, check_size
 from .camera import Camera
 from .light import DirectionalLight
+from . import conventions
+from .outputs import OUTPUTS, id_table
 from .scene import Material, Scene
 from .shadow import ShadowConfig
 
@@ -38,16 +41,8 @@ __all__ = ["render_batch", "scene_digest", "BatchError", "ResumeError", "BatchWr
 
 MANIFEST_NAME = "manifest.json"
 MANIFEST_VERSION = 2  # 2: job identity (scene hash, per-frame camera/light hashes) and per-file size + SHA-256
-# Output name -> file formats it can be written in (the first is the default).
-OUTPUT_FORMATS = {
-    "color": ("png",),
-    "hdr": ("npy",),
-    "depth": ("npy", "png16"),
-    "normal": ("npy",),
-    "visibility": ("npy", "png"),
-    "cascade": ("npy", "png"),
-    "contact": ("npy", "png"),
-}
+# Output name -> file formats it can be written in (the first is the default), from the output registry.
+OUTPUT_FORMATS = {name: tuple(f.name for f in out.file_formats) for name, out in OUTPUTS.items()}
 # Temporary files: TEMP_PREFIX + "<pid>-<8 hex>-" + the final name. Only names of exactly this shape are
 # removed when a job starts in a folder (left over by a killed job).
 TEMP_PREFIX = ".wgpu-csm-tmp-"
@@ -127,6 +122,20 @@ def _png_bytes(array: np.ndarray) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(array).save(buf, format="PNG")
     return buf.getvalue()
+
+
+def _exr_bytes(channels: dict) -> bytes:
+    """An EXR file's bytes (the OpenEXR bindings write to a path, so through a private temporary file)."""
+    from .exr import write_exr
+
+    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".exr")
+    os.close(fd)
+    try:
+        write_exr(tmp, channels)
+        with open(tmp, "rb") as fh:
+            return fh.read()
+    finally:
+        os.unlink(tmp)
 
 
 def _npy_chunks(array: np.ndarray) -> list:
@@ -271,6 +280,7 @@ class _Job:
     seed: int
     jitter_light: bool
     depth_png_scale: float
+    exr_multichannel: bool = False  # every output written as exr goes into one <index>.exr
 
     def header(self, frames, scene: dict) -> dict:
         from . import __version__
@@ -287,42 +297,47 @@ class _Job:
             "seed": self.seed,
             "jitter_light": self.jitter_light,
             "depth_png_scale_m": self.depth_png_scale if self.formats.get("depth") == "png16" else None,
+            "exr_multichannel": self.exr_multichannel,
             "scene": scene,
             "frame_hashes": _frame_hashes(frames),
             "adapter": None,
         }
 
+    def file_format(self, out: str):
+        return OUTPUTS[out].file_format(self.formats[out])
+
     def file_names(self, index: int, light_count: int) -> dict[str, object]:
         names: dict[str, object] = {}
         for out in self.outputs:
-            fmt = self.formats[out]
-            ext = "png" if fmt in ("png", "png16") else "npy"
-            if out == "visibility" and fmt == "png":
-                names[out] = [f"{index:05d}_visibility{k}.png" for k in range(light_count)]
+            fmt = self.file_format(out)
+            if fmt.extension == "exr" and self.exr_multichannel:
+                names[out] = f"{index:05d}.exr"
+            elif fmt.per_light:
+                names[out] = [f"{index:05d}_{out}{k}.{fmt.extension}" for k in range(light_count)]
             else:
-                names[out] = f"{index:05d}_{out}.{ext}"
+                names[out] = f"{index:05d}_{out}.{fmt.extension}"
         return names
 
     def _encoded(self, frame, names: dict):
-        """(file name, bytes) for each file of a frame, encoded in memory."""
+        """(file name, bytes) for each file of a frame, encoded in memory by the output registry's formats."""
+        options = {"depth_png_scale": self.depth_png_scale}
+        merged: dict[str, dict] = {}  # exr_multichannel: file name -> channels of every exr output
         for out in self.outputs:
-            fmt = self.formats[out]
-            value = getattr(frame, out)
-            if out == "color":
-                yield names[out], _png_bytes(value)
-            elif out == "depth" and fmt == "png16":
-                # Linear depth in units of depth_png_scale metres; 0 = nothing drawn, 65535 = beyond range.
-                q = np.where(np.isfinite(value), np.round(value / self.depth_png_scale), 0)
-                yield names[out], _png_bytes(np.clip(q, 0, 65535).astype(np.uint16))
-            elif out == "visibility" and fmt == "png":
-                for k, name in enumerate(names[out]):
-                    yield name, _png_bytes(np.round(np.clip(value[k], 0, 1) * 255).astype(np.uint8))
-            elif out in ("cascade", "contact") and fmt == "png":
-                img = (value.astype(np.int16) + 1).astype(np.uint8) if out == "cascade" else \
-                    np.round(np.clip(value, 0, 1) * 255).astype(np.uint8)
-                yield names[out], _png_bytes(img)
-            else:
-                yield names[out], _npy_chunks(value)
+            fmt = self.file_format(out)
+            items = fmt.encode(getattr(frame, out), options)
+            if fmt.extension == "exr" and self.exr_multichannel:
+                merged.setdefault(names[out], {}).update(items[0])
+                continue
+            files = names[out] if isinstance(names[out], list) else [names[out]]
+            for name, item in zip(files, items, strict=True):
+                if fmt.extension == "png":
+                    yield name, _png_bytes(item)
+                elif fmt.extension == "exr":
+                    yield name, _exr_bytes(item)
+                else:
+                    yield name, _npy_chunks(item)
+        for name, channels in merged.items():
+            yield name, _exr_bytes(channels)
 
     def write(self, index: int, frame, names: dict) -> dict[str, dict]:
         """Write a frame's files; returns {file name: {"bytes", "sha256"}}. If one file fails, the frame's files
@@ -591,6 +606,7 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
             t0 = time.perf_counter()
             checksums = job.write(i, frame, names)
             on_done({"index": i, "camera": camera_record(cam), "lights": [light_record(lt) for lt in lights],
+                     "camera_conventions": conventions.camera_record(cam, *job.size),
                      "files": names, "checksums": checksums,
                      "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0, **frame.timings}})
         except BaseException as exc:  # noqa: BLE001 - re-raised on the rendering thread below
@@ -688,6 +704,8 @@ def render_batch(
     client=None,
     chunk_size: int | None = None,
     scene_info: dict | None = None,
+    exr_multichannel: bool = False,
+    transforms_json: bool = False,
     config=_UNSET,
 ) -> dict:
     """Render every (camera, light set) to files in ``out_dir`` and return the manifest (also saved there).
@@ -749,11 +767,21 @@ def render_batch(
         raise BatchError(f"chunk_size must be an integer >= 1 or None, got {chunk_size!r}")
     info = _check_scene_info(scene_info)
     outputs, formats = _check_outputs(outputs, formats)
+    for name, flag in (("exr_multichannel", exr_multichannel), ("transforms_json", transforms_json)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise BatchError(f"{name} must be True or False, got {flag!r}")
     frames = _frames(cameras, lights)
+    if transforms_json:
+        if "color" not in outputs:
+            raise BatchError("transforms_json needs the 'color' output (its frames' file_path)")
+        if len({round(cam.fov, 12) for cam, _ in frames}) != 1:
+            raise BatchError("transforms_json holds one set of intrinsics: every camera needs the same fov")
     out_dir = _prepare_dir(out_dir)
     job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
-               float(depth_png_scale))
+               float(depth_png_scale), bool(exr_multichannel))
     header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
+    if {"instance_id", "material_id"} & set(outputs):
+        header["ids"] = id_table(scene)
     manifest_path = os.path.join(out_dir, MANIFEST_NAME)
     done: dict[int, dict] = {}
     invalid = 0
@@ -838,7 +866,24 @@ def render_batch(
     except BatchWriteError as exc:
         raise BatchWriteError(exc.errno, f"{exc}: the manifest lists {manifest.on_disk} of {len(frames)} frames; "
                                          f"{_remedy(exc)} and resume") from None
+    if transforms_json and complete:
+        _write_transforms_json(out_dir, frames, job)
     return manifest.as_dict(complete)
+
+
+def _write_transforms_json(out_dir: str, frames, job: _Job) -> None:
+    """nerfstudio / instant-ngp's transforms.json beside the frames (depth when written as 16-bit PNG)."""
+    depth = job.formats.get("depth") == "png16"
+    names = [job.file_names(i, len(lights)) for i, (_, lights) in enumerate(frames)]
+    cams = []
+    for cam, _ in frames:
+        c = cam.copy()
+        c.aspect = job.size[0] / job.size[1]
+        cams.append(c)
+    doc = conventions.transforms_json(cams, *job.size, [n["color"] for n in names],
+                                      depth_file_paths=[n["depth"] for n in names] if depth else None,
+                                      depth_unit_scale=job.depth_png_scale if depth else None)
+    _atomic_write(os.path.join(out_dir, "transforms.json"), json.dumps(doc, indent=1).encode())
 
 
 def _remedy(exc: OSError) -> str:

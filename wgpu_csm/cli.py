@@ -337,7 +337,8 @@ def _cmd_render(args) -> int:
         manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out, size=(w, h),
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
-                                scene_info=info)
+                                scene_info=info, exr_multichannel=args.exr_multichannel,
+                                transforms_json=args.transforms_json)
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
         return 130
@@ -397,7 +398,8 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--outputs", type=_outputs_list, default=("color",),
                    help=f"comma-separated outputs: {','.join(OUTPUT_FORMATS)} (default color)")
     p.add_argument("--format", action="append", type=_format_setting, metavar="OUTPUT=FMT",
-                   help="file format for an output, e.g. depth=png16 (16-bit PNG in millimetres) or visibility=png")
+                   help="file format for an output: " + "; ".join(f"{o}={'|'.join(f)}" for o, f in OUTPUT_FORMATS.items())
+                   + " (the first is the default; depth=png16 is 16-bit PNG in millimetres)")
     p.add_argument("--shadow", action="append", type=_parse_shadow_setting, metavar="FIELD=VALUE",
                    help="set any ShadowConfig field, e.g. --shadow shadow_mode=pcss --shadow cascade_count=3")
     p.add_argument("--no-shadows", action="store_true", help="render without shadows")
@@ -408,6 +410,10 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
     p.add_argument("--resume", action="store_true",
                    help="keep the frames of the same job already in --out whose files match their checksums")
+    p.add_argument("--exr-multichannel", action="store_true",
+                   help="outputs written as exr (--format depth=exr ...) go into one multi-channel <index>.exr")
+    p.add_argument("--transforms-json", action="store_true",
+                   help="also write transforms.json (nerfstudio / instant-ngp cameras; depth when depth=png16)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-ground", action="store_true", help="do not add a ground plane under a loaded model")
     p.set_defaults(func=_cmd_render)

@@ -33,5 +33,5 @@ def write_exr(path: str, channels: dict[str, np.ndarray]) -> None:
 def read_exr(path: str) -> dict[str, np.ndarray]:
     """The channels of an EXR file as (H, W) arrays."""
     exr = _module()
-    with exr.File(path) as f:
+    with exr.File(path, separate_channels=True) as f:
         return {name: np.array(ch.pixels) for name, ch in f.channels().items()}

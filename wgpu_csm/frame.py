@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 
-from .outputs import OUTPUTS, DecodeContext
+from .outputs import OUTPUTS, DecodeContext, id_table
 from .shadow import ShadowCascades
 
 __all__ = ["Frame"]
@@ -33,6 +33,15 @@ class Frame:
         self.arrays: dict[str, np.ndarray] = dict(arrays or {})
         self.cascades: list[ShadowCascades | None] = list(cascades or [])
         self.timings: dict = dict(timings or {})
+        self._id_scene = None  # the scene, when instance_id / material_id were asked for (see id_table)
+
+    @property
+    def id_table(self) -> dict | None:
+        """What this frame's ``instance_id`` / ``material_id`` values mean (``outputs.id_table``), or None when
+        neither was rendered."""
+        if self._id_scene is None:
+            return None
+        return id_table(self._id_scene)
 
     @classmethod
     def decode(cls, raw: dict[str, np.ndarray], outputs, context: DecodeContext, **kwargs) -> Frame:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Target", "Output", "FileFormat", "TARGETS", "OUTPUTS", "FORWARD_TARGETS", "targets_for"]
+__all__ = ["Target", "Output", "FileFormat", "TARGETS", "OUTPUTS", "FORWARD_TARGETS", "targets_for", "id_table"]
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,8 @@ class FileFormat:
 
     name: str
     extension: str
-    encode: Callable[[np.ndarray, dict], list[np.ndarray]]
+    encode: Callable[[np.ndarray, dict], list]
+    per_light: bool = False  # one file per light, numbered even when there is one light
 
 
 @dataclass(frozen=True)
@@ -159,7 +160,7 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
            (_NPY, _exr(lambda v: {f"N.{a}": v[..., i].astype(np.float32) for i, a in enumerate("XYZ")}))),
     Output("visibility", "visibility", _visibility,
            "(L, H, W) float32 per light: 1 lit, 0 shadowed (before N.L)",
-           (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value]),
+           (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value], True),
             _exr(lambda v: {f"visibility.L{k}": v[k].astype(np.float32) for k in range(len(v))}))),
     Output("cascade", "cascade", lambda raw, _ctx: raw[..., 0].astype(np.int8),
            "(H, W) int8 cascade of the primary shadow light, -1 where none",
@@ -181,6 +182,18 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
            "(H, W) float32 contact-shadow mask of the primary shadow light, 1 = lit", (_NPY, FileFormat(
                "png", "png", _unit_png))),
 )}
+
+
+def id_table(scene) -> dict:
+    """What the ``instance_id`` and ``material_id`` values of a frame of ``scene`` mean: id k + 1 is scene
+    instance k (with its mesh's and material's names), id m + 1 material m; 0 is the background."""
+    meshes, materials = scene.meshes, scene.materials
+    return {
+        "background": 0,
+        "instances": [{"id": k + 1, "mesh": meshes[int(mi)].name, "material": materials[int(ma)].name}
+                      for k, (mi, ma) in enumerate(zip(scene.mesh_ids, scene.material_ids, strict=True))],
+        "materials": [{"id": m + 1, "name": mat.name} for m, mat in enumerate(materials)],
+    }
 
 
 def targets_for(outputs) -> set[str]:

@@ -18,6 +18,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from ._validate import MAX_SIZE, check_accumulation, check_rgb, check_size
 from .camera import Camera
 from .frame import Frame
 from .gpu.device import GpuContext, get_context
@@ -39,34 +40,6 @@ from .scene import Scene
 from .shadow import ShadowConfig
 
 __all__ = ["Renderer", "Frame", "OUTPUTS", "MAX_SIZE", "check_accumulation"]
-
-MAX_SIZE = 8192
-
-
-def _check_size(width: int, height: int) -> tuple[int, int]:
-    for name, v in (("width", width), ("height", height)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= MAX_SIZE:
-            raise ValueError(f"{name} must be an integer in [1, {MAX_SIZE}], got {v!r}")
-    return int(width), int(height)
-
-
-def check_accumulation(accumulate, seed) -> None:
-    """ValueError unless accumulate is an integer in [1, 1024] and seed an integer >= 0."""
-    if isinstance(accumulate, bool) or not isinstance(accumulate, (int, np.integer)) or not 1 <= accumulate <= 1024:
-        raise ValueError(f"accumulate must be an integer in [1, 1024], got {accumulate!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-
-
-def _check_rgb(value, name: str) -> np.ndarray:
-    try:
-        c = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}") from None
-    if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}")
-    return c
-
 
 class Renderer:
     """Offscreen renderer of a Scene seen by a Camera under DirectionalLights with cascaded shadows.
@@ -100,14 +73,14 @@ class Renderer:
         background: Sequence[float] = (0.32, 0.42, 0.58, 1.0),
         adapter: str | None = None,
     ) -> None:
-        self.width, self.height = _check_size(width, height)
+        self.width, self.height = check_size(width, height)
         if shadows is not None and not isinstance(shadows, ShadowConfig):
             raise TypeError(f"shadows must be a ShadowConfig or None, got {type(shadows).__name__}")
         self.shadows = ShadowConfig() if shadows is None else shadows
         self.exposure = exposure
-        self.ambient_sky = _check_rgb(ambient_sky, "ambient_sky")[:3]
-        self.ambient_ground = _check_rgb(ambient_ground, "ambient_ground")[:3]
-        bg = _check_rgb(background, "background")
+        self.ambient_sky = check_rgb(ambient_sky, "ambient_sky")[:3]
+        self.ambient_ground = check_rgb(ambient_ground, "ambient_ground")[:3]
+        bg = check_rgb(background, "background")
         self.background = tuple(float(v) for v in (bg if len(bg) == 4 else np.append(bg, 1.0)))
         self.context: GpuContext = get_context(adapter)
         self.device = dev = self.context.device
@@ -171,7 +144,7 @@ class Renderer:
 
     def resize(self, width: int, height: int) -> None:
         """Change the image size; render targets and readback buffers are rebuilt once."""
-        w, h = _check_size(width, height)
+        w, h = check_size(width, height)
         with self._lock:
             self._check_alive()
             self.width, self.height = w, h
@@ -326,6 +299,8 @@ class Renderer:
             "camera_draws": len(plan.draws.camera),  # instanced draw calls of the forward pass
         }
         frame.timings = dict(self.last_timings)
+        if readback and {"instance_id", "material_id"} & set(outputs):
+            frame._id_scene = scene
         return frame
 
     def _plan(self, scene, sg, cam, lights, config, outputs, debug_view, frame_index, subframe, readback):

@@ -28,10 +28,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from . import conventions
 from ._validate import check_accumulation, check_size
 from .camera import Camera
 from .light import DirectionalLight
-from . import conventions
 from .outputs import OUTPUTS, id_table
 from .scene import Material, Scene
 from .shadow import ShadowConfig

@@ -398,7 +398,8 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--outputs", type=_outputs_list, default=("color",),
                    help=f"comma-separated outputs: {','.join(OUTPUT_FORMATS)} (default color)")
     p.add_argument("--format", action="append", type=_format_setting, metavar="OUTPUT=FMT",
-                   help="file format for an output: " + "; ".join(f"{o}={'|'.join(f)}" for o, f in OUTPUT_FORMATS.items())
+                   help="file format for an output: "
+                   + "; ".join(f"{o}={'|'.join(f)}" for o, f in OUTPUT_FORMATS.items())
                    + " (the first is the default; depth=png16 is 16-bit PNG in millimetres)")
     p.add_argument("--shadow", action="append", type=_parse_shadow_setting, metavar="FIELD=VALUE",
                    help="set any ShadowConfig field, e.g. --shadow shadow_mode=pcss --shadow cascade_count=3")

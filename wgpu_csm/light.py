@@ -13,13 +13,39 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .checks import boolean, real, vector
+
 __all__ = ["DirectionalLight", "GPU_DIRECTIONAL_LIGHT", "pack_lights", "sun_direction", "disc_samples",
-           "jittered_light"]
+           "jittered_light", "MAX_INTENSITY", "MAX_COLOR"]
+
+# Upper bounds for a light's intensity and colour components. The shading is float32: radiance = colour x
+# intensity x BRDF, and the Cook-Torrance peak at the minimum roughness is below 1e9 (D_GGX < 1e5 times the
+# clamped visibility term < 5e3), so 1e6 x 1e6 x 1e9 = 1e21 stays far below float32's 3.4e38 and no inf reaches
+# an `inf * 0 = NaN` (an intensity of 1e39 is inf in float32 and turned every pixel black). 1e6 still covers
+# photometric units (the sun is about 1.2e5 lux). The 'hdr' output is float16 (max 65504): a diffuse white
+# surface reaches it near intensity x colour = 2e5 and saturates there (overexposure, never NaN).
+MAX_INTENSITY = 1e6
+MAX_COLOR = 1e6
 
 GPU_DIRECTIONAL_LIGHT = np.dtype(
     {"names": ["direction_and_intensity", "color_and_shadow"], "formats": [("<f4", 4), ("<f4", 4)],
      "offsets": [0, 16], "itemsize": 32}
 )
+
+
+def unit_direction(value, name: str) -> np.ndarray:
+    """``value`` (3 finite numbers, not all zero) scaled to unit length without overflow or underflow.
+
+    Dividing by the largest component first keeps (1e200, 1e200, 1e200) and (1e-300, 0, 0) exact: their plain
+    norm overflows to inf (the direction became zeros) or underflows to 0."""
+    d = vector(value, name)
+    m = float(np.max(np.abs(d)))
+    if m == 0.0:
+        raise ValueError(f"{name} must be non-zero (it points from the light toward the scene), got {value!r}")
+    if 1e-150 < m < 1e150:  # the plain norm is exact enough here (and gives the same bits as before)
+        return d / float(np.linalg.norm(d))
+    d = d / m
+    return d / float(np.linalg.norm(d))
 
 
 def sun_direction(azimuth: float, elevation: float) -> np.ndarray:
@@ -34,8 +60,10 @@ def sun_direction(azimuth: float, elevation: float) -> np.ndarray:
 class DirectionalLight:
     """A sun-like light: parallel rays travelling along ``direction`` (normalised on input).
 
-    ``color`` is linear RGB (each >= 0), ``intensity`` >= 0 multiplies it; ``cast_shadows`` turns this light's
-    shadow cascades on or off. Bad values raise ``ValueError`` naming the parameter.
+    ``color`` is linear RGB (each in [0, 1e6]), ``intensity`` in [0, 1e6] multiplies it (see ``MAX_INTENSITY``
+    for why); ``cast_shadows`` (True or False) turns this light's shadow cascades on or off. Bad values raise
+    ``ValueError`` naming the parameter (``WrongTypeError``, a TypeError and ValueError, for a wrong type); a
+    rejected assignment leaves the light unchanged.
     """
 
     def __init__(
@@ -56,13 +84,7 @@ class DirectionalLight:
 
     @direction.setter
     def direction(self, value: Sequence[float]) -> None:
-        d = np.asarray(value, dtype=np.float64).reshape(-1)
-        if d.shape != (3,) or not np.all(np.isfinite(d)):
-            raise ValueError(f"direction must be 3 finite numbers, got {value!r}")
-        n = float(np.linalg.norm(d))
-        if n < 1e-12:
-            raise ValueError("direction must be non-zero (it points from the light toward the scene)")
-        self._direction = d / n
+        self._direction = unit_direction(value, "direction")
 
     @property
     def color(self) -> np.ndarray:
@@ -70,10 +92,7 @@ class DirectionalLight:
 
     @color.setter
     def color(self, value: Sequence[float]) -> None:
-        c = np.asarray(value, dtype=np.float64).reshape(-1)
-        if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
-            raise ValueError(f"color must be 3 finite linear RGB values >= 0, got {value!r}")
-        self._color = c
+        self._color = vector(value, "color", lo=0.0, hi=MAX_COLOR, what="linear RGB values")
 
     @property
     def intensity(self) -> float:
@@ -81,10 +100,7 @@ class DirectionalLight:
 
     @intensity.setter
     def intensity(self, value: float) -> None:
-        v = float(value)
-        if not math.isfinite(v) or v < 0:
-            raise ValueError(f"intensity must be a finite number >= 0, got {value!r}")
-        self._intensity = v
+        self._intensity = real(value, "intensity", 0.0, MAX_INTENSITY)
 
     @property
     def cast_shadows(self) -> bool:
@@ -92,7 +108,7 @@ class DirectionalLight:
 
     @cast_shadows.setter
     def cast_shadows(self, value: bool) -> None:
-        self._cast_shadows = bool(value)
+        self._cast_shadows = boolean(value, "cast_shadows")
 
     def pack(self) -> np.ndarray:
         """This light as one GPU_DIRECTIONAL_LIGHT record."""

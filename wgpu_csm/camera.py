@@ -17,25 +17,34 @@ from collections.abc import Sequence
 import numpy as np
 
 from .bounds import AABB
+from .checks import WrongTypeError, real, vector
 
-__all__ = ["Camera", "look_at", "perspective_reverse_z"]
+__all__ = ["Camera", "look_at", "perspective_reverse_z", "MAX_COORD", "MIN_NEAR", "MAX_FAR"]
+
+
+# Valid ranges. The GPU computes in float32 (max 3.4e38, smallest normal 1.2e-38): the limits keep every
+# projection entry and every squared distance finite and normal there, with a wide margin.
+MAX_COORD = 1e15  # metres, any position component: squared distances (dot products) stay below ~1e31
+MIN_NEAR = 1e-12  # metres: near/far and near*far/(far-near) stay normal float32 numbers for any far <= MAX_FAR
+MAX_FAR = 1e15  # metres
+MIN_FOV = 1e-6  # radians: 1 / tan(fov / 2) <= 2e6
+MAX_FOV = math.pi - 1e-6
+MIN_ASPECT, MAX_ASPECT = 1e-4, 1e4  # the renderer's own sizes give 1/8192 .. 8192
 
 
 def _finite_vec3(value: Sequence[float], name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
-    return arr
+    return vector(value, name, lo=-MAX_COORD, hi=MAX_COORD, what="numbers (metres)")
 
 
 def _finite_float(value: float, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return v
+    return real(value, name, unit="radians")
+
+
+def _given(value, name: str):
+    """``value``, refusing None (set_projection reads None as 'keep', which a setter or __init__ must not)."""
+    if value is None:
+        raise WrongTypeError(f"{name} must be a finite number, got None")
+    return value
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -96,7 +105,8 @@ class Camera:
         self._fov = math.radians(60.0)
         self._near, self._far = 0.1, 1000.0
         self._aspect = 16.0 / 9.0
-        self.set_projection(fov=fov, near=near, far=far, aspect=aspect)
+        self.set_projection(fov=_given(fov, "fov"), near=_given(near, "near"), far=_given(far, "far"),
+                            aspect=_given(aspect, "aspect"))
         self._cache: dict[str, np.ndarray] = {}
         self._version = 0
 
@@ -129,47 +139,45 @@ class Camera:
 
     @pitch.setter
     def pitch(self, value: float) -> None:
-        v = _finite_float(value, "pitch")
-        if not -math.pi / 2 < v < math.pi / 2:
-            raise ValueError(f"pitch must be in (-pi/2, pi/2) radians, got {value!r}")
+        v = real(value, "pitch", -math.pi / 2, math.pi / 2, lo_open=True, hi_open=True, unit="radians")
         self._pitch = v
         self._invalidate()
 
     @property
     def fov(self) -> float:
-        """Vertical field of view in radians, in (0, pi)."""
+        """Vertical field of view in radians, in [1e-6, pi - 1e-6]."""
         return self._fov
 
     @fov.setter
     def fov(self, value: float) -> None:
-        self.set_projection(fov=value)
+        self.set_projection(fov=_given(value, "fov"))
 
     @property
     def near(self) -> float:
-        """Near plane distance, > 0 (maps to depth 1)."""
+        """Near plane distance in metres, in [1e-12, 1e15] (maps to depth 1)."""
         return self._near
 
     @near.setter
     def near(self, value: float) -> None:
-        self.set_projection(near=value)
+        self.set_projection(near=_given(value, "near"))
 
     @property
     def far(self) -> float:
-        """Far plane distance, > near (maps to depth 0)."""
+        """Far plane distance in metres, > near and <= 1e15 (maps to depth 0)."""
         return self._far
 
     @far.setter
     def far(self, value: float) -> None:
-        self.set_projection(far=value)
+        self.set_projection(far=_given(value, "far"))
 
     @property
     def aspect(self) -> float:
-        """Width / height of the image, > 0."""
+        """Width / height of the image, in [1e-4, 1e4]."""
         return self._aspect
 
     @aspect.setter
     def aspect(self, value: float) -> None:
-        self.set_projection(aspect=value)
+        self.set_projection(aspect=_given(value, "aspect"))
 
     def set_projection(
         self,
@@ -179,18 +187,12 @@ class Camera:
         aspect: float | None = None,
     ) -> None:
         """Change several projection inputs at once, validated together (e.g. near and far)."""
-        fov_v = self._fov if fov is None else _finite_float(fov, "fov")
-        near_v = self._near if near is None else _finite_float(near, "near")
-        far_v = self._far if far is None else _finite_float(far, "far")
-        aspect_v = self._aspect if aspect is None else _finite_float(aspect, "aspect")
-        if not 0.0 < fov_v < math.pi:
-            raise ValueError(f"fov must be in (0, pi) radians (vertical), got {fov_v!r}")
-        if near_v <= 0.0:
-            raise ValueError(f"near must be > 0, got {near_v!r}")
+        fov_v = self._fov if fov is None else real(fov, "fov", MIN_FOV, MAX_FOV, unit="radians (vertical)")
+        near_v = self._near if near is None else real(near, "near", MIN_NEAR, MAX_FAR, unit="metres")
+        far_v = self._far if far is None else real(far, "far", MIN_NEAR, MAX_FAR, unit="metres")
+        aspect_v = self._aspect if aspect is None else real(aspect, "aspect", MIN_ASPECT, MAX_ASPECT)
         if far_v <= near_v:
-            raise ValueError(f"far must be > near ({near_v!r}), got {far_v!r}")
-        if aspect_v <= 0.0:
-            raise ValueError(f"aspect must be > 0, got {aspect_v!r}")
+            raise ValueError(f"far must be > near ({near_v!r}) and <= {MAX_FAR:g} metres, got {far_v!r}")
         self._fov, self._near, self._far, self._aspect = fov_v, near_v, far_v, aspect_v
         self._invalidate()
 
@@ -271,40 +273,73 @@ class Camera:
 
     def look_at(self, target: Sequence[float]) -> None:
         """Turn (yaw and pitch only) to look at ``target``; pitch is kept inside +/-89 degrees."""
-        d = _finite_vec3(target, "target") - self._position
-        n = float(np.linalg.norm(d))
-        if n < 1e-12:
-            raise ValueError("target must differ from the camera position")
-        d /= n
+        t = _finite_vec3(target, "target")
+        d = t - self._position
+        m = float(np.max(np.abs(d)))
+        # Relative to the coordinates, not an absolute floor: a micrometre scene has micrometre offsets.
+        if m <= 4.0 * np.finfo(np.float64).eps * max(float(np.max(np.abs(t))), float(np.max(np.abs(self._position)))):
+            raise ValueError(f"target must differ from the camera position {tuple(self._position)}, got {target!r}")
+        d = d / m
+        d /= float(np.linalg.norm(d))
         self._yaw = math.atan2(d[0], -d[2])
         self._pitch = float(np.clip(math.asin(np.clip(d[1], -1.0, 1.0)), -math.radians(89), math.radians(89)))
         self._invalidate()
 
+    def _framing(self, aabb: AABB) -> tuple[np.ndarray, float, float] | None:
+        """(centre, distance, radius) that frame ``aabb``, or None for an empty box or a point."""
+        if not isinstance(aabb, AABB):
+            raise TypeError(f"aabb must be a wgpu_csm.AABB, got {type(aabb).__name__}")
+        if aabb.is_empty or not np.all(np.isfinite(aabb.min)) or not np.all(np.isfinite(aabb.max)):
+            return None
+        size = aabb.size
+        scale = float(np.max(size))
+        center = aabb.center
+        # A point (zero size, or a size below float64's resolution at its coordinates) has nothing to frame.
+        # No absolute floor: a 1e-6 m object is framed like a 1e4 m one.
+        if scale <= 4.0 * np.finfo(np.float64).eps * float(np.max(np.abs(center))) or scale == 0.0:
+            return None
+        radius = scale * float(np.linalg.norm(size / scale)) / 2.0  # no overflow or underflow in the norm
+        half_v = self._fov / 2.0
+        half_h = math.atan(math.tan(half_v) * self._aspect)
+        distance = radius / math.sin(min(half_v, half_h))
+        return center, distance, radius
+
     def focus_position(self, aabb: AABB) -> np.ndarray:
         """Position that frames ``aabb``'s bounding sphere with the current orientation (digest 1.5).
 
-        distance = radius / sin(min(half_vertical_fov, half_horizontal_fov)). A degenerate box (diagonal
-        < 1e-4) returns the current position unchanged.
+        distance = radius / sin(min(half_vertical_fov, half_horizontal_fov)). An empty box or a point (zero
+        size) returns the current position unchanged; any box with a size is framed, however small or large.
         """
-        if aabb.is_empty:
+        framing = self._framing(aabb)
+        if framing is None:
             return self.position
-        diagonal = float(np.linalg.norm(aabb.size))
-        if diagonal < 1e-4:
-            return self.position
-        half_v = self._fov / 2.0
-        half_h = math.atan(math.tan(half_v) * self._aspect)
-        distance = (diagonal / 2.0) / math.sin(min(half_v, half_h))
-        return aabb.center - self.forward() * distance
+        center, distance, _ = framing
+        return center - self.forward() * distance
 
     def focus_on(self, aabb: AABB) -> None:
-        """Move the camera so that the whole box is in view (the F key). Orientation is kept."""
-        if aabb.is_empty:
+        """Move the camera so that the whole box is in view (the F key). Orientation is kept.
+
+        The near plane moves in (never out) to half the distance to the box's bounding sphere, so a small object
+        is not clipped by a near plane meant for a larger scene, and the far plane moves out (never in) beyond
+        the box. Both scale with the box: there is no absolute minimum size.
+        """
+        framing = self._framing(aabb)
+        if framing is None:
             return
-        self.position = self.focus_position(aabb)
-        # Keep the far plane beyond the box so framing never clips it.
-        needed = float(np.linalg.norm(aabb.center - self._position) + np.linalg.norm(aabb.size))
-        if needed > self._far:
-            self.set_projection(far=needed * 1.5)
+        center, distance, radius = framing
+        position = center - self.forward() * distance
+        self.position = position  # validated: a box beyond MAX_COORD raises here, the camera unchanged
+        # The sphere's nearest point is distance - radius away (>= 0); keep a margin for the box's corners and
+        # float rounding, and at least 1e-3 x the distance when the field of view is nearly 180 degrees.
+        near = self._near
+        clearance = max(0.5 * (distance - radius), 1e-3 * distance)
+        if near > clearance:
+            near = max(clearance, MIN_NEAR)
+        far = self._far
+        needed = float(np.linalg.norm(center - self._position)) + 2.0 * radius
+        if needed > far:
+            far = min(needed * 1.5, MAX_FAR)
+        self.set_projection(near=near, far=max(far, near * 2.0))
 
     def copy(self) -> Camera:
         return Camera(self._position, self._yaw, self._pitch, self._fov, self._near, self._far, self._aspect)

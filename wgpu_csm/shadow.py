@@ -100,11 +100,14 @@ def _number(lo, hi, *, integer=False, lo_open=False, allow_none=False):
             return None
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_open)}, got {v!r}")
+        # Finite first: int(inf) is an OverflowError and int(nan) a ValueError that names no field.
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{name} must be a finite number in {_range_text(lo, hi, lo_open)}, got {v!r}")
         if integer and float(v) != int(v):
             raise ValueError(f"{name} must be an integer in {_range_text(lo, hi, lo_open)}, got {v!r}")
         x = int(v) if integer else float(v)
         bad_lo = x <= lo if lo_open else x < lo
-        if not math.isfinite(float(x)) or bad_lo or x > hi:
+        if bad_lo or x > hi:
             raise ValueError(f"{name} must be in {_range_text(lo, hi, lo_open)}, got {v!r}")
         return x
 

@@ -6,20 +6,27 @@ when ``Scene.version`` changes. Change transforms with ``Scene.set_transform`` s
 
 from __future__ import annotations
 
+import enum
+import hashlib
+import json
 import math
 import os
+import struct
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .bounds import AABB
+from .checks import WrongTypeError, boolean, real, vector
 
 __all__ = [
     "Mesh",
     "Material",
     "Scene",
     "SceneLoadError",
+    "SceneFileNotFoundError",
     "load",
     "plane",
     "box",
@@ -39,23 +46,99 @@ class SceneLoadError(ValueError):
 
 
 def compute_vertex_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (a one-off at load time, vectorised)."""
+    """Area-weighted vertex normals (a one-off at load time, vectorised).
+
+    Computed on positions centred and scaled to unit size (float64), so the result does not depend on the
+    mesh's scale: a micrometre mesh gets the same normals as the metre one (no absolute area floor)."""
+    pos = np.asarray(positions, dtype=np.float64)
+    lo, hi = pos.min(axis=0), pos.max(axis=0)
+    scale = float(np.max(hi - lo))
+    pos = (pos - (lo + hi) / 2.0) / (scale if scale > 0.0 else 1.0)
     tri = indices.reshape(-1, 3)
-    p0, p1, p2 = positions[tri[:, 0]], positions[tri[:, 1]], positions[tri[:, 2]]
+    p0, p1, p2 = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
     face_n = np.cross(p1 - p0, p2 - p0)
-    n = np.zeros_like(positions, dtype=np.float64)
+    n = np.zeros_like(pos)
     for k in range(3):
         np.add.at(n, tri[:, k], face_n)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    fallback = np.array([0.0, 1.0, 0.0])
-    return np.where(length > 1e-20, n / np.maximum(length, 1e-30), fallback).astype(np.float32)
+    return _unit_rows(n)
+
+
+def _unit_rows(v: np.ndarray, float32_when_safe: bool = False) -> np.ndarray:
+    """Rows scaled to unit length (float32) without overflow or underflow; all-zero rows become +Y.
+
+    With ``float32_when_safe`` (normals given by the caller), rows of ordinary magnitude are normalised in float32
+    as they always were, so they keep their bits; the rest, and every row without it, in float64."""
+    v64 = np.asarray(v, dtype=np.float64)
+    m = np.max(np.abs(v64), axis=1, keepdims=True)
+    ok = m[:, 0] > 0.0
+    scaled = v64 / np.where(ok[:, None], m, 1.0)
+    length = np.linalg.norm(scaled, axis=1, keepdims=True)
+    out = np.where(ok[:, None], scaled / np.where(ok[:, None], length, 1.0), np.array([0.0, 1.0, 0.0]))
+    out = out.astype(np.float32)
+    plain = (m[:, 0] > 1e-15) & (m[:, 0] < 1e15) & float32_when_safe
+    if plain.any():
+        v32 = v64[plain].astype(np.float32)
+        out[plain] = v32 / np.linalg.norm(v32, axis=1, keepdims=True)
+    return out
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _float_rows(value, what: str, mesh: str, cols: int) -> np.ndarray:
+    """(N, cols) float64 from ``value``, finite and within float32's range (the GPU stores float32)."""
+    if isinstance(value, (str, bytes)):
+        raise WrongTypeError(f"mesh {mesh!r}: {what} must be an (N, {cols}) array of numbers, got a string")
+    try:
+        arr = np.asarray(value)
+        if arr.dtype == object or arr.dtype.kind in "USVbcmM":
+            raise TypeError(arr.dtype)
+        arr = arr.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise WrongTypeError(f"mesh {mesh!r}: {what} must be an (N, {cols}) array of numbers, "
+                             f"got {type(value).__name__}") from None
+    if arr.size % cols or (arr.ndim > 1 and arr.shape[-1] != cols):
+        raise ValueError(f"mesh {mesh!r}: {what} must be an (N, {cols}) array, got shape {arr.shape}")
+    arr = arr.reshape(-1, cols)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"mesh {mesh!r} has non-finite (NaN or inf) {what}")
+    if np.any(np.abs(arr) > _F32_MAX):
+        raise ValueError(f"mesh {mesh!r} has {what} beyond float32's range (|x| <= {_F32_MAX:.3g})")
+    return arr
+
+
+def _index_array(value, mesh: str) -> np.ndarray:
+    """Flat int64 indices; floats are accepted only when they hold whole numbers (no silent truncation)."""
+    if isinstance(value, (str, bytes)):
+        raise WrongTypeError(f"mesh {mesh!r}: indices must be integers, got a string")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise WrongTypeError(f"mesh {mesh!r}: indices must be an array of integers") from None
+    if arr.dtype.kind in "iu":
+        return arr.astype(np.int64).reshape(-1)
+    if arr.dtype.kind == "f":
+        flat = arr.reshape(-1).astype(np.float64)
+        if not np.all(np.isfinite(flat)) or np.any(flat != np.round(flat)):
+            raise ValueError(f"mesh {mesh!r}: indices must be whole numbers (got non-integer or non-finite floats)")
+        if flat.size and np.max(np.abs(flat)) > 2**32:
+            raise ValueError(f"mesh {mesh!r}: indices must be in [0, 2**32 - 1]")
+        return flat.astype(np.int64)
+    if arr.size == 0 and arr.dtype.kind != "b":
+        return np.zeros(0, np.int64)
+    raise WrongTypeError(f"mesh {mesh!r}: indices must be integers, got dtype {arr.dtype}")
 
 
 class Mesh:
     """Triangle mesh: positions (N, 3), normals (N, 3), uvs (N, 2), indices (M*3,) uint32.
 
-    Missing normals are computed (area-weighted); missing uvs are zero. Non-finite values, out-of-range
-    indices or an index count that is not a multiple of 3 raise ``ValueError``.
+    UVs follow WebGPU's (and glTF's) convention: (0, 0) is the top-left corner of the texture image (row 0 of
+    the array), v grows downward. The loader converts from trimesh's bottom-up convention (see ``load``).
+
+    Missing normals are computed (area-weighted); missing uvs are zero. Non-finite values, values beyond
+    float32's range, out-of-range or fractional indices or an index count that is not a multiple of 3 raise
+    ``ValueError`` naming the mesh and the array. A renderer uploads a mesh once and ``aabb`` is computed here:
+    edit a copy of the arrays and build a new Mesh rather than changing them in place.
     """
 
     def __init__(
@@ -66,45 +149,40 @@ class Mesh:
         uvs: np.ndarray | None = None,
         name: str = "mesh",
     ) -> None:
+        name = str(name)
         self.name = name
-        pos = np.ascontiguousarray(np.asarray(positions, dtype=np.float32).reshape(-1, 3))
-        idx = np.asarray(indices).reshape(-1)
-        if len(pos) == 0 or len(idx) == 0:
+        pos64 = _float_rows(positions, "positions", name, 3)
+        idx = _index_array(indices, name)
+        if len(pos64) == 0 or len(idx) == 0:
             raise ValueError(f"mesh {name!r} has no vertices or no triangles")
         if len(idx) % 3:
             raise ValueError(f"mesh {name!r}: index count {len(idx)} is not a multiple of 3")
-        if not np.all(np.isfinite(pos)):
-            raise ValueError(f"mesh {name!r} has non-finite (NaN or inf) vertex positions")
-        if idx.min() < 0 or idx.max() >= len(pos):
-            raise ValueError(f"mesh {name!r}: indices must be in [0, {len(pos) - 1}]")
-        idx = np.ascontiguousarray(idx.astype(np.uint32))
+        if idx.min() < 0 or idx.max() >= len(pos64):
+            raise ValueError(f"mesh {name!r}: indices must be in [0, {len(pos64) - 1}], "
+                             f"got [{idx.min()}, {idx.max()}]")
+        pos = pos64.astype(np.float32)
+        idx = idx.astype(np.uint32)
         if normals is None:
             nrm = compute_vertex_normals(pos, idx)
         else:
-            nrm = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
-            if nrm.shape != pos.shape:
-                raise ValueError(f"mesh {name!r}: normals shape {nrm.shape} != positions shape {pos.shape}")
-            if not np.all(np.isfinite(nrm)):
-                raise ValueError(f"mesh {name!r} has non-finite normals")
-            length = np.linalg.norm(nrm, axis=1, keepdims=True)
-            bad = length[:, 0] < 1e-12
-            if bad.any():  # zero normals from a file: recompute those from the faces
-                nrm = nrm.copy()
+            nrm64 = _float_rows(normals, "normals", name, 3)
+            if nrm64.shape != pos.shape:
+                raise ValueError(f"mesh {name!r}: normals shape {nrm64.shape} != positions shape {pos.shape}")
+            # Zero normals from a file are recomputed from the faces; the rest are scaled to unit length.
+            bad = np.max(np.abs(nrm64), axis=1) == 0.0
+            nrm = _unit_rows(nrm64, float32_when_safe=True)
+            if bad.any():
                 nrm[bad] = compute_vertex_normals(pos, idx)[bad]
-                length = np.linalg.norm(nrm, axis=1, keepdims=True)
-            nrm = nrm / length
         if uvs is None:
             uv = np.zeros((len(pos), 2), np.float32)
         else:
-            uv = np.asarray(uvs, dtype=np.float32).reshape(-1, 2)
+            uv = _float_rows(uvs, "uvs", name, 2).astype(np.float32)
             if len(uv) != len(pos):
                 raise ValueError(f"mesh {name!r}: {len(uv)} uvs for {len(pos)} vertices")
-            if not np.all(np.isfinite(uv)):
-                raise ValueError(f"mesh {name!r} has non-finite uvs")
-        self.positions = pos
+        self.positions = np.ascontiguousarray(pos)
         self.normals = np.ascontiguousarray(nrm, dtype=np.float32)
         self.uvs = np.ascontiguousarray(uv)
-        self.indices = idx
+        self.indices = np.ascontiguousarray(idx)
         self.aabb = AABB.from_points(pos)
 
     @property
@@ -147,13 +225,63 @@ class Mesh:
         return f"Mesh({self.name!r}, vertices={self.vertex_count}, triangles={self.triangle_count})"
 
 
+MAX_EMISSIVE = 1e6  # linear radiance; the same float32 headroom as light.MAX_INTENSITY
+
+
+def _check_base_color(v):
+    bc = vector(v, "base_color", sizes=(3, 4), lo=0.0, hi=1.0, what="linear values (RGB or RGBA)")
+    return tuple(float(x) for x in (np.append(bc, 1.0) if len(bc) == 3 else bc))
+
+
+def _check_alpha_mode(v):
+    if isinstance(v, enum.Enum):
+        v = v.value
+    if not isinstance(v, str):
+        raise WrongTypeError(f"alpha_mode must be one of {ALPHA_MODES}, got {v!r}")
+    mode = v.upper()
+    if mode not in ALPHA_MODES:
+        raise ValueError(f"alpha_mode must be one of {ALPHA_MODES}, got {v!r}")
+    return mode
+
+
+def _check_texture(v):
+    if v is None:
+        return None
+    arr = _as_rgba8(v, "base_color_texture")
+    if isinstance(v, np.ndarray) and np.may_share_memory(arr, v):
+        arr = arr.copy()  # the material owns its pixels: the caller's array stays writable and unshared
+    arr.setflags(write=False)
+    return arr
+
+
+_MATERIAL_CHECKS = {
+    "base_color": _check_base_color,
+    "metallic": lambda v: real(v, "metallic", 0.0, 1.0),
+    "roughness": lambda v: real(v, "roughness", 0.0, 1.0),
+    "base_color_texture": _check_texture,
+    "alpha_mode": _check_alpha_mode,
+    "alpha_cutoff": lambda v: real(v, "alpha_cutoff", 0.0, 1.0),
+    "double_sided": lambda v: boolean(v, "double_sided"),
+    "emissive": lambda v: tuple(float(x) for x in vector(v, "emissive", lo=0.0, hi=MAX_EMISSIVE,
+                                                        what="linear radiance values")),
+    "name": str,
+}
+
+
 @dataclass
 class Material:
     """PBR metallic-roughness material (glTF 2.0 subset).
 
-    ``base_color_texture`` is an (H, W, 4) uint8 sRGB image (alpha in channel 3) or None; the final base
-    colour is texture x ``base_color`` (linear RGBA factor). ``alpha_mode`` is 'OPAQUE', 'MASK' (alpha test
-    at ``alpha_cutoff``) or 'BLEND' (alpha-blended over opaque surfaces, drawn last; casts no shadow).
+    ``base_color`` is a linear RGB or RGBA factor, each in [0, 1] (glTF's baseColorFactor; 8-bit colours must be
+    divided by 255). ``base_color_texture`` is an (H, W, 4) uint8 sRGB image (alpha in channel 3; 3-channel,
+    grey, float [0, 1] and 16-bit images are converted) or None; the final base colour is texture x
+    ``base_color``. ``alpha_mode`` is 'OPAQUE', 'MASK' (alpha test at ``alpha_cutoff``) or 'BLEND'
+    (alpha-blended over opaque surfaces, drawn last; casts no shadow). ``metallic``, ``roughness`` and
+    ``alpha_cutoff`` are in [0, 1], ``emissive`` is linear RGB radiance in [0, 1e6], ``double_sided`` is True or
+    False.
+
+    Every field is validated on construction and on assignment (a bad value raises ``ValueError`` naming the
+    field, the material unchanged). The texture array is read-only.
     """
 
     base_color: Sequence[float] = (0.8, 0.8, 0.8, 1.0)
@@ -166,44 +294,46 @@ class Material:
     emissive: Sequence[float] = (0.0, 0.0, 0.0)
     name: str = "material"
 
-    def __post_init__(self) -> None:
-        bc = np.asarray(self.base_color, dtype=np.float64).reshape(-1)
-        if bc.shape == (3,):
-            bc = np.append(bc, 1.0)
-        if bc.shape != (4,) or not np.all(np.isfinite(bc)) or np.any(bc < 0):
-            raise ValueError(f"base_color must be 3 or 4 finite values >= 0, got {self.base_color!r}")
-        self.base_color = tuple(float(v) for v in bc)
-        for fname in ("metallic", "roughness", "alpha_cutoff"):
-            v = float(getattr(self, fname))
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{fname} must be in [0, 1], got {getattr(self, fname)!r}")
-            setattr(self, fname, v)
-        mode = str(self.alpha_mode).upper()
-        if mode not in ALPHA_MODES:
-            raise ValueError(f"alpha_mode must be one of {ALPHA_MODES}, got {self.alpha_mode!r}")
-        self.alpha_mode = mode
-        em = np.asarray(self.emissive, dtype=np.float64).reshape(-1)
-        if em.shape != (3,) or not np.all(np.isfinite(em)) or np.any(em < 0):
-            raise ValueError(f"emissive must be 3 finite values >= 0, got {self.emissive!r}")
-        self.emissive = tuple(float(v) for v in em)
-        if self.base_color_texture is not None:
-            self.base_color_texture = _as_rgba8(self.base_color_texture, "base_color_texture")
-        self.double_sided = bool(self.double_sided)
+    def __setattr__(self, name: str, value) -> None:
+        check = _MATERIAL_CHECKS.get(name)
+        if check is None:
+            if name.startswith("_"):
+                object.__setattr__(self, name, value)
+                return
+            raise AttributeError(f"Material has no field {name!r}; fields are: {', '.join(_MATERIAL_CHECKS)}")
+        object.__setattr__(self, name, check(value))
 
 
 def _as_rgba8(image, name: str) -> np.ndarray:
+    """An (H, W, 4) uint8 copy or view of ``image``: a PIL image, or an (H, W) / (H, W, 1-4) array of uint8,
+    uint16 (65535 = white), float in [0, 1] or bool."""
     if hasattr(image, "convert"):  # a PIL image
         image = np.asarray(image.convert("RGBA"))
-    arr = np.asarray(image)
+    if isinstance(image, (str, bytes)) or image is None:
+        raise WrongTypeError(f"{name} must be an (H, W, 3|4) image array or a PIL image, got {image!r:.60}")
+    try:
+        arr = np.asarray(image)
+    except (TypeError, ValueError):
+        raise WrongTypeError(f"{name} must be an (H, W, 3|4) image array, got {type(image).__name__}") from None
+    if arr.ndim == 3 and arr.shape[2] in (1, 2):  # grey, grey + alpha
+        grey = arr[..., :1]
+        alpha = arr[..., 1:2] if arr.shape[2] == 2 else None
+        arr = np.concatenate([grey, grey, grey] + ([alpha] if alpha is not None else []), axis=2)
     if arr.ndim == 2:
-        arr = np.stack([arr] * 3 + [np.full_like(arr, 255)], axis=-1)
+        arr = np.stack([arr] * 3, axis=-1)
     if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise ValueError(f"{name} must be an (H, W, 3|4) image, got shape {arr.shape}")
     if arr.dtype != np.uint8:
-        if np.issubdtype(arr.dtype, np.floating):
-            arr = np.clip(np.nan_to_num(arr) * 255.0 + 0.5, 0, 255).astype(np.uint8)
-        else:
+        if arr.dtype == np.bool_:
+            arr = arr.astype(np.uint8) * np.uint8(255)
+        elif np.issubdtype(arr.dtype, np.floating):
+            arr = np.clip(np.nan_to_num(arr.astype(np.float64)) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        elif arr.dtype == np.uint16:  # a 16-bit image: 65535 is white, not 255
+            arr = ((arr.astype(np.uint32) + 128) // 257).astype(np.uint8)
+        elif arr.dtype.kind in "iu":
             arr = np.clip(arr, 0, 255).astype(np.uint8)
+        else:
+            raise WrongTypeError(f"{name} must hold numbers (uint8, uint16, float or bool), got dtype {arr.dtype}")
     if arr.shape[2] == 3:
         arr = np.concatenate([arr, np.full(arr.shape[:2] + (1,), 255, np.uint8)], axis=2)
     return np.ascontiguousarray(arr)
@@ -212,38 +342,84 @@ def _as_rgba8(image, name: str) -> np.ndarray:
 # ---- scene ----------------------------------------------------------------------------------------------------
 
 
+def _as_matrix(m, what: str) -> np.ndarray:
+    if isinstance(m, (str, bytes)) or m is None:
+        raise WrongTypeError(f"{what} must be a 4x4 matrix of numbers, got {m!r:.60}")
+    try:
+        t = np.asarray(m)
+        if t.dtype == object or t.dtype.kind in "USVbcmM":
+            raise TypeError(t.dtype)
+        t = t.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise WrongTypeError(f"{what} must be a 4x4 matrix of numbers, got {type(m).__name__}") from None
+    if t.shape != (4, 4):
+        raise ValueError(f"{what} must be a 4x4 matrix, got shape {t.shape}")
+    return t
+
+
+def _is_degenerate(linear: np.ndarray) -> bool:
+    """True when the 3x3 part squashes some direction to (nearly) nothing, relative to its largest scale:
+    a zero-scale (hidden) node, or a singular matrix. Relative, so a 1e-6 uniform scale is fine."""
+    sv = np.linalg.svd(linear, compute_uv=False)
+    return bool(sv[0] == 0.0 or sv[-1] <= sv[0] * 1e-12)
+
+
 def _check_transform(m, what: str) -> np.ndarray:
-    t = np.asarray(m, dtype=np.float64)
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
-        raise ValueError(f"{what} must be a finite 4x4 matrix")
-    if abs(np.linalg.det(t[:3, :3])) < 1e-12:
-        raise ValueError(f"{what} is singular (zero scale)")
+    """A finite, affine, non-singular 4x4 world transform (float64 copy)."""
+    t = _as_matrix(m, what)
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{what} must be finite (it holds NaN or inf)")
+    if np.any(np.abs(t) > _F32_MAX):
+        raise ValueError(f"{what} has entries beyond float32's range (|x| <= {_F32_MAX:.3g}); the GPU stores float32")
+    if np.max(np.abs(t[3] - (0.0, 0.0, 0.0, 1.0))) > 1e-9:
+        raise ValueError(f"{what} must be affine: its last row must be (0, 0, 0, 1), got {tuple(t[3])} "
+                         "(a transposed, column-major matrix has its translation there)")
+    if _is_degenerate(t[:3, :3]):
+        raise ValueError(f"{what} is singular (zero scale along some axis, relative to its largest scale)")
+    t = t.copy()
+    t[3] = (0.0, 0.0, 0.0, 1.0)
     return t
 
 
 @dataclass(eq=False)
 class Scene:
-    """Meshes, materials and instances. One mesh drawn many times is one instanced draw."""
+    """Meshes, materials and instances. One mesh drawn many times is one instanced draw.
+
+    ``version`` changes whenever an instance is added or moved (``add``, ``set_transform``), so renderers know
+    what to upload again.
+    """
 
     meshes: list[Mesh] = field(default_factory=list)
     materials: list[Material] = field(default_factory=list)
     name: str = "scene"
 
     def __post_init__(self) -> None:
+        for what, items, cls in (("meshes", self.meshes, Mesh), ("materials", self.materials, Material)):
+            if isinstance(items, (str, bytes)) or not hasattr(items, "__iter__"):
+                raise WrongTypeError(f"{what} must be a list of wgpu_csm.{cls.__name__}, got {type(items).__name__}")
+            for i, item in enumerate(items):
+                if not isinstance(item, cls):
+                    raise WrongTypeError(f"{what}[{i}] must be a wgpu_csm.{cls.__name__}, got {type(item).__name__}")
+        self.meshes = list(self.meshes)
+        self.materials = list(self.materials)
+        self.name = str(self.name)
         self._mesh_ids: list[int] = []
         self._material_ids: list[int] = []
         self._transforms: list[np.ndarray] = []
         self._mesh_index: dict[int, int] = {id(m): i for i, m in enumerate(self.meshes)}
         self._material_index: dict[int, int] = {id(m): i for i, m in enumerate(self.materials)}
-        self.version = 0
+        self._version = 0
         self._cache: dict[str, object] = {}
+
+    @property
+    def version(self) -> int:
+        """Changes on every instance change."""
+        return self._version
 
     # -- building
     def _mesh_id(self, mesh: Mesh) -> int:
         i = self._mesh_index.get(id(mesh))
         if i is None:
-            if not isinstance(mesh, Mesh):
-                raise TypeError(f"mesh must be a wgpu_csm.Mesh, got {type(mesh).__name__}")
             i = len(self.meshes)
             self.meshes.append(mesh)
             self._mesh_index[id(mesh)] = i
@@ -252,15 +428,18 @@ class Scene:
     def _material_id(self, material: Material) -> int:
         i = self._material_index.get(id(material))
         if i is None:
-            if not isinstance(material, Material):
-                raise TypeError(f"material must be a wgpu_csm.Material, got {type(material).__name__}")
             i = len(self.materials)
             self.materials.append(material)
             self._material_index[id(material)] = i
         return i
 
     def add(self, mesh: Mesh, material: Material | None = None, transform=None) -> int:
-        """Add an instance of ``mesh`` (with ``material``, default grey) at ``transform`` (4x4); returns its id."""
+        """Add an instance of ``mesh`` (with ``material``, default grey) at ``transform`` (4x4, affine, finite,
+        non-singular); returns its id. Everything is checked before the scene changes."""
+        if not isinstance(mesh, Mesh):
+            raise WrongTypeError(f"mesh must be a wgpu_csm.Mesh, got {type(mesh).__name__}")
+        if material is not None and not isinstance(material, Material):
+            raise WrongTypeError(f"material must be a wgpu_csm.Material or None, got {type(material).__name__}")
         t = np.eye(4) if transform is None else _check_transform(transform, "transform")
         mat = material if material is not None else self._default_material()
         mi, ma = self._mesh_id(mesh), self._material_id(mat)
@@ -278,14 +457,16 @@ class Scene:
         return mat  # type: ignore[return-value]
 
     def set_transform(self, instance: int, transform) -> None:
-        """Move one instance (4x4 world transform)."""
+        """Move one instance (4x4 world transform, checked as in ``add``)."""
+        if isinstance(instance, (bool, np.bool_)) or not isinstance(instance, (int, np.integer)):
+            raise WrongTypeError(f"instance must be an integer id from Scene.add, got {instance!r}")
         if not 0 <= instance < len(self._transforms):
             raise IndexError(f"instance must be in [0, {len(self._transforms) - 1}], got {instance}")
-        self._transforms[instance] = _check_transform(transform, "transform")
+        self._transforms[int(instance)] = _check_transform(transform, "transform")
         self._touch()
 
     def _touch(self) -> None:
-        self.version += 1
+        self._version += 1
         for key in ("transforms", "aabb", "instance_aabbs"):
             self._cache.pop(key, None)
 
@@ -337,51 +518,224 @@ class Scene:
             self._cache["aabb"] = box
         return box  # type: ignore[return-value]
 
-    def to_trimesh(self, include_blend: bool = False):
-        """The whole scene as one world-space ``trimesh.Trimesh`` (BLEND materials left out unless asked)."""
+    def to_trimesh(self, include_blend: bool | None = None, as_scene: bool = False):
+        """This scene in trimesh form, with UVs converted back to trimesh's bottom-up convention.
+
+        ``as_scene=False`` (default): one world-space ``trimesh.Trimesh`` with UVs (for ray casting and quick
+        exports; BLEND materials left out unless ``include_blend``). ``as_scene=True``: a ``trimesh.Scene`` with one
+        geometry per (mesh, material) pair, one node per instance and PBR materials (textures, factors, alpha
+        mode, cutoff, double-sidedness, emissive), BLEND included unless ``include_blend=False``:
+        ``scene.to_trimesh(as_scene=True).export("out.glb")`` writes a glTF that ``load`` reads back with the same
+        positions, normals, UVs, textures and transforms (factors to trimesh's 8 bits).
+        """
         import trimesh
 
-        verts, faces, base = [], [], 0
+        if as_scene:
+            return self._to_trimesh_scene(True if include_blend is None else bool(include_blend))
+        verts, faces, uvs, base = [], [], [], 0
         for mi, ma, t in zip(self._mesh_ids, self._material_ids, self._transforms, strict=True):
             if self.materials[ma].alpha_mode == "BLEND" and not include_blend:
                 continue
             mesh = self.meshes[mi]
             verts.append(mesh.positions.astype(np.float64) @ t[:3, :3].T + t[:3, 3])
             faces.append(mesh.indices.reshape(-1, 3).astype(np.int64) + base)
+            uvs.append(_uv_to_trimesh(mesh.uvs))
             base += mesh.vertex_count
         if not verts:
             return trimesh.Trimesh()
-        return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+        return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False,
+                               visual=trimesh.visual.TextureVisuals(uv=np.concatenate(uvs)))
+
+    def _to_trimesh_scene(self, include_blend: bool):
+        import trimesh
+        from PIL import Image
+
+        out = trimesh.Scene()
+        geometry: dict[tuple[int, int], str] = {}
+        pbr: dict[int, object] = {}
+        for k, (mi, ma, t) in enumerate(zip(self._mesh_ids, self._material_ids, self._transforms, strict=True)):
+            mat = self.materials[ma]
+            if mat.alpha_mode == "BLEND" and not include_blend:
+                continue
+            if ma not in pbr:
+                tex = mat.base_color_texture
+                pbr[ma] = trimesh.visual.material.PBRMaterial(
+                    name=mat.name,
+                    baseColorFactor=list(mat.base_color),
+                    metallicFactor=mat.metallic,
+                    roughnessFactor=mat.roughness,
+                    baseColorTexture=None if tex is None else Image.fromarray(np.array(tex), "RGBA"),
+                    alphaMode=mat.alpha_mode,
+                    alphaCutoff=mat.alpha_cutoff if mat.alpha_mode == "MASK" else None,
+                    doubleSided=mat.double_sided,
+                    emissiveFactor=list(mat.emissive) if any(mat.emissive) else None,
+                )
+            node = f"instance_{k}"
+            key = (int(mi), int(ma))
+            if key not in geometry:
+                mesh = self.meshes[mi]
+                geom = trimesh.Trimesh(
+                    mesh.positions.astype(np.float64), mesh.indices.reshape(-1, 3).astype(np.int64),
+                    vertex_normals=mesh.normals.astype(np.float64), process=False,
+                    visual=trimesh.visual.TextureVisuals(uv=_uv_to_trimesh(mesh.uvs), material=pbr[ma]),
+                )
+                added = out.add_geometry(geom, geom_name=f"{mesh.name}_{len(geometry)}", node_name=node, transform=t)
+                geometry[key] = out.graph[added][1]  # add_geometry returns the node; the geometry's name is here
+            else:
+                out.graph.update(frame_from=out.graph.base_frame, frame_to=node, matrix=t, geometry=geometry[key])
+        return out
 
     # -- loading
     @staticmethod
     def from_trimesh(obj, name: str = "scene") -> Scene:
         """Build a Scene from a ``trimesh.Trimesh`` or ``trimesh.Scene``, keeping the node hierarchy's world
-        transforms, shared geometry (instanced) and PBR materials."""
-        import trimesh
-
-        scene = Scene(name=name)
-        if isinstance(obj, trimesh.Trimesh):
-            obj = trimesh.Scene(obj)
-        if not isinstance(obj, trimesh.Scene):
-            raise SceneLoadError(f"expected a trimesh Trimesh or Scene, got {type(obj).__name__}")
-        by_geometry: dict[str, tuple[Mesh, Material]] = {}
-        for node in obj.graph.nodes_geometry:
-            transform, geom_name = obj.graph[node]
-            geom = obj.geometry[geom_name]
-            if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
-                continue  # point clouds and paths have nothing to shade
-            if geom_name not in by_geometry:
-                by_geometry[geom_name] = (_mesh_from_trimesh(geom, geom_name), _material_from_trimesh(geom))
-            mesh, mat = by_geometry[geom_name]
-            scene.add(mesh, mat, transform)
-        if scene.instance_count == 0:
-            raise SceneLoadError(f"{name!r} contains no triangle meshes")
-        return scene
+        transforms, shared geometry (instanced) and PBR materials. UVs are converted from trimesh's bottom-up
+        convention to WebGPU's top-down one; nodes with a zero (degenerate) scale, glTF's way of hiding a node,
+        are left out. Problems raise ``SceneLoadError``."""
+        return _scene_from_trimesh(obj, str(name), source=None, exact_uvs=None)
 
 
-def _mesh_from_trimesh(geom, name: str) -> Mesh:
+def _uv_to_trimesh(uv: np.ndarray) -> np.ndarray:
+    """Mesh (top-down, WebGPU/glTF) UVs -> trimesh's (bottom-up, OpenGL/OBJ) ones; exact in float64 for every
+    float32 v >= 2**-29 (1 - v needs at most 53 bits), and trimesh's glTF export flips it back exactly."""
+    out = uv.astype(np.float64)
+    out[:, 1] = 1.0 - out[:, 1]
+    return out
+
+
+def _uv_from_trimesh(uv: np.ndarray) -> np.ndarray:
+    out = np.asarray(uv, dtype=np.float64)[:, :2].copy()
+    out[:, 1] = 1.0 - out[:, 1]
+    return out
+
+
+def _uv_key(trimesh_uv: np.ndarray) -> bytes:
+    return hashlib.blake2b(np.ascontiguousarray(trimesh_uv, dtype=np.float32).tobytes(), digest_size=16).digest()
+
+
+def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
+    """TEXCOORD_0 arrays of a glTF/GLB file exactly as stored, keyed by what trimesh makes of them.
+
+    trimesh flips glTF's top-down v into its bottom-up convention in float32 (``1 - v``), which rounds for
+    v < 0.5, so flipping back cannot recover the file's bits. The loader looks each trimesh UV array up here
+    and, when found, uses the file's own values (glTF's convention is already WebGPU's). Only float32 VEC2
+    accessors without sparse storage are read; anything else (or any parse problem) falls back to the flip.
+    """
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+        bin_chunk = None
+        if data[:4] == b"glTF":
+            doc, offset = None, 12
+            while offset + 8 <= len(data):
+                length, kind = struct.unpack_from("<II", data, offset)
+                chunk = data[offset + 8:offset + 8 + length]
+                offset += 8 + length
+                if kind == 0x4E4F534A and doc is None:
+                    doc = json.loads(chunk)
+                elif kind == 0x004E4942 and bin_chunk is None:
+                    bin_chunk = chunk
+        else:
+            doc = json.loads(data)
+        buffers = []
+        for b in doc.get("buffers", []):
+            uri = b.get("uri")
+            if uri is None:
+                buffers.append(bin_chunk)
+            elif uri.startswith("data:"):
+                import base64
+
+                buffers.append(base64.b64decode(uri.split(",", 1)[1]))
+            else:
+                from urllib.parse import unquote
+
+                with open(os.path.join(os.path.dirname(path), unquote(uri)), "rb") as fh:
+                    buffers.append(fh.read())
+        wanted = {
+            prim["attributes"]["TEXCOORD_0"]
+            for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])
+            if "TEXCOORD_0" in prim.get("attributes", {})
+        }
+        found: dict[bytes, np.ndarray | None] = {}
+        for ai in sorted(wanted):
+            acc = doc["accessors"][ai]
+            if acc.get("componentType") != 5126 or acc.get("type") != "VEC2" or "sparse" in acc:
+                continue
+            if "bufferView" not in acc:
+                continue
+            view = doc["bufferViews"][acc["bufferView"]]
+            buf = buffers[view["buffer"]]
+            count, stride = int(acc["count"]), int(view.get("byteStride") or 8)
+            start = int(view.get("byteOffset", 0)) + int(acc.get("byteOffset", 0))
+            if buf is None or count < 1 or start + (count - 1) * stride + 8 > len(buf):
+                continue
+            exact = np.ndarray((count, 2), dtype="<f4", buffer=buf, offset=start, strides=(stride, 4))
+            exact = exact.astype(np.float32)
+            as_trimesh = exact.copy()
+            as_trimesh[:, 1] = np.float32(1.0) - as_trimesh[:, 1]  # trimesh's own flip, in float32
+            key = _uv_key(as_trimesh)
+            if key in found and (found[key] is None or not np.array_equal(found[key], exact)):
+                found[key] = None  # two different arrays look the same after the flip: use neither
+            else:
+                found[key] = exact
+        return {k: v for k, v in found.items() if v is not None}
+    except Exception:  # noqa: BLE001 - a file trimesh could read but this reader cannot: fall back to the flip
+        return {}
+
+
+def _scene_from_trimesh(obj, name: str, source: str | None, exact_uvs: dict | None) -> Scene:
+    import trimesh
+
+    where = source or name
+    scene = Scene(name=name)
+    if isinstance(obj, trimesh.Trimesh):
+        obj = trimesh.Scene(obj)
+    if not isinstance(obj, trimesh.Scene):
+        raise SceneLoadError(f"{where}: expected a trimesh Trimesh or Scene, got {type(obj).__name__}")
+    by_geometry: dict[str, tuple[Mesh, Material]] = {}
+    hidden = 0
+    for node in obj.graph.nodes_geometry:
+        transform, geom_name = obj.graph[node]
+        geom = obj.geometry[geom_name]
+        if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+            continue  # point clouds and paths have nothing to shade
+        try:
+            t = _as_matrix(transform, "transform")
+            if not np.all(np.isfinite(t)) or np.any(np.abs(t) > _F32_MAX):
+                _check_transform(t, "transform")  # raises, saying which
+            if _is_degenerate(t[:3, :3]):
+                # glTF hides a node by scaling it to zero; a node squashed flat has no normals either.
+                if np.any(t[:3, :3] != 0.0):
+                    warnings.warn(f"{where}: node {node!r} has a singular (flattened) transform and is left out",
+                                  stacklevel=3)
+                hidden += 1
+                continue
+            t = _check_transform(t, "transform")
+        except ValueError as exc:
+            raise SceneLoadError(f"{where}: node {node!r} has a bad transform: {exc}") from None
+        if geom_name not in by_geometry:
+            by_geometry[geom_name] = (_mesh_from_trimesh(geom, geom_name, where, exact_uvs),
+                                      _material_from_trimesh(geom, where))
+        mesh, mat = by_geometry[geom_name]
+        scene.add(mesh, mat, t)
+    if scene.instance_count == 0:
+        if hidden:
+            raise SceneLoadError(f"{where}: every node with a mesh is hidden (zero scale; {hidden} nodes)")
+        raise SceneLoadError(f"{where}: contains no triangle meshes")
+    return scene
+
+
+def _mesh_from_trimesh(geom, name: str, where: str = "", exact_uvs: dict | None = None) -> Mesh:
     uv = getattr(geom.visual, "uv", None)
+    if uv is not None:
+        uv = np.asarray(uv)
+        if uv.ndim != 2 or uv.shape[1] < 2 or len(uv) != len(geom.vertices) or uv.dtype.kind not in "fiu":
+            uv = None  # UVs that do not match the vertices: the mesh is drawn untextured rather than refused
+        else:
+            exact = exact_uvs.get(_uv_key(uv[:, :2])) if exact_uvs else None
+            # trimesh's convention is bottom-up for every format (it flips glTF's top-down v on import; OBJ and
+            # PLY already store bottom-up v, as OpenGL does), the Mesh's is top-down (WebGPU, glTF): flip back.
+            uv = exact if exact is not None and len(exact) == len(uv) else _uv_from_trimesh(uv)
     try:
         # trimesh keeps normals from the file and computes them otherwise.
         normals = np.asarray(geom.vertex_normals)
@@ -390,10 +744,25 @@ def _mesh_from_trimesh(geom, name: str) -> Mesh:
     try:
         return Mesh(geom.vertices, geom.faces, normals=normals, uvs=uv, name=str(name))
     except ValueError as exc:
-        raise SceneLoadError(str(exc)) from None
+        try:  # the file's normals may be the broken part: the Mesh computes its own
+            mesh = Mesh(geom.vertices, geom.faces, normals=None, uvs=uv, name=str(name))
+        except ValueError as exc2:
+            raise SceneLoadError(f"{where}: {exc2}" if where else str(exc2)) from None
+        if normals is not None:
+            warnings.warn(f"{where}: mesh {name!r}: {exc}; normals recomputed", stacklevel=4)
+        return mesh
 
 
-def _material_from_trimesh(geom) -> Material:
+def _material_from_trimesh(geom, where: str = "") -> Material:
+    try:
+        return _material_from_trimesh_unchecked(geom)
+    except ValueError as exc:
+        mat = getattr(geom.visual, "material", None)
+        label = getattr(mat, "name", None) or "material"
+        raise SceneLoadError(f"{where + ': ' if where else ''}material {label!r}: {exc}") from None
+
+
+def _material_from_trimesh_unchecked(geom) -> Material:
     import trimesh
 
     visual = geom.visual
@@ -407,6 +776,7 @@ def _material_from_trimesh(geom) -> Material:
             if factor.dtype.kind in "ui" or factor.max() > 1.0:
                 factor = factor / 255.0
         tex = mat.baseColorTexture
+        emissive = getattr(mat, "emissiveFactor", None)
         return Material(
             base_color=_factor_rgba(factor),
             metallic=1.0 if mat.metallicFactor is None else float(mat.metallicFactor),
@@ -415,6 +785,7 @@ def _material_from_trimesh(geom) -> Material:
             alpha_mode=mat.alphaMode or "OPAQUE",
             alpha_cutoff=0.5 if mat.alphaCutoff is None else float(mat.alphaCutoff),
             double_sided=bool(mat.doubleSided),
+            emissive=(0.0, 0.0, 0.0) if emissive is None else tuple(float(v) for v in np.reshape(emissive, 3)),
             name=str(mat.name or "material"),
         )
     if isinstance(mat, trimesh.visual.material.SimpleMaterial):
@@ -437,28 +808,56 @@ def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
 
 
 def _factor_rgba(factor) -> list[float]:
-    # glTF baseColorFactor is already linear (trimesh only rescales it to 0-1): pad to RGBA, clamp negatives.
+    # glTF baseColorFactor is already linear (trimesh only rescales it to 0-1): pad to RGBA, clamp to [0, 1].
     f = np.asarray(factor, dtype=np.float64).reshape(-1)
     if f.shape == (3,):
         f = np.append(f, 1.0)
-    return [float(v) for v in np.clip(f, 0.0, None)]
+    return [float(v) for v in np.clip(np.nan_to_num(f), 0.0, 1.0)]
+
+
+class SceneFileNotFoundError(SceneLoadError, FileNotFoundError):
+    """The model file does not exist (a SceneLoadError and a FileNotFoundError)."""
 
 
 def load(path: str | os.PathLike, name: str | None = None) -> Scene:
     """Load a glTF/GLB, OBJ, PLY (or anything trimesh reads) into a Scene.
 
-    Raises ``FileNotFoundError`` for a missing file and ``SceneLoadError`` for an unreadable or empty one.
+    Every failure raises ``SceneLoadError`` naming the file: missing (also a ``FileNotFoundError``), a folder,
+    an unsupported format, unreadable or garbage bytes, no triangle meshes, only hidden nodes, a NaN transform,
+    NaN vertices, out-of-range material factors. Nodes scaled to zero (glTF's way of hiding a node) are left
+    out. UVs come out in WebGPU's top-down convention for every format (see ``Mesh``); for glTF they are the
+    file's own float32 values, bit for bit.
     """
     import trimesh
 
-    p = os.fspath(path)
-    if not os.path.isfile(p):
-        raise FileNotFoundError(f"model file not found: {p}")
     try:
-        obj = trimesh.load(p, force="scene", process=False)
+        p = os.fspath(path)
+    except TypeError:
+        raise SceneLoadError(f"path must be a file path (str or os.PathLike), got {path!r:.80}") from None
+    if isinstance(p, bytes):
+        p = os.fsdecode(p)
+    if not os.path.exists(p):
+        raise SceneFileNotFoundError(f"model file not found: {p}")
+    if not os.path.isfile(p):
+        raise SceneLoadError(f"{p}: not a file")
+    ext = os.path.splitext(p)[1].lower().lstrip(".")
+    formats = trimesh.available_formats()
+    if ext not in formats:
+        shown = ", ".join(sorted(f for f in formats if f.isalnum()))
+        raise SceneLoadError(f"{p}: unsupported format {ext or '(no extension)'!r}; trimesh reads: {shown}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # trimesh warns on odd files it still reads; errors are raised below
+            obj = trimesh.load(p, force="scene", process=False)
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for broken files
         raise SceneLoadError(f"could not read {p}: {type(exc).__name__}: {exc}") from None
-    return Scene.from_trimesh(obj, name=name or os.path.basename(p))
+    exact = _gltf_texcoords(p) if ext in ("glb", "gltf") else None
+    try:
+        return _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
+    except SceneLoadError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - lazily decoded data (images, normals) fails here, not in load()
+        raise SceneLoadError(f"could not read {p}: {type(exc).__name__}: {exc}") from exc
 
 
 # ---- procedural builders --------------------------------------------------------------------------------------

@@ -1,0 +1,128 @@
+"""Loading: hidden (zero-scale) nodes are skipped, and every failure is a SceneLoadError that names the file.
+
+All files are generated here (GLB by hand, see test_uv_orientation.write_glb; OBJ as text; garbage bytes).
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import warnings
+
+import numpy as np
+import pytest
+from test_uv_orientation import QUAD_INDICES, QUAD_POSITIONS, QUAD_UVS, quadrant_image, write_glb
+
+import wgpu_csm as wc
+from wgpu_csm.scene import SceneFileNotFoundError
+
+
+def glb(path, extra_nodes=None, first_node=None, material=None):
+    write_glb(path, QUAD_POSITIONS, QUAD_UVS, QUAD_INDICES, quadrant_image(), node_extra=extra_nodes)
+    if first_node is None and material is None:
+        return path
+    data = bytearray(path.read_bytes())
+    js_len = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(bytes(data[20:20 + js_len]))
+    if first_node is not None:
+        doc["nodes"][0].update(first_node)
+    if material is not None:
+        doc["materials"][0].update(material)
+    js = json.dumps(doc).encode()  # allow_nan: Python writes NaN, which Python's (and trimesh's) reader accepts
+    js += b" " * ((-len(js)) % 4)
+    rest = bytes(data[20 + js_len:])
+    out = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + len(rest)) + struct.pack("<II", len(js), 0x4E4F534A)
+    path.write_bytes(out + js + rest)
+    return path
+
+
+def test_zero_scale_nodes_are_hidden_not_errors(tmp_path):
+    path = glb(tmp_path / "hidden.glb", extra_nodes=[{"mesh": 0, "name": "gone", "scale": [0, 0, 0]},
+                                                     {"mesh": 0, "name": "kept", "translation": [2, 0, 0]}])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a zero scale is glTF's idiom for hiding: no warning either
+        s = wc.load(path)
+    assert s.instance_count == 2
+    np.testing.assert_allclose(sorted(t[0, 3] for t in s.transforms), [0.0, 2.0])
+
+
+def test_flattened_node_is_left_out_with_a_warning(tmp_path):
+    path = glb(tmp_path / "flat.glb", extra_nodes=[{"mesh": 0, "name": "squashed", "scale": [1, 0, 1]}])
+    with pytest.warns(UserWarning, match="squashed"):
+        s = wc.load(path)
+    assert s.instance_count == 1
+
+
+def test_every_node_hidden_is_an_error_naming_the_file(tmp_path):
+    path = glb(tmp_path / "allhidden.glb", first_node={"scale": [0, 0, 0]})
+    with pytest.raises(wc.SceneLoadError, match=r"allhidden\.glb.*hidden"):
+        wc.load(path)
+
+
+def test_tiny_uniform_scale_is_not_hidden(tmp_path):
+    # A micrometre scale is a real scale (the check is relative to the matrix's largest scale, not absolute).
+    s = wc.load(glb(tmp_path / "micro.glb", first_node={"scale": [1e-6, 1e-6, 1e-6]}))
+    assert s.instance_count == 1
+    np.testing.assert_allclose(s.aabb.size, (2e-6, 2e-6, 0.0), rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("node", "message"),
+    [({"matrix": [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, float("nan"), 0, 0, 1]}, "NaN"),
+     ({"scale": [1e39, 1, 1]}, "float32"),
+     ({"matrix": [1, 0, 0, 2, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}, "affine")],
+)
+def test_bad_node_transform_names_file_and_node(tmp_path, node, message):
+    path = glb(tmp_path / "badnode.glb", first_node=node)
+    with pytest.raises(wc.SceneLoadError, match=rf"badnode\.glb.*quad.*{message}"):
+        wc.load(path)
+
+
+def test_bad_material_factor_names_file_and_material(tmp_path):
+    path = glb(tmp_path / "badmat.glb", material={"alphaMode": "MASK", "alphaCutoff": 2.0})
+    with pytest.raises(wc.SceneLoadError, match=r"badmat\.glb.*quadrants.*alpha_cutoff"):
+        wc.load(path)
+
+
+def test_missing_file_is_a_scene_load_error_and_a_file_not_found_error(tmp_path):
+    with pytest.raises(SceneFileNotFoundError, match="missing.glb") as info:
+        wc.load(tmp_path / "missing.glb")
+    assert isinstance(info.value, wc.SceneLoadError) and isinstance(info.value, FileNotFoundError)
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "message"),
+    [
+        ("garbage.glb", bytes(range(256)) * 4, "garbage.glb"),
+        ("truncated.glb", None, "truncated.glb"),
+        ("empty.glb", b"", "empty.glb"),
+        ("nothing.obj", b"# nothing here\n", r"nothing\.obj.*no triangle"),
+        ("points.obj", b"v 0 0 0\nv 1 0 0\n", r"points\.obj"),
+        ("nan.obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", r"nan\.obj.*non-finite"),
+        ("bad_index.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", r"bad_index\.obj"),
+        ("model.xyzzy", b"solid\n", r"model\.xyzzy.*unsupported format 'xyzzy'"),
+        ("noext", b"glTF", r"noext.*unsupported format"),
+        ("text.glb", b"this is not a model\n" * 10, "text.glb"),
+        ("text.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0\n", "text.ply"),
+    ],
+)
+def test_broken_files_give_scene_load_errors_naming_the_file(tmp_path, name, content, message):
+    path = tmp_path / name
+    if content is None:
+        glb(tmp_path / "whole.glb")
+        content = (tmp_path / "whole.glb").read_bytes()[:200]
+    path.write_bytes(content)
+    with pytest.raises(wc.SceneLoadError, match=message):
+        wc.load(path)
+
+
+def test_folder_and_non_path_arguments(tmp_path):
+    with pytest.raises(wc.SceneLoadError, match="not a file"):
+        wc.load(tmp_path)
+    with pytest.raises(wc.SceneLoadError, match="path"):
+        wc.load(12345)  # type: ignore[arg-type]
+
+
+def test_from_trimesh_rejects_other_objects():
+    with pytest.raises(wc.SceneLoadError, match="trimesh"):
+        wc.Scene.from_trimesh("not a mesh")

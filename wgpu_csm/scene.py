@@ -281,7 +281,8 @@ class Material:
     False.
 
     Every field is validated on construction and on assignment (a bad value raises ``ValueError`` naming the
-    field, the material unchanged). The texture array is read-only.
+    field, the material unchanged) and bumps ``version``, so a renderer that already drew the material uploads
+    the change. The texture array is read-only: assign a new image to change it.
     """
 
     base_color: Sequence[float] = (0.8, 0.8, 0.8, 1.0)
@@ -302,6 +303,20 @@ class Material:
                 return
             raise AttributeError(f"Material has no field {name!r}; fields are: {', '.join(_MATERIAL_CHECKS)}")
         object.__setattr__(self, name, check(value))
+        d = self.__dict__
+        d["_version"] = d.get("_version", 0) + 1
+        if name == "base_color_texture":
+            d["_texture_version"] = d.get("_texture_version", 0) + 1
+
+    @property
+    def version(self) -> int:
+        """Counts assignments to fields (the renderer re-uploads a material whose version changed)."""
+        return self.__dict__.get("_version", 0)
+
+    @property
+    def texture_version(self) -> int:
+        """Counts assignments to ``base_color_texture`` (the renderer re-creates the texture then)."""
+        return self.__dict__.get("_texture_version", 0)
 
 
 def _as_rgba8(image, name: str) -> np.ndarray:
@@ -385,8 +400,8 @@ def _check_transform(m, what: str) -> np.ndarray:
 class Scene:
     """Meshes, materials and instances. One mesh drawn many times is one instanced draw.
 
-    ``version`` changes whenever an instance is added or moved (``add``, ``set_transform``), so renderers know
-    what to upload again.
+    ``version`` changes whenever an instance is added or moved (``add``, ``set_transform``) or a material's field
+    is assigned, so renderers know what to upload again.
     """
 
     meshes: list[Mesh] = field(default_factory=list)
@@ -413,8 +428,9 @@ class Scene:
 
     @property
     def version(self) -> int:
-        """Changes on every instance change."""
-        return self._version
+        """Changes on every instance change and every material field assignment (a sum of counters that only
+        grow, so it never repeats)."""
+        return self._version + sum(m.version for m in self.materials)
 
     # -- building
     def _mesh_id(self, mesh: Mesh) -> int:

@@ -1,8 +1,10 @@
 """GPU copies of a Scene: vertex/index buffers per mesh, material textures and records, instance records.
 
-Built once per scene; instance and material records are re-uploaded only when ``Scene.version`` or the render
-origin changes. Instance transforms stay float64 on the CPU; the GPU gets them relative to the render origin
-(a point near the camera), so a scene placed at 1e7 m keeps float32 precision where it is seen.
+Built once per scene; instance and material records are re-uploaded only when ``Scene.version`` (it counts
+instance changes and material field assignments) or the render origin changes; a material whose
+``base_color_texture`` was assigned gets a new texture and bind group. Instance transforms stay float64 on the
+CPU; the GPU gets them relative to the render origin (a point near the camera), so a scene placed at 1e7 m keeps
+float32 precision where it is seen.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class SceneGpu:
 
     def __init__(self, device, scene: Scene, material_layout, sampler) -> None:
         self.device = device
+        self._material_layout, self._sampler = material_layout, sampler
         self.meshes = []
         self.mesh_closed = np.array([m.is_closed for m in scene.meshes], dtype=bool)
         for mesh in scene.meshes:
@@ -49,15 +52,8 @@ class SceneGpu:
             self.meshes.append((vb, ib, len(mesh.indices)))
         white = np.full((1, 1, 4), 255, np.uint8)
         self._white = self._texture(white, "white")
-        self.material_bind_groups = []
-        for mat in scene.materials:
-            view = self._white if mat.base_color_texture is None else self._texture(mat.base_color_texture, mat.name)
-            self.material_bind_groups.append(
-                device.create_bind_group(
-                    layout=material_layout,
-                    entries=[{"binding": 0, "resource": view}, {"binding": 1, "resource": sampler}],
-                )
-            )
+        self.material_bind_groups = [self._material_bind_group(mat) for mat in scene.materials]
+        self._texture_versions = [mat.texture_version for mat in scene.materials]
         k = max(scene.instance_count, 1)
         self.instance_buffer = create_buffer(device, "instances", k * INSTANCE.itemsize, BU.STORAGE | BU.COPY_DST)
         self.material_buffer = create_buffer(
@@ -79,6 +75,13 @@ class SceneGpu:
         self.group_double_sided = np.zeros(0, bool)
         self.group_closed = np.zeros(0, bool)
         self.update(scene)
+
+    def _material_bind_group(self, mat):
+        view = self._white if mat.base_color_texture is None else self._texture(mat.base_color_texture, mat.name)
+        return self.device.create_bind_group(
+            layout=self._material_layout,
+            entries=[{"binding": 0, "resource": view}, {"binding": 1, "resource": self._sampler}],
+        )
 
     def _texture(self, image: np.ndarray, label: str):
         levels = mip_chain(image)
@@ -120,6 +123,10 @@ class SceneGpu:
         k = scene.instance_count
         if k > len(self._instances):
             raise RuntimeError("scene gained instances beyond the uploaded capacity")
+        for i, m in enumerate(scene.materials):
+            if m.texture_version != self._texture_versions[i]:  # a new image was assigned: upload it
+                self.material_bind_groups[i] = self._material_bind_group(m)
+                self._texture_versions[i] = m.texture_version
         mats = np.zeros(max(len(scene.materials), 1), MATERIAL)
         for i, m in enumerate(scene.materials):
             mats[i]["base_color"] = m.base_color

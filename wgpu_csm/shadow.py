@@ -165,7 +165,7 @@ class ShadowConfig:
         cascade_count: number of cascades, 1-4.
         split_lambda: PSSM blend, 0 = linear splits, 1 = logarithmic.
         max_distance: shadow coverage in metres of view depth; ``None`` = 1.5 x the scene's diagonal
-            (100 m for an empty scene), always capped by the camera's far plane.
+            (100 m for an empty or zero-size scene), always capped by the camera's far plane.
         resolution: shadow map size per cascade layer, a power of two in [512, 4096].
         pcf_radius: PCF kernel radius r: a (2r+1)^2 grid of bilinear 2x2 taps, each texel compared with the
             receiver plane at that texel, 0-5.
@@ -243,7 +243,9 @@ class ShadowConfig:
         md = self.max_distance
         if md is None:
             diag = 0.0 if scene_aabb is None else scene_aabb.diagonal
-            md = 1.5 * diag if diag > 1e-4 else DEFAULT_MAX_DISTANCE
+            # Any scene with a size sets the distance (a micrometre scene gets micrometres); only a point or an
+            # empty scene falls back to the default.
+            md = 1.5 * diag if diag > 0.0 and math.isfinite(diag) else DEFAULT_MAX_DISTANCE
         return min(md, camera_far)
 
     @property
@@ -348,7 +350,10 @@ def compute_shadow_cascades(
         if config.fit == CascadeFit.STABLE:
             # Bounding sphere of the slice: rotation-invariant radius, rounded up so float noise never changes it.
             radius = float(np.max(np.linalg.norm(corners - center, axis=1)))
-            radius = math.ceil(radius * 64.0) / 64.0
+            # Quantum: 1/64 m, or 1/64 of the largest power of two <= radius when that is finer, so a
+            # micrometre scene's cascade is not rounded up to centimetres (same result as before for r >= 1 m).
+            quantum = min(1.0 / 64.0, 2.0 ** (math.floor(math.log2(radius)) - 6))
+            radius = math.ceil(radius / quantum) * quantum
             lo_xy, hi_xy = np.array([-radius, -radius]), np.array([radius, radius])
         else:
             lo_xy, hi_xy = ls[:, :2].min(axis=0), ls[:, :2].max(axis=0)
@@ -362,15 +367,19 @@ def compute_shadow_cascades(
                     lo_xy, hi_xy = c_lo, c_hi
             zmin = min(zmin, float(ls_scene[:, 2].min()))
             zmax = max(zmax, float(ls_scene[:, 2].max()))
-        # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre.
-        span = np.maximum(hi_xy - lo_xy, 1e-3)
+        # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the
+        # slice's own light-space size when that is smaller, so the floors scale with the scene (a micrometre
+        # scene's cascade is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale.
+        floor = min(1e-3, 1e-3 * float(np.max(ls.max(axis=0) - ls.min(axis=0))))
+        span = np.maximum(hi_xy - lo_xy, floor)
         mid = (hi_xy + lo_xy) / 2.0
         lo_xy, hi_xy = mid - span / 2.0, mid + span / 2.0
-        if zmax - zmin < 1e-3:
+        if zmax - zmin < floor:
             zmid = (zmax + zmin) / 2.0
-            zmin, zmax = zmid - 5e-4, zmid + 5e-4
-        # A little margin toward the light so casters exactly on the boundary are not clipped.
-        zmax += 1e-3 * (zmax - zmin) + 1e-4
+            zmin, zmax = zmid - floor / 2.0, zmid + floor / 2.0
+        # A little margin toward the light so casters exactly on the boundary are not clipped (0.1 mm, or a
+        # tenth of the floor when that is smaller: relative for tiny scenes, as above).
+        zmax += 1e-3 * (zmax - zmin) + min(1e-4, 0.1 * floor)
         wx, wy = float(hi_xy[0] - lo_xy[0]), float(hi_xy[1] - lo_xy[1])
         dz = zmax - zmin
         proj = np.array(
@@ -407,9 +416,10 @@ def compute_shadow_cascades(
         width_y=wy_a,
         depth_range=dr_a,
         texel_world_size=np.maximum(wx_a, wy_a) / res,
-        light_size_uv=k / np.maximum(wx_a, 1e-6),
-        pcss_scale=dr_a * k / np.maximum(wx_a, 1e-6),
-        uv_scale_y=wx_a / np.maximum(wy_a, 1e-6),
+        # wx, wy >= the floor above (> 0): plain divisions, no absolute 1e-6 m clamp.
+        light_size_uv=k / wx_a,
+        pcss_scale=dr_a * k / wx_a,
+        uv_scale_y=wx_a / wy_a,
     )
 
 

@@ -1,0 +1,102 @@
+"""No absolute size floors: a micrometre scene renders (and shadows) like the metre one scaled down, and
+Camera.focus_on frames a 1e-6 m object as it frames a 1e4 m one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import box_on_plane
+
+import wgpu_csm as wc
+
+W, H = 96, 72
+
+
+def scaled_scene(scale: float) -> wc.Scene:
+    """The conftest box-on-plane scene with every instance transform scaled by ``scale``."""
+    base = box_on_plane()
+    s = wc.Scene()
+    k = np.diag([scale, scale, scale, 1.0])
+    for mi, ma, t in zip(base.mesh_ids, base.material_ids, base.transforms, strict=True):
+        s.add(base.meshes[mi], base.materials[ma], k @ t)
+    return s
+
+
+def scaled_camera(scale: float) -> wc.Camera:
+    cam = wc.Camera(position=(4.0 * scale, 3.0 * scale, 5.0 * scale), near=0.1 * scale, far=1000.0 * scale,
+                    aspect=W / H)
+    cam.look_at((0.0, 0.5 * scale, 0.0))
+    return cam
+
+
+@pytest.fixture(scope="module")
+def metre_frame(renderers):
+    cam = scaled_camera(1.0)
+    sun = wc.DirectionalLight(direction=(1.0, -0.7, 0.6))
+    return renderers(W, H).render(scaled_scene(1.0), cam, [sun], shadows=wc.ShadowConfig(shadow_mode="hard"),
+                                  outputs=("visibility", "depth"))
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-6, 1e3])
+def test_scaled_scene_casts_the_same_shadow(renderers, metre_frame, scale):
+    cam = scaled_camera(scale)
+    sun = wc.DirectionalLight(direction=(1.0, -0.7, 0.6))
+    f = renderers(W, H).render(scaled_scene(scale), cam, [sun], shadows=wc.ShadowConfig(shadow_mode="hard"),
+                               outputs=("visibility", "depth"))
+    drawn = np.isfinite(metre_frame.depth)
+    np.testing.assert_array_equal(np.isfinite(f.depth), drawn)  # same coverage
+    # Depth scales with the scene: float32 depth keeps 1e-4 relative where the reference has it (here on CPU and
+    # GPU alike the whole chain is scale-free, so only float32 rounding separates the two).
+    np.testing.assert_allclose(f.depth[drawn] / scale, metre_frame.depth[drawn], rtol=1e-4)
+    ref = metre_frame.visibility[0][drawn] < 0.5
+    got = f.visibility[0][drawn] < 0.5
+    assert ref.mean() > 0.03, "the reference frame must show a shadow (measured 4.7 % of the drawn pixels)"
+    # Same shadow to within 10 pixels (0.2 % of the ~5000 drawn): the cascades are the metre ones scaled, so
+    # only float32 rounding can move a shadow-edge pixel across the threshold (measured on lavapipe: 0 pixels at
+    # every scale; the old 1 mm floors gave 51 at 1e-6).
+    differ = int(np.count_nonzero(ref != got))
+    assert differ <= 10, f"{differ} pixels differ at scale {scale}"
+
+
+def test_focus_on_micrometre_object_renders_it(renderers):
+    size = 1e-6
+    s = wc.Scene()
+    s.add(wc.box(1.0), wc.Material(base_color=(0.8, 0.2, 0.2, 1)), np.diag([size, size, size, 1.0]))
+    cam = wc.Camera(yaw=0.5, pitch=-0.4, aspect=W / H)
+    cam.focus_on(s.aabb)
+    f = renderers(W, H).render(s, cam, [wc.DirectionalLight()], shadows=None, outputs=("depth",))
+    # The box's bounding sphere fills the narrower (vertical) field of view: the box covers a large share of the
+    # image (a unit cube's silhouette is >= 1/3 of the sphere's disc, which is pi/4 of the height squared).
+    assert np.isfinite(f.depth).mean() > 0.15
+
+
+def test_micrometre_transforms_are_accepted():
+    s = wc.Scene()
+    s.add(wc.box(1.0), None, np.diag([1e-6, 1e-6, 1e-6, 1.0]))  # det 1e-18: not "singular"
+    np.testing.assert_allclose(s.aabb.size, (1e-6, 1e-6, 1e-6))
+    with pytest.raises(ValueError, match="singular"):
+        s.add(wc.box(1.0), None, np.diag([1.0, 1e-14, 1.0, 1.0]))  # squashed relative to its own scale
+
+
+def test_micrometre_mesh_normals_match_the_metre_ones():
+    m = wc.sphere(0.5)
+    tiny = wc.Mesh(m.positions * np.float32(1e-9), m.indices)  # computed normals, no area floor
+    big = wc.Mesh(m.positions, m.indices)
+    np.testing.assert_allclose(tiny.normals, big.normals, rtol=0, atol=1e-5)
+
+
+def test_cascades_scale_with_the_scene():
+    cfg = wc.ShadowConfig()
+    d = (1.0, -0.7, 0.6)
+    ref = wc.compute_shadow_cascades(scaled_camera(1.0), d, cfg, scaled_scene(1.0).aabb)
+    for fit in ("tight", "stable"):
+        cfg = wc.ShadowConfig(fit=fit)
+        ref = wc.compute_shadow_cascades(scaled_camera(1.0), d, cfg, scaled_scene(1.0).aabb)
+        for scale in (1e-6, 1e-3):
+            got = wc.compute_shadow_cascades(scaled_camera(scale), d, cfg, scaled_scene(scale).aabb)
+            # Box sizes scale exactly up to float rounding (and the stable fit's power-of-two radius quantum,
+            # which scales by powers of two: 1/64 of the radius at most, so within 2 %).
+            rtol = 1e-9 if fit == "tight" else 0.02
+            np.testing.assert_allclose(got.width_x / scale, ref.width_x, rtol=rtol)
+            np.testing.assert_allclose(got.splits / scale, ref.splits, rtol=1e-9)
+            np.testing.assert_allclose(got.depth_range / scale, ref.depth_range, rtol=1e-3)

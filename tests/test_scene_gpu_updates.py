@@ -1,5 +1,5 @@
 """SceneGpu: materials edited in place after the first render are uploaded (colour, texture, alpha cutoff and
-so shadows)."""
+so shadows), and textures larger than the device allows are downscaled with a warning instead of failing."""
 
 from __future__ import annotations
 
@@ -84,6 +84,24 @@ def test_alpha_cutoff_edit_redraws_the_shadow_maps(renderers):
     # [-1.5, 0] through the larger holes instead (~110 pixels: more, not fewer). Ratio bound 0.75: halfway
     # between the expected 0.5 and 1, far from the edge-pixel noise of a 12-pixel-long strip edge.
     assert counts[0] > 40 and counts[1] < 0.75 * counts[0], counts
+
+
+def test_texture_over_the_device_limit_is_downscaled_with_a_warning(renderers):
+    r = renderers(W, H)
+    limit = int(r.device.limits["max-texture-dimension-2d"])
+    tex = np.zeros((1, limit + 1, 4), np.uint8)  # (limit + 1) x 1: over the limit, yet only ~64 KiB
+    tex[..., 3] = 255
+    tex[:, : (limit + 1) // 2, 0] = 255  # left half red
+    tex[:, (limit + 1) // 2:, 1] = 255  # right half green
+    mat = wc.Material(base_color_texture=tex, name="very_wide")
+    scene = _plane(mat)
+    cam = top_down_camera(height=10.0, aspect=W / H)
+    with pytest.warns(UserWarning, match=rf"very_wide.*{limit + 1}x1.*max-texture-dimension-2d \({limit}\)"):
+        f = r.render(scene, cam, [SUN], shadows=None)
+    # The plane's u runs along +x, which is screen-right for this camera: red on the left, green on the right.
+    left = f.color[H // 2, W // 4, :3].astype(int)
+    right = f.color[H // 2, 3 * W // 4, :3].astype(int)
+    assert left[0] - left[1] > 100 and right[1] - right[0] > 100, (left, right)
 
 
 def test_rejected_material_edit_changes_nothing():

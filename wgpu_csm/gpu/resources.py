@@ -4,10 +4,13 @@ Built once per scene; instance and material records are re-uploaded only when ``
 instance changes and material field assignments) or the render origin changes; a material whose
 ``base_color_texture`` was assigned gets a new texture and bind group. Instance transforms stay float64 on the
 CPU; the GPU gets them relative to the render origin (a point near the camera), so a scene placed at 1e7 m keeps
-float32 precision where it is seen.
+float32 precision where it is seen. Textures larger than the device's ``max-texture-dimension-2d`` are
+downscaled on upload, with a warning naming the texture and the limit.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import wgpu
@@ -17,7 +20,7 @@ from ..drawlist import DrawGroups, build_groups
 from ..layouts import ALPHA_MODE_CODES, INSTANCE, MATERIAL, MAX_LAYERS, column_major
 from ..scene import Scene
 
-__all__ = ["SceneGpu", "create_buffer", "mip_chain"]
+__all__ = ["SceneGpu", "create_buffer", "mip_chain", "fit_texture"]
 
 BU = wgpu.BufferUsage
 
@@ -38,12 +41,30 @@ def mip_chain(image: np.ndarray) -> list[np.ndarray]:
     return levels
 
 
+def fit_texture(image: np.ndarray, limit: int, label: str) -> np.ndarray:
+    """``image`` downscaled (box filter, aspect kept) so neither side exceeds ``limit``, with a warning naming
+    the texture and the limit; unchanged when it fits. Box filtering averages the texels each new one covers:
+    the result is what the GPU's own mip level of that size would show."""
+    h, w = image.shape[:2]
+    if max(w, h) <= limit:
+        return image
+    scale = limit / max(w, h)
+    nw, nh = max(1, min(limit, round(w * scale))), max(1, min(limit, round(h * scale)))
+    warnings.warn(
+        f"texture {label!r} is {w}x{h}, larger than this device's max-texture-dimension-2d ({limit}); "
+        f"downscaled to {nw}x{nh} on upload",
+        stacklevel=4,
+    )
+    return np.asarray(Image.fromarray(np.ascontiguousarray(image), "RGBA").resize((nw, nh), Image.Resampling.BOX))
+
+
 class SceneGpu:
     """Everything the passes need to draw one Scene."""
 
     def __init__(self, device, scene: Scene, material_layout, sampler) -> None:
         self.device = device
         self._material_layout, self._sampler = material_layout, sampler
+        self.max_texture_size = int(device.limits["max-texture-dimension-2d"])
         self.meshes = []
         self.mesh_closed = np.array([m.is_closed for m in scene.meshes], dtype=bool)
         for mesh in scene.meshes:
@@ -84,6 +105,7 @@ class SceneGpu:
         )
 
     def _texture(self, image: np.ndarray, label: str):
+        image = fit_texture(image, self.max_texture_size, label)
         levels = mip_chain(image)
         h, w = image.shape[:2]
         tex = self.device.create_texture(

@@ -134,3 +134,27 @@ def test_scene_add_and_set_transform_arguments():
 
 def test_wrong_type_error_is_both_kinds():
     assert issubclass(WrongTypeError, TypeError) and issubclass(WrongTypeError, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("build", "kwargs", "error", "message"),
+    [(wc.plane, {"size": "abc"}, TypeError, "size must be 1 or 2 finite numbers"),
+     (wc.plane, {"size": (1, 2, 3)}, ValueError, "size"),
+     (wc.plane, {"size": -1.0}, ValueError, "size must be > 0"),
+     (wc.plane, {"size": NAN}, ValueError, "size"),
+     (wc.box, {"size": (1, 0, 1)}, ValueError, "size must be > 0"),
+     (wc.box, {"size": None}, TypeError, "size"),
+     (wc.sphere, {"radius": "big"}, TypeError, "radius"),
+     (wc.sphere, {"radius": INF}, ValueError, "radius"),
+     (wc.sphere, {"segments": 3.5}, TypeError, r"segments must be an integer in \[3, 4096\]"),
+     (wc.sphere, {"rings": 1}, ValueError, r"rings must be an integer in \[2, 4096\]")],
+)
+def test_builders_name_their_arguments(build, kwargs, error, message):
+    with pytest.raises(error, match=message):
+        build(**kwargs)
+
+
+def test_builders_accept_per_axis_sizes():
+    np.testing.assert_allclose(wc.plane((2, 3)).aabb.size, (2, 0, 3))
+    np.testing.assert_allclose(wc.box((1, 2, 3)).aabb.size, (1, 2, 3))
+    np.testing.assert_allclose(wc.box(1e-6).aabb.size, (1e-6,) * 3, rtol=1e-6)

@@ -879,11 +879,18 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
 # ---- procedural builders --------------------------------------------------------------------------------------
 
 
+def _sizes(size, count: int, allowed: tuple[int, ...]) -> np.ndarray:
+    """``size`` (one number or ``allowed`` many) broadcast to ``count`` positive finite float32-range values."""
+    s = vector(size, "size", sizes=(1,) + allowed, what="numbers > 0 (metres)")
+    s = np.broadcast_to(s, (count,)) if len(s) == 1 else s
+    if np.any(s <= 0) or np.any(s > _F32_MAX):
+        raise ValueError(f"size must be > 0 and <= {_F32_MAX:.3g} (metres), got {size!r}")
+    return s
+
+
 def plane(size: float | Sequence[float] = 10.0, name: str = "plane") -> Mesh:
-    """A horizontal quad in the XZ plane centred at the origin, facing +Y."""
-    sx, sz = (float(size), float(size)) if np.isscalar(size) else (float(size[0]), float(size[1]))
-    if not (sx > 0 and sz > 0 and math.isfinite(sx) and math.isfinite(sz)):
-        raise ValueError(f"size must be > 0 and finite, got {size!r}")
+    """A horizontal quad in the XZ plane centred at the origin, facing +Y; ``size`` is one side or (x, z)."""
+    sx, sz = (float(v) for v in _sizes(size, 2, (2,)))
     hx, hz = sx / 2, sz / 2
     pos = [[-hx, 0, -hz], [-hx, 0, hz], [hx, 0, hz], [hx, 0, -hz]]
     nrm = [[0, 1, 0]] * 4
@@ -892,10 +899,9 @@ def plane(size: float | Sequence[float] = 10.0, name: str = "plane") -> Mesh:
 
 
 def box(size: float | Sequence[float] = 1.0, name: str = "box") -> Mesh:
-    """An axis-aligned box centred at the origin with flat face normals (24 vertices)."""
-    s = np.broadcast_to(np.asarray(size, dtype=np.float64), (3,)) / 2.0
-    if not np.all(s > 0) or not np.all(np.isfinite(s)):
-        raise ValueError(f"size must be > 0 and finite, got {size!r}")
+    """An axis-aligned box centred at the origin with flat face normals (24 vertices); ``size`` is one edge or
+    (x, y, z)."""
+    s = _sizes(size, 3, (3,)) / 2.0
     pos, nrm, uv, idx = [], [], [], []
     for axis in range(3):
         for sign in (-1.0, 1.0):
@@ -918,10 +924,12 @@ def box(size: float | Sequence[float] = 1.0, name: str = "box") -> Mesh:
 
 def sphere(radius: float = 0.5, segments: int = 32, rings: int = 16, name: str = "sphere") -> Mesh:
     """A UV sphere centred at the origin with smooth normals."""
-    if not (radius > 0 and math.isfinite(radius)):
-        raise ValueError(f"radius must be > 0 and finite, got {radius!r}")
-    if segments < 3 or rings < 2:
-        raise ValueError(f"segments must be >= 3 and rings >= 2, got {segments}, {rings}")
+    radius = real(radius, "radius", 0.0, _F32_MAX, lo_open=True, unit="metres")
+    for what, v, lo in (("segments", segments, 3), ("rings", rings, 2)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise WrongTypeError(f"{what} must be an integer in [{lo}, 4096], got {v!r}")
+        if not lo <= v <= 4096:
+            raise ValueError(f"{what} must be an integer in [{lo}, 4096], got {v!r}")
     theta = np.linspace(0, np.pi, rings + 1)
     phi = np.linspace(0, 2 * np.pi, segments + 1)
     t, p = np.meshgrid(theta, phi, indexing="ij")

@@ -40,7 +40,7 @@ def test_reverse_z_near_one_far_zero_monotonic():
     assert depths[0] == pytest.approx(1.0, abs=1e-9)
     assert depths[-1] == pytest.approx(0.0, abs=1e-9)
     assert np.all(np.diff(depths) < 0), "depth must decrease strictly with distance (reverse-Z)"
-    # linearize_depth inverts it (digest 1.3).
+    # linearize_depth inverts it.
     for d in (0.5, 2.0, 50.0, 200.0):
         z = project(cam, cam.position + fwd * d)[2]
         assert cam.linearize_depth(z) == pytest.approx(d, rel=1e-9)

@@ -24,7 +24,7 @@ def test_pssm_splits_closed_forms():
     i = np.arange(1, n + 1)
     np.testing.assert_allclose(pssm_splits(near, far, n, 0.0), near + (far - near) * i / n, rtol=1e-12)
     np.testing.assert_allclose(pssm_splits(near, far, n, 1.0), near * (far / near) ** (i / n), rtol=1e-12)
-    # The reference's worked examples (digest 4.3), lambda 0.75
+    # The reference renderer's worked examples, lambda 0.75
     np.testing.assert_allclose(pssm_splits(0.1, 55.0, 4, 0.75), [3.82, 8.65, 18.84, 55.0], atol=0.006)
     np.testing.assert_allclose(pssm_splits(0.1, 100.0, 4, 0.75), [6.69, 14.88, 32.09, 100.0], atol=0.006)
 
@@ -165,7 +165,7 @@ def test_bad_light_direction():
         wc.compute_shadow_cascades(CAMERAS[0], (0, 0, 0), wc.ShadowConfig(), BIG)
 
 
-def test_pcss_extents_follow_the_digest():
+def test_pcss_extents_follow_the_reference_formulas():
     cfg = wc.ShadowConfig(light_angular_diameter=0.01)
     sc = wc.compute_shadow_cascades(CAMERAS[0], (0.3, -1, 0.2), cfg, BIG)
     k = 2 * math.tan(0.005)

@@ -90,7 +90,7 @@ def test_a_released_renderer_says_so():
     ({"frame_index": "abc"}, "frame_index"),
     ({"frame_index": -1}, "frame_index"),
     ({"frame_index": 1.5}, "frame_index"),
-    ({"outputs": ("color", "albedo")}, "outputs"),
+    ({"outputs": ("color", "specular")}, "outputs"),
     ({"outputs": ()}, "outputs"),
     ({"outputs": [["color"]]}, "outputs"),
     ({"debug_view": "depth"}, "debug_view"),

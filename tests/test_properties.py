@@ -230,10 +230,8 @@ def test_extreme_but_valid_inputs_render_without_nan(renderers, scene):
     no_nan_render(renderers, scene, camera=cam)
 
 
-@pytest.mark.xfail(reason="wgsl/brdf.wgsl: pow(1 - v_dot_h, 5) is NaN when v.h rounds above 1 (the view direction "
-                          "equal to the light's); fix: pow(max(1 - v_dot_h, 0), 5). Found by the size property above; "
-                          "rounding-dependent, so not strict", strict=False)
 def test_view_along_the_light_has_no_nan(renderers, scene):
+    # Found by the size property above: wgsl/brdf.wgsl now clamps v.h to [0, 1] before pow(1 - v.h, 5).
     # A 1-pixel-wide image samples the x = 0 column exactly, where the ground point (0, 0, 5) sees the camera at
     # (0, 3, 8) along the default light's reverse direction (0, 0.707, 0.707): v = l, h = l, v.h = 1 + 1 ulp.
     r = renderers(1, 1370)

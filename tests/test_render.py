@@ -198,7 +198,7 @@ def test_bad_render_arguments(renderers):
     r = renderers(W, H)
     s, cam = wc.demo_scene(), wc.Camera()
     with pytest.raises(ValueError, match="outputs"):
-        r.render(s, cam, [], outputs=("color", "albedo"))
+        r.render(s, cam, [], outputs=("color", "specular"))
     with pytest.raises(ValueError, match="debug_view"):
         r.render(s, cam, [], debug_view="wireframe")
     with pytest.raises(TypeError, match="scene"):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import wgpu_csm as wc
-from wgpu_csm.checks import WrongTypeError
+from wgpu_csm._validate import WrongTypeError
 
 NAN, INF = float("nan"), float("inf")
 

@@ -1,8 +1,8 @@
 """Yaw/pitch camera with a reverse-Z, finite-far perspective projection.
 
-Conventions (spec "Camera System", digest 1.1-1.5): right-handed, Y up, metres. yaw = pitch = 0 looks along
--Z, positive pitch looks up, right() stays horizontal (no roll). Reverse-Z maps the near plane to depth 1 and
-the far plane to depth 0:
+Conventions (spec "Coordinate System and Orientation", "Reverse-Z Projection"): right-handed, Y up, metres.
+yaw = pitch = 0 looks along -Z, positive pitch looks up, right() stays horizontal (no roll). Reverse-Z maps the
+near plane to depth 1 and the far plane to depth 0:
 
     z_ndc = (A * z_eye + B) / (-z_eye),  A = near / (far - near),  B = near * far / (far - near)
 
@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._validate import WrongTypeError, real, vector
 from .bounds import AABB
-from .checks import WrongTypeError, real, vector
 
 __all__ = ["Camera", "look_at", "perspective_reverse_z", "MAX_COORD", "MIN_NEAR", "MAX_FAR"]
 
@@ -61,7 +61,7 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
 
 
 def perspective_reverse_z(fov: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """Reverse-Z perspective with a finite far plane (digest 1.3): near -> depth 1, far -> depth 0.
+    """Reverse-Z perspective with a finite far plane (spec "Reverse-Z Projection"): near -> depth 1, far -> depth 0.
 
     ``fov`` is the vertical field of view in radians. There is no Y flip in the matrix: WebGPU's NDC is y-up.
     """
@@ -265,7 +265,7 @@ class Camera:
         return self._cached("ivp", lambda: np.linalg.inv(self.view_projection))
 
     def linearize_depth(self, depth: np.ndarray | float) -> np.ndarray | float:
-        """Reverse-Z depth buffer value -> positive view distance: P[2,3] / (d + P[2,2]) (digest 1.3)."""
+        """Reverse-Z depth buffer value -> positive view distance: P[2,3] / (d + P[2,2])."""
         p = self.projection
         return p[2, 3] / (np.asarray(depth, dtype=np.float64) + p[2, 2])
 
@@ -305,7 +305,7 @@ class Camera:
         return center, distance, radius
 
     def focus_position(self, aabb: AABB) -> np.ndarray:
-        """Position that frames ``aabb``'s bounding sphere with the current orientation (digest 1.5).
+        """Position that frames ``aabb``'s bounding sphere with the current orientation (the F key).
 
         distance = radius / sin(min(half_vertical_fov, half_horizontal_fov)). An empty box or a point (zero
         size) returns the current position unchanged; any box with a size is framed, however small or large.

@@ -1,4 +1,4 @@
-"""Directional lights and their 32-byte GPU packing (spec "GPU Light Representation", digest 2.2).
+"""Directional lights and their 32-byte GPU packing (spec "GPU Light Representation").
 
 GPUDirectionalLight (std430 / WGSL storage layout, 32 bytes):
 
@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .checks import boolean, real, vector
+from ._validate import boolean, real, vector
 
 __all__ = ["DirectionalLight", "GPU_DIRECTIONAL_LIGHT", "pack_lights", "sun_direction", "disc_samples",
            "jittered_light", "MAX_INTENSITY", "MAX_COLOR"]

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._validate import WrongTypeError, boolean, real, vector
 from .bounds import AABB
-from .checks import WrongTypeError, boolean, real, vector
 
 __all__ = [
     "Mesh",

@@ -1,4 +1,5 @@
-// Cook-Torrance specular (GGX D, height-correlated Smith V, Schlick F) and the ACES tone map (docs/design.md, "Lighting").
+// Cook-Torrance specular (GGX D, height-correlated Smith V, Schlick F) and the ACES tone map
+// (docs/design.md, "Lighting").
 
 const PI: f32 = 3.14159265358979;
 const MIN_ROUGHNESS: f32 = 0.045;  // D_GGX is singular at roughness 0 (the reference renderer does not clamp)
@@ -27,7 +28,7 @@ fn cook_torrance(n: vec3f, v: vec3f, l: vec3f, diffuse_color: vec3f, f0: vec3f, 
     let n_dot_v = max(dot(n, v), 1e-4);
     let h = normalize(v + l);
     let n_dot_h = max(dot(n, h), 0.0);
-    let v_dot_h = max(dot(v, h), 0.0);
+    let v_dot_h = clamp(dot(v, h), 0.0, 1.0);  // rounding can put v.h a ulp above 1: pow(negative, 5) is NaN
     let r = max(roughness, MIN_ROUGHNESS);
     let a = r * r;
     let f = f_schlick(f0, v_dot_h);
@@ -37,6 +38,8 @@ fn cook_torrance(n: vec3f, v: vec3f, l: vec3f, diffuse_color: vec3f, f0: vec3f, 
 }
 
 // ACES filmic fit (Narkowicz 2015).
-fn aces(x: vec3f) -> vec3f {
+fn aces(radiance: vec3f) -> vec3f {
+    // Beyond 1e4 the curve is flat at 1; the bound keeps x * x finite (inf / inf would be NaN, a black pixel).
+    let x = min(radiance, vec3f(1e4));
     return clamp((x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14), vec3f(0.0), vec3f(1.0));
 }

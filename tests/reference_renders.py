@@ -22,6 +22,9 @@ HERE = pathlib.Path(__file__).resolve().parent
 REFERENCE_FILE = HERE / "data" / "reference_renders.npz"
 ASSETS = HERE.parents[1] / "shared" / "assets"
 SIZE = (160, 120)
+# The renderer's image-quality features off, as they were when these renders were recorded: no MSAA, the
+# hemisphere ambient over a flat background, ACES without dither (and no sub-pixel jitter in accumulations).
+RENDERER_OPTIONS = dict(msaa=1, environment=None, background=(0.32, 0.42, 0.58, 1.0), tonemap="aces", dither=False)
 
 
 def _demo_view(aspect: float):
@@ -107,6 +110,8 @@ def render_case(renderer, build):
     if made is None:
         return None
     scene, kw = made
+    if kw.get("accumulate", 1) > 1:
+        kw.setdefault("jitter_pixels", False)
     frame = renderer.render(scene, kw.pop("camera"), kw.pop("lights"), frame_index=7, **kw)
     out = {}
     for name in ("color", "depth", "normal", "visibility", "cascade", "hdr", "contact"):
@@ -117,7 +122,7 @@ def render_case(renderer, build):
 
 
 def record() -> None:
-    renderer = wc.Renderer(*SIZE)
+    renderer = wc.Renderer(*SIZE, **RENDERER_OPTIONS)
     arrays = {"adapter": np.array(renderer.adapter_summary)}
     for name, build in cases().items():
         result = render_case(renderer, build)

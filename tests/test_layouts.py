@@ -24,8 +24,11 @@ DTYPES = {
     "CasterView": layouts.CASTER_VIEW,
     "ContactParams": layouts.CONTACT_PARAMS,
     "AccumParams": layouts.ACCUM_PARAMS,
+    "ImagingParams": layouts.IMAGING_PARAMS,
+    "EnvPrecomputeParams": layouts.ENV_PRECOMPUTE_PARAMS,
 }
-UNIFORM = {"FrameUniforms", "ShadowData", "CasterView", "ContactParams", "AccumParams"}
+UNIFORM = {"FrameUniforms", "ShadowData", "CasterView", "ContactParams", "AccumParams", "ImagingParams",
+           "EnvPrecomputeParams"}
 
 
 def parse_structs() -> dict[str, list[tuple[str, str]]]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference_renders import REFERENCE_FILE, SIZE, cases, render_case
+from reference_renders import REFERENCE_FILE, RENDERER_OPTIONS, SIZE, cases, render_case
 
 import wgpu_csm as wc
 
@@ -31,7 +31,7 @@ def recorded():
 
 @pytest.fixture(scope="module")
 def renderer():
-    return wc.Renderer(*SIZE)
+    return wc.Renderer(*SIZE, **RENDERER_OPTIONS)
 
 
 @pytest.mark.parametrize("name", list(cases()))

@@ -9,6 +9,7 @@ from __future__ import annotations
 from .bounds import AABB
 from .camera import Camera
 from .controller import CameraController
+from .environment import Environment
 from .light import DirectionalLight, sun_direction
 from .scene import Material, Mesh, Scene, SceneLoadError, box, demo_scene, load, plane, sphere
 from .shadow import (
@@ -28,6 +29,7 @@ __all__ = [
     "AABB",
     "Camera",
     "CameraController",
+    "Environment",
     "DirectionalLight",
     "sun_direction",
     "Material",

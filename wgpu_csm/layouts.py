@@ -13,7 +13,8 @@ from .light import GPU_DIRECTIONAL_LIGHT
 from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS
 
 __all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASTER_VIEW", "CONTACT_PARAMS",
-           "ACCUM_PARAMS", "GPU_DIRECTIONAL_LIGHT", "CASTER_VIEW_STRIDE", "CAMERA_VIEW", "MAX_LAYERS",
+           "ACCUM_PARAMS", "IMAGING_PARAMS", "ENV_PRECOMPUTE_PARAMS", "GPU_DIRECTIONAL_LIGHT",
+           "CASTER_VIEW_STRIDE", "CAMERA_VIEW", "MAX_LAYERS",
            "column_major", "translation", "pack_frame_uniforms", "pack_shadow_data"]
 
 MAX_LAYERS = MAX_CASCADES * MAX_SHADOW_LIGHTS
@@ -116,8 +117,24 @@ CONTACT_PARAMS = _struct(
 # struct AccumParams (uniform), accumulate.wgsl
 ACCUM_PARAMS = _struct(
     [("size", (U4, 2), 0), ("weight", F4, 8), ("first", U4, 12), ("background", (F4, 4), 16),
-     ("exposure", F4, 32), ("_pad0", F4, 36), ("_pad1", F4, 40), ("_pad2", F4, 44)],
+     ("exposure", F4, 32), ("tonemap", U4, 36), ("dither", U4, 40), ("frame_index", U4, 44)],
     48,
+)
+
+# struct ImagingParams (uniform), group 2 of the forward pass (environment.wgsl, imaging.py)
+IMAGING_PARAMS = _struct(
+    [("jitter", (F4, 4), 0), ("env_intensity", (F4, 4), 16), ("sun_dir", (F4, 4), 32),
+     ("sun_radiance", (F4, 4), 48), ("rotation", (F4, 2), 64), ("mode", U4, 72), ("background", U4, 76),
+     ("tonemap", U4, 80), ("dither", U4, 84), ("background_scale", F4, 88),
+     ("_pad0", U4, 92)],
+    96,
+)
+
+# struct EnvPrecomputeParams (uniform), environment_precompute.wgsl: one per dispatch at a 256-byte offset
+ENV_PRECOMPUTE_PARAMS = _struct(
+    [("size", U4, 0), ("samples", U4, 4), ("roughness", F4, 8), ("src_size", F4, 12), ("src_lods", F4, 16),
+     ("_pad0", U4, 20), ("_pad1", U4, 24), ("_pad2", U4, 28)],
+    32,
 )
 
 ALPHA_MODE_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}

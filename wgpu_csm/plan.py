@@ -14,6 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
+from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
 from .shadow import ShadowConfig, ShadowFrame, plan_shadows
@@ -50,11 +51,13 @@ class ViewPlan:
     ambient_ground: np.ndarray
     background: tuple[float, float, float, float]
     subframe: tuple[int, int] | None = None  # (i, n) inside an accumulation of n sub-frames
+    imaging: Imaging = NO_IMAGING  # MSAA, sub-pixel jitter, environment, tone map, dither (imaging.py)
 
 
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
               debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
-              subframe: tuple[int, int] | None = None, readback: bool = True) -> ViewPlan:
+              subframe: tuple[int, int] | None = None, readback: bool = True,
+              imaging: Imaging | None = None) -> ViewPlan:
     """The plan of one view. ``scene_gpu`` supplies the draw groups and per-instance shadow-caster flags."""
     lights = tuple(lights)
     shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None)
@@ -69,8 +72,8 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
     if subframe is None:
         forward |= {"color"}  # the forward pass always draws colour (attachment 0), read back or not
     else:
-        # The accumulation averages HDR and visibility and resolves colour itself.
-        forward = (forward - {"color"}) | {"hdr", "visibility"}
+        # The accumulation averages HDR (and visibility, when asked for) and resolves colour itself.
+        forward = (forward - {"color"}) | {"hdr"}
         if subframe[0] < subframe[1] - 1:
             wanted = set()  # only the last sub-frame is read back
     return ViewPlan(
@@ -91,4 +94,5 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         ambient_ground=ambient_ground,
         background=background,
         subframe=subframe,
+        imaging=NO_IMAGING if imaging is None else imaging,
     )

@@ -10,6 +10,7 @@ rebuilt only when the image size, the shadow-map size or the scene changes. See 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -20,11 +21,13 @@ import numpy as np
 
 from ._validate import MAX_SIZE, check_accumulation, check_rgb, check_size
 from .camera import Camera
+from .environment import Environment, primary_light
 from .frame import Frame
 from .gpu.device import GpuContext, get_context
 from .gpu.frame_data import FrameData
 from .gpu.resources import SceneGpu
 from .gpu.targets import RenderTargets
+from .imaging import Imaging, check_environment, check_exposure_ev, check_msaa, check_tonemap, subpixel_offsets
 from .layouts import DEBUG_MODE_CODES
 from .light import DirectionalLight, disc_samples, jittered_light
 from .outputs import OUTPUTS, DecodeContext
@@ -33,6 +36,7 @@ from .passes.casters import CasterPipelines
 from .passes.common import material_bind_group_layout
 from .passes.contact_shadow_pass import ContactShadowPass
 from .passes.depth_prepass import DepthPrepass
+from .passes.environment_pass import EnvironmentPass
 from .passes.forward_pass import ForwardPass
 from .passes.shadow_pass import ShadowPass
 from .plan import ViewPlan, plan_view
@@ -41,15 +45,28 @@ from .shadow import ShadowConfig
 
 __all__ = ["Renderer", "Frame", "OUTPUTS", "MAX_SIZE", "check_accumulation"]
 
+DEFAULT_BACKGROUND = (0.32, 0.42, 0.58, 1.0)  # the flat background where no environment is shown
+
+
 class Renderer:
     """Offscreen renderer of a Scene seen by a Camera under DirectionalLights with cascaded shadows.
 
     Args:
         width, height: image size in pixels (1-8192).
         shadows: default ShadowConfig for ``render`` (``None`` disables shadows).
-        exposure: linear multiplier before the ACES tone map (> 0).
-        ambient_sky, ambient_ground: hemisphere ambient radiance (linear RGB).
-        background: linear RGBA clear colour where nothing is drawn.
+        exposure: linear multiplier before the tone map (> 0).
+        exposure_ev: the same in stops (exposure = 2 ** exposure_ev, -24 to 24); give one of the two.
+        ambient_sky, ambient_ground: hemisphere ambient radiance (linear RGB), used when ``environment`` is None.
+        background: "environment" (the environment where nothing is drawn; the flat default colour without one)
+            or a linear RGB(A) flat colour.
+        msaa: 4 (default) multisamples colour and HDR 4x and resolves them; 1 turns it off. The data outputs
+            (depth, normal, visibility, cascade, ...) are always exact at pixel centres.
+        environment: what lights the scene besides the lights: an ``Environment`` (uniform, sky, HDR map),
+            "sky" (``Environment.sky()``, whose sun follows the primary light; the default) or None /
+            "hemisphere" for the cheap hemisphere ambient of ``ambient_sky`` / ``ambient_ground``.
+            The environment's light is not shadowed (no ambient occlusion).
+        tonemap: "aces" (default), "agx" or "linear" (a clamp).
+        dither: dither colour by +-0.5 of an 8-bit step before quantisation (no banding; fixed per frame index).
         adapter: adapter choice (see ``wgpu_csm.gpu.device``); default from WGPU_CSM_ADAPTER.
 
     One Renderer may be shared by threads: ``render`` calls are serialised (a second caller waits for the
@@ -68,9 +85,14 @@ class Renderer:
         *,
         shadows: ShadowConfig | None = None,
         exposure: float = 1.0,
+        exposure_ev: float | None = None,
         ambient_sky: Sequence[float] = (0.16, 0.18, 0.22),
         ambient_ground: Sequence[float] = (0.07, 0.06, 0.05),
-        background: Sequence[float] = (0.32, 0.42, 0.58, 1.0),
+        background: Sequence[float] | str = "environment",
+        msaa: int = 4,
+        environment: Environment | str | None = "sky",
+        tonemap: str = "aces",
+        dither: bool = True,
         adapter: str | None = None,
     ) -> None:
         self.width, self.height = check_size(width, height)
@@ -78,10 +100,17 @@ class Renderer:
             raise TypeError(f"shadows must be a ShadowConfig or None, got {type(shadows).__name__}")
         self.shadows = ShadowConfig() if shadows is None else shadows
         self.exposure = exposure
+        if exposure_ev is not None:
+            if exposure != 1.0:
+                raise ValueError("give exposure (a linear multiplier) or exposure_ev (stops), not both")
+            self.exposure_ev = exposure_ev
         self.ambient_sky = check_rgb(ambient_sky, "ambient_sky")[:3]
         self.ambient_ground = check_rgb(ambient_ground, "ambient_ground")[:3]
-        bg = check_rgb(background, "background")
-        self.background = tuple(float(v) for v in (bg if len(bg) == 4 else np.append(bg, 1.0)))
+        self.background = background
+        self.msaa = msaa
+        self.environment = environment
+        self.tonemap = tonemap
+        self.dither = dither
         self.context: GpuContext = get_context(adapter)
         self.device = dev = self.context.device
         self.material_layout = material_bind_group_layout(dev)
@@ -90,12 +119,16 @@ class Renderer:
         casters = CasterPipelines(dev, self.material_layout, self.frame_data)
         self.shadow_pass = ShadowPass(dev, casters)
         self.accumulate_pass = AccumulatePass(dev, self.targets)
+        self.environment_pass = EnvironmentPass(dev, self.frame_data)
+        self.forward_pass = ForwardPass(dev, self.material_layout, self.frame_data, self.targets, self.shadow_pass,
+                                        self.environment_pass)
         # The frame, in order. Each pass reads the plan and skips itself when the plan does not need it.
         self.passes = (
             self.shadow_pass,
             DepthPrepass(dev, casters, self.targets),
             ContactShadowPass(dev, self.frame_data, self.targets),
-            ForwardPass(dev, self.material_layout, self.frame_data, self.targets, self.shadow_pass),
+            self.environment_pass,
+            self.forward_pass,
             self.accumulate_pass,
         )
         self._scenes: weakref.WeakKeyDictionary[Scene, SceneGpu] = weakref.WeakKeyDictionary()
@@ -119,6 +152,66 @@ class Renderer:
         if not math.isfinite(v) or v <= 0:
             raise ValueError(f"exposure must be a finite number > 0, got {value!r}")
         self._exposure = v
+
+    @property
+    def exposure_ev(self) -> float:
+        """Exposure in stops: ``exposure == 2 ** exposure_ev``."""
+        return math.log2(self._exposure)
+
+    @exposure_ev.setter
+    def exposure_ev(self, value: float) -> None:
+        self._exposure = 2.0 ** check_exposure_ev(value)
+
+    @property
+    def background(self):
+        """"environment" or the flat linear RGBA background colour."""
+        return "environment" if self._show_environment else self._background
+
+    @background.setter
+    def background(self, value) -> None:
+        if isinstance(value, str):
+            if value != "environment":
+                raise ValueError(f"background must be 'environment' or 3 (or 4) finite values >= 0, got {value!r}")
+            self._show_environment = True
+            self._background = DEFAULT_BACKGROUND
+            return
+        bg = check_rgb(value, "background")
+        self._background = tuple(float(v) for v in (bg if len(bg) == 4 else np.append(bg, 1.0)))
+        self._show_environment = False
+
+    @property
+    def msaa(self) -> int:
+        return self._msaa
+
+    @msaa.setter
+    def msaa(self, value: int) -> None:
+        self._msaa = check_msaa(value)
+
+    @property
+    def environment(self) -> Environment | None:
+        return self._environment
+
+    @environment.setter
+    def environment(self, value) -> None:
+        self._environment = check_environment(value)
+
+    @property
+    def tonemap(self) -> str:
+        return self._tonemap
+
+    @tonemap.setter
+    def tonemap(self, value: str) -> None:
+        self._tonemap = check_tonemap(value)
+
+    @property
+    def dither(self) -> bool:
+        return self._dither
+
+    @dither.setter
+    def dither(self, value: bool) -> None:
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"dither must be True or False, got {value!r}")
+        self._dither = bool(value)
 
     @property
     def color_view(self):
@@ -178,6 +271,7 @@ class Renderer:
         accumulate: int = 1,
         seed: int = 0,
         jitter_light: bool = False,
+        jitter_pixels: bool = True,
         readback: bool = True,
     ) -> Frame:
         """Render one frame and read the requested outputs back.
@@ -201,15 +295,20 @@ class Renderer:
             jitter_light: with ``accumulate``, also spread each light's direction over the disc of the
                 config's ``light_angular_diameter`` (stratified), so even hard or PCF shadows average into
                 the penumbra of a real sun.
+            jitter_pixels: with ``accumulate``, move the image by a sub-pixel offset each sub-frame (Halton 2, 3
+                turned by ``seed``), so colour and HDR average into supersampled edges; the data outputs stay
+                at pixel centres.
             readback: False leaves the image on the GPU (``color_view``) for a window to present, and returns a
                 Frame without arrays (single frames only).
         """
         lights, outputs, config = self._check_render_args(scene, camera, lights, shadows, outputs, debug_view,
                                                           frame_index, accumulate, seed, jitter_light, readback)
+        if not isinstance(jitter_pixels, (bool, np.bool_)):
+            raise TypeError(f"jitter_pixels must be True or False, got {jitter_pixels!r}")
         with self._lock:
             self._check_alive()
             return self._render_locked(scene, camera, lights, config, outputs, debug_view, frame_index,
-                                       int(accumulate), int(seed), jitter_light, readback)
+                                       int(accumulate), int(seed), jitter_light, readback, bool(jitter_pixels))
 
     def _check_render_args(self, scene, camera, lights, shadows, outputs, debug_view, frame_index, accumulate,
                            seed, jitter_light, readback):
@@ -254,7 +353,7 @@ class Renderer:
         return lights, outputs, config
 
     def _render_locked(self, scene, camera, lights, config, outputs, debug_view, frame_index, accumulate, seed,
-                       jitter_light, readback) -> Frame:
+                       jitter_light, readback, jitter_pixels=True) -> Frame:
         t_start = time.perf_counter()
         if frame_index is None:
             frame_index = self.frame_index
@@ -266,19 +365,25 @@ class Renderer:
             cam.aspect = aspect
         sg = self._scene_gpu(scene)
         maps_drawn = 0
+        imaging = self._imaging(lights)  # from the unjittered lights: a following sky keeps one sun
         if accumulate == 1:
-            plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback)
+            plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback,
+                              imaging)
             self.device.queue.submit([self._record(plan, sg).finish()])
             maps_drawn = self.shadow_pass.maps_drawn
         else:
             diameter = config.light_angular_diameter if config is not None else 0.0
             offsets = disc_samples(accumulate, seed)
+            pixel_offsets = subpixel_offsets(accumulate, seed)
             for i in range(accumulate):
                 sub_lights = lights
                 if jitter_light and diameter > 0:
                     sub_lights = [jittered_light(lt, offsets[i], diameter / 2.0) for lt in lights]
+                sub_imaging = imaging
+                if jitter_pixels:
+                    sub_imaging = dataclasses.replace(imaging, jitter=tuple(float(v) for v in pixel_offsets[i]))
                 plan = self._plan(scene, sg, cam, sub_lights, config, outputs, None, seed * accumulate + i,
-                                  (i, accumulate), True)
+                                  (i, accumulate), True, sub_imaging)
                 self.device.queue.submit([self._record(plan, sg).finish()])
                 maps_drawn += self.shadow_pass.maps_drawn
         t_submit = time.perf_counter()
@@ -303,11 +408,26 @@ class Renderer:
             frame._id_scene = scene
         return frame
 
-    def _plan(self, scene, sg, cam, lights, config, outputs, debug_view, frame_index, subframe, readback):
+    def _imaging(self, lights) -> Imaging:
+        env = self._environment
+        sun, intensity, color = None, 3.0, (1.0, 1.0, 1.0)
+        if env is not None and env.kind == "sky":
+            sun = tuple(float(v) for v in np.round(env.sky_sun(lights), 6))
+            intensity = env.sky_scale(lights)
+            primary = primary_light(lights)
+            if primary is not None:
+                color = tuple(float(c) for c in primary.color)
+        return Imaging(msaa=self._msaa, environment=env, sun_direction=sun, sun_intensity=intensity,
+                       sun_color=color, show_environment=self._show_environment, tonemap=self._tonemap,
+                       dither=self._dither)
+
+    def _plan(self, scene, sg, cam, lights, config, outputs, debug_view, frame_index, subframe, readback,
+              imaging=None):
         plan = plan_view(scene, sg, cam, lights, config, outputs, size=(self.width, self.height),
                          debug_view=debug_view, frame_index=frame_index, exposure=self._exposure,
                          ambient_sky=self.ambient_sky, ambient_ground=self.ambient_ground,
-                         background=self.background, subframe=subframe, readback=readback)
+                         background=self._background, subframe=subframe, readback=readback,
+                         imaging=imaging if imaging is not None else self._imaging(lights))
         sg.update(scene, plan.origin)  # instance transforms relative to this view's render origin
         return plan
 
@@ -337,6 +457,7 @@ class Renderer:
                 return
             self._released = True
             self.targets.destroy()
+            self.forward_pass.msaa.destroy()
             self.shadow_pass.release()
             self._scenes = weakref.WeakKeyDictionary()
 

@@ -2,7 +2,7 @@
 // HDR radiance and shadow visibility, weighted 1/N, into per-pixel sums; `resolve` tone-maps the mean
 // radiance into sRGB 8-bit colour. Fixed order of additions per pixel, so a fixed seed is bit-reproducible.
 //!include structs.wgsl
-//!include brdf.wgsl
+//!include tonemap.wgsl
 
 @group(0) @binding(0) var<uniform> params: AccumParams;
 @group(0) @binding(1) var hdr_frame: texture_2d<f32>;
@@ -43,8 +43,12 @@ fn resolve(@builtin(global_invocation_id) id: vec3u) {
     let mean = hdr_sum[i];
     let coverage = clamp(mean.a, 0.0, 1.0);
     // hdr holds alpha-weighted radiance where drawn and 0 elsewhere: composite over the background.
-    let mapped = aces(mean.rgb / max(coverage, 1e-6) * params.exposure);
+    let mapped = tone_map(mean.rgb / max(coverage, 1e-6) * params.exposure, params.tonemap);
     let rgb = mix(params.background.rgb, mapped, coverage);
     let a = mix(params.background.a, 1.0, coverage);
-    color_out[i] = pack4x8unorm(vec4f(linear_to_srgb(clamp(rgb, vec3f(0.0), vec3f(1.0))), a));
+    var encoded = linear_to_srgb(clamp(rgb, vec3f(0.0), vec3f(1.0)));
+    if (params.dither == 1u) {
+        encoded = clamp(encoded + dither_offset(vec2f(id.xy) + 0.5, params.frame_index), vec3f(0.0), vec3f(1.0));
+    }
+    color_out[i] = pack4x8unorm(vec4f(encoded, a));
 }

@@ -1,8 +1,10 @@
 // Forward pass: Cook-Torrance direct light from every light in the storage buffer, cascaded shadows per
-// shadow-casting light (blend_cascade_shadow), hemisphere ambient, exposure + ACES into an sRGB target.
+// shadow-casting light (blend_cascade_shadow), hemisphere ambient or the environment (environment.wgsl),
+// exposure + tone map (+ dither) into an sRGB target.
 //!include forward_bindings.wgsl
 //!include brdf.wgsl
 //!include shadow.wgsl
+//!include environment.wgsl
 
 struct VsIn {
     @location(0) position: vec3f,
@@ -25,7 +27,7 @@ fn vs_main(v: VsIn, @builtin(instance_index) draw: u32) -> VsOut {
     let inst = instances[draw_ids[draw]];
     let world = inst.model * vec4f(v.position, 1.0);
     var out: VsOut;
-    out.clip = frame.view_proj * world;
+    out.clip = jitter_clip(frame.view_proj * world);
     out.world_pos = world.xyz;
     out.normal = inst.normal_matrix * v.normal;
     out.uv = v.uv;
@@ -117,7 +119,7 @@ fn shade(in: VsOut) -> Shaded {
     }
 
     let hemi = mix(frame.ambient_ground.rgb, frame.ambient_sky.rgb, n.y * 0.5 + 0.5);
-    let ambient = hemi * (diffuse_color + f0 * 0.25);
+    let ambient = ambient_light(n, v, diffuse_color, f0, roughness, hemi);
     let hdr = direct + ambient + mat.emissive;
 
     var cascade = -1;
@@ -125,13 +127,16 @@ fn shade(in: VsOut) -> Shaded {
         cascade = i32(select_cascade(in.view_depth).index);
     }
 
-    var mapped = aces(hdr * frame.camera_pos_exposure.w);
+    var mapped = tone_map(hdr * frame.camera_pos_exposure.w, imaging.tonemap);
     if (frame.debug_mode == DEBUG_CASCADES) {
         mapped = mix(mapped, cascade_debug_color(cascade), 0.5);
     } else if (frame.debug_mode == DEBUG_VISIBILITY) {
         mapped = vec3f(vis_out.x);
     } else if (frame.debug_mode == DEBUG_NORMALS) {
         mapped = n * 0.5 + 0.5;
+    }
+    if (imaging.dither == 1u) {
+        mapped = dither_linear(mapped, in.clip.xy, frame.frame_index);
     }
     let alpha = select(1.0, base.a, mat.alpha_mode == ALPHA_BLEND);
 

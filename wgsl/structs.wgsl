@@ -92,9 +92,36 @@ struct AccumParams {
     first: u32,                // 12  1: overwrite the sums instead of adding
     background: vec4f,         // 16  linear RGBA where nothing was drawn
     exposure: f32,             // 32
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
+    tonemap: u32,              // 36  TONEMAP_* (tonemap.wgsl)
+    dither: u32,               // 40  1: dither the 8-bit colour
+    frame_index: u32,          // 44  seeds the dither
+}
+
+// Image quality (imaging.py, passes/environment_pass.py): group 2 of the forward pass and the background.
+struct ImagingParams {
+    jitter: vec4f,             //  0  xy: clip-space offset of the colour pass (accumulation's sub-pixel jitter)
+    env_intensity: vec4f,      // 16  rgb: environment multiplier, w: lod of the prefiltered cube at roughness 1
+    sun_dir: vec4f,            // 32  xyz: toward the sky's sun (its background disc), w: cos of the disc's radius
+    sun_radiance: vec4f,       // 48  rgb: radiance of that disc (0: none)
+    rotation: vec2f,           // 64  cos, sin of the environment's turn about +Y
+    mode: u32,                 // 72  0: hemisphere ambient, 1: environment (ENV_MODE_*)
+    background: u32,           // 76  1: the background shows the environment
+    tonemap: u32,              // 80  TONEMAP_* (tonemap.wgsl)
+    dither: u32,               // 84  1: dither before 8-bit quantisation
+    background_scale: f32,     // 88  the background map's multiplier over env_intensity
+    _pad0: u32,                // 92
+}
+
+// One dispatch of the environment's precompute (environment_precompute.wgsl), at a 256-byte offset each.
+struct EnvPrecomputeParams {
+    size: u32,                 //  0  texels per side of the written mip (or of the read cube, for SH)
+    samples: u32,              //  4  GGX samples per texel (prefilter, DFG)
+    roughness: f32,            //  8  perceptual roughness of the written mip
+    src_size: f32,             // 12  texels per side of the radiance cube's mip 0
+    src_lods: f32,             // 16  mips of the radiance cube - 1
+    _pad0: u32,                // 20
+    _pad1: u32,                // 24
+    _pad2: u32,                // 28
 }
 
 const ALPHA_MASK: u32 = 1u;

@@ -13,6 +13,7 @@ import wgpu
 from ..gpu.bind_groups import BindGroupCache
 from ..gpu.resources import create_buffer
 from ..gpu.shaders import create_shader_module
+from ..imaging import TONEMAPS
 from ..layouts import ACCUM_PARAMS
 from .common import SS
 
@@ -78,6 +79,9 @@ class AccumulatePass:
         p["first"] = 1 if i == 0 else 0
         p["background"] = plan.background
         p["exposure"] = plan.exposure
+        p["tonemap"] = TONEMAPS[plan.imaging.tonemap]
+        p["dither"] = 1 if plan.imaging.dither else 0
+        p["frame_index"] = plan.frame_index & 0xFFFFFFFF
         self.device.queue.write_buffer(self.params_buffer, 0, self._params)
         hdr_view, vis_view = self.targets.view("hdr"), self.targets.view("visibility")
         sums = self.sums

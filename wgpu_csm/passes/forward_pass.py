@@ -1,9 +1,17 @@
 """ForwardPass: reverse-Z depth (clear 0, compare greater), Cook-Torrance lighting with cascaded shadows,
 tone-mapped sRGB colour plus the data targets the frame reads back (``outputs.TARGETS`` written by "forward").
 
-One pipeline per (target set, alpha class, cull mode, shadow filter), built on first use and cached; the
-fragment entry point is generated per target set. The pass builds its own group 0 from the frame data, the
-scene's buffers, the shadow map and the contact mask.
+One pipeline per (target set, alpha class, cull mode, shadow filter, sample count, jitter), built on first use
+and cached; the fragment entry point is generated per target set. The pass builds its own group 0 from the frame
+data, the scene's buffers, the shadow map and the contact mask; group 2 is the EnvironmentPass's (imaging
+parameters, environment).
+
+With MSAA or an accumulation's sub-pixel jitter (``plan.imaging.split_data_pass``) the pass is two render
+passes: colour and HDR, multisampled (and jittered) and resolved; then, only when the frame needs them, the data
+targets (normal/depth, visibility, cascade) in a single-sample, unjittered pass, so they hold the surface at each
+pixel centre, never a blend across an edge (docs/design.md, "Anti-aliasing"). Where the environment is the
+background, a full-screen triangle at the far plane shades the pixels (samples) no surface covered, after the
+opaque surfaces and before the translucent ones.
 """
 
 from __future__ import annotations
@@ -11,13 +19,14 @@ from __future__ import annotations
 import wgpu
 
 from ..gpu.bind_groups import BindGroupCache
+from ..gpu.msaa import COLOUR_TARGETS, MultisampleTargets
 from ..gpu.shaders import create_shader_module
 from ..gpu.targets import DEPTH_FORMAT
 from ..layouts import ALPHA_MODE_CODES, SHADOW_FILTER
 from ..outputs import FORWARD_TARGETS, TARGETS
 from .common import SS, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
-__all__ = ["ForwardPass", "fragment_entry"]
+__all__ = ["ForwardPass", "fragment_entry", "background_entry"]
 
 BLEND = ALPHA_MODE_CODES["BLEND"]
 _BLEND_OVER = {
@@ -36,12 +45,28 @@ def fragment_entry(targets: tuple[str, ...]) -> str:
     )
 
 
+def background_entry(targets: tuple[str, ...]) -> str:
+    """WGSL for ``fs_background``: the environment into colour and HDR, zeros (masked off) for the others."""
+    fields = "\n".join(f"    @location({i}) {t}: {TARGETS[t].wgsl_type}," for i, t in enumerate(targets))
+    copies = "\n".join(f"    out.{t} = s.{t};" if t in COLOUR_TARGETS else f"    out.{t} = {TARGETS[t].wgsl_type}();"
+                       for t in targets)
+    return (
+        f"struct BackgroundOut {{\n{fields}\n}}\n\n@fragment\n"
+        f"fn fs_background(in: BackgroundVsOut) -> BackgroundOut {{\n"
+        f"    let s = shade_background(in.clip.xy);\n    var out: BackgroundOut;\n{copies}\n    return out;\n}}\n"
+    )
+
+
 class ForwardPass:
-    def __init__(self, device, material_layout, frame_data, targets, shadow_pass) -> None:
+    def __init__(self, device, material_layout, frame_data, targets, shadow_pass, environment) -> None:
         self.device = device
         self.frame_data = frame_data
         self.targets = targets
         self.shadow_pass = shadow_pass
+        self.environment = environment  # EnvironmentPass: group 2
+        self.material_layout = material_layout
+        self.msaa = MultisampleTargets(device)
+        self._dummy_material = None
         self.layout0 = device.create_bind_group_layout(
             label="forward.group0",
             entries=[
@@ -59,7 +84,8 @@ class ForwardPass:
                  "texture": {"sample_type": wgpu.TextureSampleType.unfilterable_float, "view_dimension": "2d"}},
             ],
         )
-        self.pipeline_layout = device.create_pipeline_layout(bind_group_layouts=[self.layout0, material_layout])
+        self.pipeline_layout = device.create_pipeline_layout(
+            bind_group_layouts=[self.layout0, material_layout, environment.layout])
         self._modules: dict[tuple[str, ...], object] = {}
         self._pipelines: dict[tuple, wgpu.GPURenderPipeline] = {}
         self._bind_groups = BindGroupCache()
@@ -71,8 +97,9 @@ class ForwardPass:
             self._modules[targets] = mod
         return mod
 
-    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_mode: str) -> wgpu.GPURenderPipeline:
-        key = (targets, blend, cull, shadow_mode)
+    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_mode: str, samples: int = 1,
+                 jitter: bool = False) -> wgpu.GPURenderPipeline:
+        key = (targets, blend, cull, shadow_mode, samples, jitter)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
@@ -87,18 +114,50 @@ class ForwardPass:
             pipe = self.device.create_render_pipeline(
                 label=f"forward.{'blend' if blend else 'opaque'}.{cull}.{'+'.join(targets)}",
                 layout=self.pipeline_layout,
-                vertex={"module": self.module(targets), "entry_point": "vs_main", "buffers": [vertex_layout(True)]},
+                vertex={"module": self.module(targets), "entry_point": "vs_main", "buffers": [vertex_layout(True)],
+                        **({"constants": {"JITTER": 1}} if jitter else {})},
                 primitive={"topology": wgpu.PrimitiveTopology.triangle_list, "front_face": "ccw", "cull_mode": cull},
                 depth_stencil={
                     "format": DEPTH_FORMAT,
                     "depth_write_enabled": not blend,
                     "depth_compare": wgpu.CompareFunction.greater,
                 },
+                multisample={"count": samples},
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
                           "constants": {"SHADOW_FILTER": SHADOW_FILTER[shadow_mode]}},
             )
             self._pipelines[key] = pipe
         return pipe
+
+    def background_pipeline(self, targets: tuple[str, ...], samples: int) -> wgpu.GPURenderPipeline:
+        key = ("background", targets, samples)
+        pipe = self._pipelines.get(key)
+        if pipe is None:
+            module = create_shader_module(self.device, "environment.wgsl", extra=background_entry(targets))
+            color_targets = [{"format": TARGETS[t].format, **({} if t in COLOUR_TARGETS else {"write_mask": 0})}
+                             for t in targets]
+            pipe = self.device.create_render_pipeline(
+                label=f"forward.background.{'+'.join(targets)}",
+                layout=self.pipeline_layout,
+                vertex={"module": module, "entry_point": "vs_background", "buffers": []},
+                primitive={"topology": wgpu.PrimitiveTopology.triangle_list},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": False,
+                               "depth_compare": wgpu.CompareFunction.equal},
+                multisample={"count": samples},
+                fragment={"module": module, "entry_point": "fs_background", "targets": color_targets},
+            )
+            self._pipelines[key] = pipe
+        return pipe
+
+    def _material_placeholder(self):
+        """A material group for the background when no surface was drawn before it (the layout needs one)."""
+        if self._dummy_material is None:
+            tex = self.device.create_texture(size=(1, 1, 1), format="rgba8unorm",
+                                             usage=wgpu.TextureUsage.TEXTURE_BINDING)
+            self._dummy_material = self.device.create_bind_group(layout=self.material_layout, entries=[
+                {"binding": 0, "resource": tex.create_view()},
+                {"binding": 1, "resource": self.frame_data.material_sampler}])
+        return self._dummy_material
 
     def _bind_group0(self, plan, sg):
         fd = self.frame_data
@@ -124,38 +183,75 @@ class ForwardPass:
 
     def record(self, encoder, plan, sg) -> None:
         names = tuple(t for t in FORWARD_TARGETS if t in plan.forward_targets)
+        imaging = plan.imaging
+        background = imaging.environment is not None and imaging.show_environment
+        if not imaging.split_data_pass:
+            self._draw(encoder, plan, sg, names, 1, False, background, False)
+            return
+        colour = tuple(t for t in names if t in COLOUR_TARGETS)
+        data = tuple(t for t in names if t not in COLOUR_TARGETS)
+        if colour:
+            self._draw(encoder, plan, sg, colour, imaging.msaa, imaging.jitter != (0.0, 0.0), background, False)
+        if data:
+            self._draw(encoder, plan, sg, data, 1, False, False, True)
+
+    def _draw(self, encoder, plan, sg, names, samples: int, jitter: bool, background: bool, data_only: bool):
+        """One render pass over the camera's draws into ``names`` (multisampled and resolved when samples > 1)."""
+        if samples > 1:
+            self.msaa.ensure(*plan.size, samples)
         attachments = []
         for t in names:
             clear = TARGETS[t].clear
-            attachments.append({
+            attachment = {
                 "view": self.targets.view(t),
                 "clear_value": plan.background if clear is None else clear,
                 "load_op": wgpu.LoadOp.clear,
                 "store_op": wgpu.StoreOp.store,
-            })
+            }
+            if samples > 1:
+                attachment.update(view=self.msaa.view(t), resolve_target=self.targets.view(t),
+                                  store_op=wgpu.StoreOp.discard)
+            attachments.append(attachment)
         rp = encoder.begin_render_pass(
-            label="forward",
+            label="forward data" if data_only else "forward",
             color_attachments=attachments,
             depth_stencil_attachment={
-                "view": self.targets.depth_view,
+                "view": self.msaa.view("depth") if samples > 1 else self.targets.depth_view,
                 "depth_clear_value": 0.0,
                 "depth_load_op": wgpu.LoadOp.clear,
-                "depth_store_op": wgpu.StoreOp.store,
+                "depth_store_op": wgpu.StoreOp.discard if samples > 1 else wgpu.StoreOp.store,
             },
         )
         draws = plan.draws.camera
+        if draws or background:
+            rp.set_bind_group(0, self._bind_group0(plan, sg))
+            rp.set_bind_group(2, self.environment.bind_group)
+        material_bound = False
         if draws:
             shadow_mode = plan.shadow.shadow_mode if plan.shadow is not None else "hard"
-            rp.set_bind_group(0, self._bind_group0(plan, sg))
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:
                 blend = bool(sg.group_alpha[d.group] == BLEND)
+                if blend and data_only:
+                    break  # translucent surfaces write no data
+                if blend and background:
+                    self._draw_background(rp, names, samples, material_bound)
+                    background, current = False, None
                 cull = "none" if sg.group_double_sided[d.group] else "back"
-                pipe = self.pipeline(names, blend, cull, shadow_mode)
+                pipe = self.pipeline(names, blend, cull, shadow_mode, samples, jitter)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe
                 rp.set_bind_group(1, sg.material_bind_groups[int(sg.groups.material[d.group])])
+                material_bound = True
                 draw_instanced(rp, sg, d)
+        if background:
+            self._draw_background(rp, names, samples, material_bound)
         rp.end()
+
+    def _draw_background(self, rp, names, samples: int, material_bound: bool) -> None:
+        rp.set_pipeline(self.background_pipeline(names, samples))
+        if not material_bound:
+            rp.set_bind_group(1, self._material_placeholder())
+        rp.draw(3, 1, 0, 0)

@@ -30,7 +30,11 @@ DEFAULTS = {
 
 @pytest.fixture(scope="session")
 def renderers():
-    """Renderers shared across tests, one per (width, height), all on the one device."""
+    """Renderers shared across tests, one per (width, height), all on the one device.
+
+    Each comes back with controlled lighting: the hemisphere ambient of the defaults below (not the sky
+    environment), the flat background and no dither, so tests can reason about exact radiance and colours;
+    MSAA stays at the library default. tests/test_image_quality.py covers the environment and the dither."""
     cache: dict[tuple[int, int], wc.Renderer] = {}
 
     def get(width: int, height: int) -> wc.Renderer:
@@ -41,6 +45,9 @@ def renderers():
         r.shadows = wc.ShadowConfig()
         r.ambient_sky = np.array(DEFAULTS["ambient_sky"], float)
         r.ambient_ground = np.array(DEFAULTS["ambient_ground"], float)
+        r.environment = None
+        r.background = (0.32, 0.42, 0.58, 1.0)
+        r.dither = False
         return r
 
     return get

@@ -323,6 +323,10 @@ def test_bad_types_and_environment_arguments():
         wc.Environment.sky(turbidity=1.0)
     with pytest.raises(ValueError, match=r"ground_albedo must be a number in \[0.0, 1.0\]"):
         wc.Environment.sky(ground_albedo=2)
+    with pytest.raises(ValueError, match="sun_direction must be None or 3 finite numbers"):
+        wc.Environment.sky(sun_direction=(0, 0, 0))
+    with pytest.raises(ValueError, match=r"intensity must be a number in \[0.0, 1000000.0\]"):
+        wc.Environment.uniform((1, 1, 1), intensity=-1)
     with pytest.raises(ValueError, match="rgb must be 3 finite values >= 0"):
         wc.Environment.uniform((-1, 0, 0))
     with pytest.raises(ValueError, match="radiance must be an"):

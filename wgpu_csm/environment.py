@@ -242,7 +242,11 @@ class Environment:
         """
         fixed = None
         if sun_direction is not None:
-            fixed = DirectionalLight(direction=sun_direction).direction
+            try:
+                fixed = DirectionalLight(direction=sun_direction).direction
+            except ValueError:
+                raise ValueError(f"sun_direction must be None or 3 finite numbers, not all 0, got {sun_direction!r}"
+                                 ) from None
         return cls("sky", intensity=intensity, turbidity=turbidity, ground_albedo=ground_albedo, sun_disc=sun_disc,
                    specular_size=64, name="sky", fixed_sun=fixed)
 

@@ -11,6 +11,7 @@ import pytest
 from conftest import translate
 
 import wgpu_csm as wc
+import wgpu_csm.outputs
 from wgpu_csm.environment import direction_to_equirect, equirect_directions, preetham_sky
 from wgpu_csm.imaging import subpixel_offsets
 
@@ -61,10 +62,12 @@ def test_thin_pole_edges_are_intermediate_with_msaa_and_binary_without():
 
 def test_data_outputs_stay_exact_at_pixel_centres_under_msaa():
     scene, cam, sun = _demo()
-    outs = ("color", "depth", "normal", "visibility", "cascade", "hdr")
+    data = [o for o in ("depth", "normal", "visibility", "cascade", "instance_id", "material_id", "albedo")
+            if o in wc.outputs.OUTPUTS]
+    outs = ("color", "hdr", *data)
     ref = _renderer(64, 48, msaa=1, environment=None, dither=False).render(scene, cam, [sun], outputs=outs)
     aa = _renderer(64, 48, msaa=4, environment="sky").render(scene, cam, [sun], outputs=outs)
-    for name in ("depth", "normal", "visibility", "cascade"):
+    for name in data:
         np.testing.assert_array_equal(getattr(aa, name), getattr(ref, name), err_msg=name)
     assert np.any(aa.color != ref.color)
 
@@ -276,7 +279,8 @@ def test_dither_removes_banding_and_is_fixed_per_frame_index():
 def test_tonemaps_and_exposure_in_ev():
     scene, cam, sun = _demo()
     base = dict(msaa=1, environment=None, dither=False)
-    colors = {t: _renderer(32, 24, tonemap=t, **base).render(scene, cam, [sun]).color for t in ("aces", "agx", "linear")}
+    colors = {t: _renderer(32, 24, tonemap=t, **base).render(scene, cam, [sun]).color
+              for t in ("aces", "agx", "linear")}
     assert np.any(colors["aces"] != colors["agx"]) and np.any(colors["aces"] != colors["linear"])
     a = _renderer(32, 24, exposure=2.0, **base).render(scene, cam, [sun]).color
     b = _renderer(32, 24, exposure_ev=1.0, **base).render(scene, cam, [sun]).color
@@ -301,7 +305,7 @@ def test_accumulated_colour_uses_the_tone_map_and_dither():
     (dict(msaa=2), "msaa must be 1"),
     (dict(msaa=True), "msaa must be 1"),
     (dict(tonemap="filmic"), "tonemap must be one of"),
-    (dict(exposure_ev=40), r"exposure_ev must be a number in \[-24, 24\]"),
+    (dict(exposure_ev=40), r"exposure_ev must be in \[-24, 24\] stops"),
     (dict(exposure_ev="x"), "exposure_ev"),
     (dict(exposure=2.0, exposure_ev=1.0), "not both"),
     (dict(background="sky"), "background must be 'environment'"),
@@ -319,13 +323,15 @@ def test_bad_types_and_environment_arguments():
     r = wc.Renderer(8, 8)
     with pytest.raises(TypeError, match="jitter_pixels must be True or False"):
         r.render(wc.Scene(), _front_camera(), [], jitter_pixels=1)
-    with pytest.raises(ValueError, match=r"turbidity must be a number in \[2.0, 10.0\]"):
+    with pytest.raises(ValueError, match=r"turbidity must be in \[2, 10\]"):
         wc.Environment.sky(turbidity=1.0)
-    with pytest.raises(ValueError, match=r"ground_albedo must be a number in \[0.0, 1.0\]"):
+    with pytest.raises(ValueError, match=r"ground_albedo must be in \[0, 1\]"):
         wc.Environment.sky(ground_albedo=2)
+    with pytest.raises(TypeError, match="sun_disc must be True or False"):
+        wc.Environment.sky(sun_disc="no")
     with pytest.raises(ValueError, match="sun_direction must be None or 3 finite numbers"):
         wc.Environment.sky(sun_direction=(0, 0, 0))
-    with pytest.raises(ValueError, match=r"intensity must be a number in \[0.0, 1000000.0\]"):
+    with pytest.raises(ValueError, match=r"intensity must be in \[0, 1e\+06\]"):
         wc.Environment.uniform((1, 1, 1), intensity=-1)
     with pytest.raises(ValueError, match="rgb must be 3 finite values >= 0"):
         wc.Environment.uniform((-1, 0, 0))

@@ -32,6 +32,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ._validate import boolean, real, vector
 from .light import DirectionalLight
 
 __all__ = ["Environment", "equirect_directions", "direction_to_equirect", "SUN_ANGULAR_DIAMETER"]
@@ -41,32 +42,10 @@ SKY_MAP_SIZE = (128, 256)  # (rows, columns) of the generated sky: it is smooth
 _DEFAULT_SUN = (-0.3535533905932738, -0.7071067811865476, -0.6123724356957945)  # 45 degrees up, ahead-left
 
 
-def _finite_range(value, name: str, lo: float, hi: float, lo_open: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number in {'(' if lo_open else '['}{lo}, {hi}], got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v) or v > hi or v < lo or (lo_open and v == lo):
-        raise ValueError(f"{name} must be a number in {'(' if lo_open else '['}{lo}, {hi}], got {value!r}")
-    return v
-
-
 def _rgb(value, name: str) -> np.ndarray:
-    try:
-        c = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 finite values >= 0 (linear RGB), got {value!r}") from None
-    if c.shape == (1,):
-        c = np.repeat(c, 3)
-    if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"{name} must be 3 finite values >= 0 (linear RGB), got {value!r}")
-    return c
-
-
-def _bool(value, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value, value, value)
+    return vector(value, name, (3,), lo=0.0, what="values >= 0 (linear RGB)")
 
 
 def equirect_directions(rows: int, cols: int) -> np.ndarray:
@@ -196,11 +175,11 @@ class Environment:
             raise ValueError(f"specular_size must be one of 16, 32, 64, 128, 256, 512, got {specular_size!r}")
         fields = {
             "kind": kind,
-            "intensity": _finite_range(intensity, "intensity", 0.0, 1e6),
-            "rotation": _finite_range(rotation, "rotation", -4 * math.pi, 4 * math.pi),
-            "turbidity": _finite_range(turbidity, "turbidity", 2.0, 10.0),
-            "ground_albedo": _finite_range(ground_albedo, "ground_albedo", 0.0, 1.0),
-            "sun_disc": _bool(sun_disc, "sun_disc"),
+            "intensity": real(intensity, "intensity", 0.0, 1e6),
+            "rotation": real(rotation, "rotation", -4 * math.pi, 4 * math.pi, unit="rad"),
+            "turbidity": real(turbidity, "turbidity", 2.0, 10.0),
+            "ground_albedo": real(ground_albedo, "ground_albedo", 0.0, 1.0),
+            "sun_disc": boolean(sun_disc, "sun_disc"),
             "specular_size": int(specular_size),
             "_map": equirect,
             "_lighting_map": lighting if lighting is not None else equirect,
@@ -265,10 +244,10 @@ class Environment:
         a = np.ascontiguousarray(a[..., :3], dtype=np.float32)
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError("radiance must hold finite values >= 0 (linear radiance)")
-        extract_sun = _bool(extract_sun, "extract_sun")
-        cone = _finite_range(sun_cone, "sun_cone", math.radians(0.5), math.radians(30.0))
-        intensity_v = _finite_range(intensity, "intensity", 0.0, 1e6)
-        rotation_v = _finite_range(rotation, "rotation", -4 * math.pi, 4 * math.pi)
+        extract_sun = boolean(extract_sun, "extract_sun")
+        cone = real(sun_cone, "sun_cone", math.radians(0.5), math.radians(30.0), unit="rad")
+        intensity_v = real(intensity, "intensity", 0.0, 1e6)
+        rotation_v = real(rotation, "rotation", -4 * math.pi, 4 * math.pi, unit="rad")
         lighting, sun = a, None
         if extract_sun:
             lighting, direction, illuminance = _extract_sun(a, cone)

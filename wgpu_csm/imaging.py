@@ -8,11 +8,11 @@ arguments with errors that name the parameter and its range. See docs/design.md,
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import real
 from .environment import Environment
 
 __all__ = ["Imaging", "TONEMAPS", "MSAA_COUNTS", "subpixel_offsets", "check_msaa", "check_tonemap",
@@ -76,13 +76,7 @@ def check_tonemap(value) -> str:
 
 
 def check_exposure_ev(value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"exposure_ev must be a number in [{EV_RANGE[0]:g}, {EV_RANGE[1]:g}], got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v) or not EV_RANGE[0] <= v <= EV_RANGE[1]:
-        raise ValueError(f"exposure_ev must be a number in [{EV_RANGE[0]:g}, {EV_RANGE[1]:g}], got {value!r}")
-    return v
+    return real(value, "exposure_ev", *EV_RANGE, unit="stops")
 
 
 def check_environment(value) -> Environment | None:

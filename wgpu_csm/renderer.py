@@ -19,7 +19,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from ._validate import MAX_SIZE, check_accumulation, check_rgb, check_size
+from ._validate import MAX_SIZE, boolean, check_accumulation, check_rgb, check_size
 from .camera import Camera
 from .environment import Environment, primary_light
 from .frame import Frame
@@ -209,9 +209,7 @@ class Renderer:
 
     @dither.setter
     def dither(self, value: bool) -> None:
-        if not isinstance(value, (bool, np.bool_)):
-            raise TypeError(f"dither must be True or False, got {value!r}")
-        self._dither = bool(value)
+        self._dither = boolean(value, "dither")
 
     @property
     def color_view(self):
@@ -303,8 +301,7 @@ class Renderer:
         """
         lights, outputs, config = self._check_render_args(scene, camera, lights, shadows, outputs, debug_view,
                                                           frame_index, accumulate, seed, jitter_light, readback)
-        if not isinstance(jitter_pixels, (bool, np.bool_)):
-            raise TypeError(f"jitter_pixels must be True or False, got {jitter_pixels!r}")
+        boolean(jitter_pixels, "jitter_pixels")
         with self._lock:
             self._check_alive()
             return self._render_locked(scene, camera, lights, config, outputs, debug_view, frame_index,

@@ -141,3 +141,19 @@ def jittered_light(light: DirectionalLight, offset: np.ndarray, angular_radius: 
     tilt = math.tan(angular_radius)
     moved = d + tilt * (offset[0] * t1 + offset[1] * t2)
     return DirectionalLight(moved, light._color, light._intensity, light._cast_shadows)
+
+
+def sun_angles(direction: Sequence[float]) -> tuple[float, float]:
+    """The inverse of ``sun_direction``: (azimuth, elevation) in radians of the sun whose light travels along
+    ``direction``. Elevation is in [-pi/2, pi/2]; a sun straight overhead (or underfoot) gives azimuth 0."""
+    d = np.asarray(direction, dtype=np.float64).reshape(-1)
+    n = float(np.linalg.norm(d)) if d.shape == (3,) else float("nan")
+    if not (math.isfinite(n) and n > 1e-12):
+        raise ValueError(f"direction must be 3 finite numbers, not all zero, got {direction!r}")
+    t = -d / n  # toward the sun
+    horizontal = math.hypot(t[0], t[2])
+    azimuth = math.atan2(t[0], -t[2]) if horizontal > 1e-12 else 0.0
+    return azimuth, math.atan2(t[1], horizontal)
+
+
+__all__ += ["sun_angles"]

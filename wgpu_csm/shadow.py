@@ -246,6 +246,30 @@ class ShadowConfig:
             self.pcss_quality
         ]
 
+    @classmethod
+    def field_range(cls, name: str) -> dict:
+        """What field ``name`` accepts, read from its validator (the one source for UIs and docs):
+        ``{"kind": "int" | "float", "min", "max", "min_open", "optional"}``, ``{"kind": "choice", "choices"}``
+        or ``{"kind": "bool"}``."""
+        check = _VALIDATORS.get(name)
+        if check is None:
+            raise ValueError(f"ShadowConfig has no field {name!r}; fields are: {', '.join(_VALIDATORS)}")
+        if check is _bool:
+            return {"kind": "bool"}
+        if check is _resolution:
+            choices = []
+            for k in range(16):
+                try:
+                    choices.append(check(name, 1 << k))
+                except ValueError:
+                    pass
+            return {"kind": "choice", "choices": choices}
+        env = dict(zip(check.__code__.co_freevars, (c.cell_contents for c in check.__closure__ or ()), strict=True))
+        if "cls" in env:
+            return {"kind": "choice", "choices": [m.value for m in env["cls"]]}
+        return {"kind": "int" if env["integer"] else "float", "min": env["lo"], "max": env["hi"],
+                "min_open": env["lo_open"], "optional": env["allow_none"]}
+
 
 @dataclass(frozen=True)
 class ShadowCascades:

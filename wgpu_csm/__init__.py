@@ -9,6 +9,8 @@ from __future__ import annotations
 from .bounds import AABB
 from .camera import Camera
 from .controller import CameraController
+from .framing import demo_view, fit_box, model_view, sun_for
+from .ground import add_ground, find_ground, model_bounds
 from .light import DirectionalLight, sun_direction
 from .scene import Material, Mesh, Scene, SceneLoadError, box, demo_scene, load, plane, sphere
 from .shadow import (
@@ -28,6 +30,13 @@ __all__ = [
     "AABB",
     "Camera",
     "CameraController",
+    "add_ground",
+    "find_ground",
+    "model_bounds",
+    "fit_box",
+    "model_view",
+    "sun_for",
+    "demo_view",
     "DirectionalLight",
     "sun_direction",
     "Material",

@@ -1,0 +1,112 @@
+"""A ground for loaded models (sized and placed from the model's box), found again when a scene has one, and
+left out of the box that framing uses; the shared first views (model three-quarter view, demo view, sun)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import wgpu_csm as wc
+from conftest import asset
+
+
+def model_scene() -> wc.Scene:
+    """A loaded-model stand-in: a post and a box, above nothing."""
+    s = wc.Scene()
+    s.add(wc.box((0.4, 2.0, 0.4)), wc.Material(base_color=(0.8, 0.2, 0.2, 1)), np.diag([1.0, 1, 1, 1]))
+    t = np.eye(4)
+    t[:3, 3] = (1.5, 1.0, -0.5)
+    s.add(wc.box(0.5), None, t)
+    return s
+
+
+def test_add_ground_sizes_and_places_the_plane_from_the_model():
+    s = model_scene()
+    box = s.aabb
+    g = wc.add_ground(s)
+    assert g == 2 and s.instance_count == 3
+    lo, hi = s.instance_aabbs()
+    extent = float(np.max(box.size))
+    np.testing.assert_allclose(hi[g, [0, 2]] - lo[g, [0, 2]], 4 * extent)
+    np.testing.assert_allclose((lo[g] + hi[g])[[0, 2]] / 2, box.center[[0, 2]])
+    assert box.min[1] - 1e-3 < lo[g, 1] < box.min[1], "just under the model's lowest point"
+    assert s.materials[s.material_ids[g]].name == "ground"
+    assert wc.find_ground(s) == g, "found again: a second viewer adds no second ground"
+    np.testing.assert_allclose(wc.model_bounds(s).min, box.min)
+    np.testing.assert_allclose(wc.model_bounds(s).max, box.max)
+    np.testing.assert_allclose(wc.model_bounds(s, exclude=None).max[[0, 2]], hi[g, [0, 2]])
+    with pytest.raises(ValueError, match="empty"):
+        wc.add_ground(wc.Scene())
+    with pytest.raises(ValueError, match="size_factor"):
+        wc.add_ground(s, size_factor=0)
+
+
+def test_find_ground_knows_the_demo_scene_and_not_a_model():
+    demo = wc.demo_scene()
+    assert wc.find_ground(demo) == 0
+    assert wc.model_bounds(demo).size[0] < 8, "the demo's objects, not its 24 m ground"
+    assert wc.find_ground(model_scene()) is None
+    assert wc.find_ground(wc.Scene()) is None
+
+
+def test_a_loaded_model_casts_its_shadow_on_the_ground(renderers):
+    s = model_scene()
+    box = s.aabb
+    cam = wc.model_view(box, aspect=4 / 3)
+    r = renderers(96, 72)
+
+    def shadow_on_ground():
+        f = r.render(s, cam, [wc.sun_for(cam)], outputs=("visibility", "normal"))
+        return int(((f.visibility[0] < 0.5) & (f.normal[..., 1] > 0.99)).sum())
+
+    assert shadow_on_ground() == 0, "without a ground the shadow falls nowhere"
+    wc.add_ground(s)
+    assert shadow_on_ground() > 30, "with it, the shadow falls where the camera sees it"
+
+
+def test_viewer_adds_a_ground_to_a_model_and_frames_the_model():
+    from wgpu_csm.viewer import Viewer
+
+    s = model_scene()
+    box = s.aabb
+    v = Viewer(s, size=(160, 90))
+    assert v.ground_instance == 2 and s.instance_count == 3
+    np.testing.assert_allclose(v.model_box.max, box.max)
+    assert v.controller.focus_target is v.model_box
+    Viewer(s, size=(160, 90))
+    assert s.instance_count == 3, "the ground is found, not added twice"
+    bare = model_scene()
+    assert Viewer(bare, size=(160, 90), ground=False).ground_instance is None and bare.instance_count == 2
+    demo = wc.demo_scene()
+    assert Viewer(demo, size=(160, 90)).ground_instance == 0 and demo.instance_count == 7
+
+
+def test_model_view_is_three_quarter_front_and_fits_the_box():
+    box = wc.AABB(np.array([-1.0, 0, -0.5]), np.array([1.0, 1, 0.5]))
+    cam = wc.model_view(box, aspect=16 / 9)
+    assert cam.yaw == pytest.approx(math.radians(-45)) and cam.pitch == pytest.approx(math.radians(-25))
+    offset = cam.position - box.center
+    assert offset[0] > 0 and offset[2] > 0, "seen from +X and +Z: the front of models facing +Z or +X"
+    ndc = [cam.view_projection @ np.append(c, 1) for c in box.corners()]
+    ndc = np.array([p[:3] / p[3] for p in ndc])
+    assert np.abs(ndc[:, :2]).max() <= 1.0 and np.abs(ndc[:, :2]).max() > 0.85
+
+
+def test_demo_view_is_shared_and_its_sun_lights_what_the_camera_sees():
+    scene, cam, sun = wc.demo_view(aspect=16 / 9)
+    assert wc.find_ground(scene) == 0
+    np.testing.assert_allclose(cam.position, (-4.5, 4.5, 7.5))
+    np.testing.assert_allclose(sun.direction, wc.sun_for(cam).direction)
+    # Behind the camera's right shoulder: light travels away from the camera and to its left.
+    assert sun.direction @ cam.forward() > 0 and sun.direction @ cam.right() < 0 and sun.direction[1] < 0
+
+
+def test_the_milk_truck_gets_a_ground_and_a_visible_shadow(renderers):
+    s = wc.load(asset("CesiumMilkTruck.glb"))
+    box = s.aabb
+    wc.add_ground(s)
+    cam = wc.model_view(box, aspect=4 / 3)
+    f = renderers(96, 72).render(s, cam, [wc.sun_for(cam)], outputs=("visibility",))
+    assert (f.visibility[0] < 0.5).mean() > 0.03

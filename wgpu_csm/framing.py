@@ -1,0 +1,117 @@
+"""Framing: where to put the camera to see a box, the shared demo view, and a sun that shows the shadows.
+
+Pure numpy, no GPU. Used by the viewers, the controller's F key and the CLI, so they agree:
+
+- ``fit_box`` places the camera (orientation kept) so a box fits in a rectangle of the view: the free part when
+  a settings panel covers the rest;
+- ``model_view`` is the first view of a model: three-quarter front, 25 degrees above (see ``MODEL_YAW``);
+- ``sun_for`` puts the sun behind the camera's right shoulder, so shadows fall to the left and away from it;
+- ``demo_view`` is the demo scene's camera and sun (``wgpu-csm demo``, ``view``, the benchmarks).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .bounds import AABB
+from .camera import Camera
+from .light import DirectionalLight, sun_direction
+
+__all__ = ["camera_basis", "fit_box", "frame_camera", "model_view", "sun_for", "demo_view",
+           "MODEL_YAW", "MODEL_PITCH"]
+
+# The camera sits between +Z and +X, looking toward -Z and -X: a three-quarter front view both of models that
+# face +Z (glTF's convention, e.g. AlphaBlendModeTest) and of those that face +X (the Duck, the Milk Truck).
+MODEL_YAW = math.radians(-45.0)
+MODEL_PITCH = math.radians(-25.0)
+SUN_AZIMUTH_FROM_VIEW = math.radians(140.0)
+SUN_ELEVATION = math.radians(38.0)
+
+
+def camera_basis(camera: Camera) -> np.ndarray:
+    """(3, 3): rows right, up, forward of ``camera`` (world coordinates)."""
+    return np.stack([camera.right(), camera.up(), camera.forward()])
+
+
+def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,
+            region: tuple[float, float, float, float] | None = None, margin: float = 1.08) -> np.ndarray:
+    """Camera position that shows all of ``box`` inside ``region`` of the view, orientation kept.
+
+    ``viewport`` is the view's (width, height) and ``region`` (x0, y0, x1, y1) a rectangle of it in the same
+    units, y down (default: all of it). The box centre is put on the ray through the region's centre, at the
+    smallest distance for which every corner lies inside the region's four frustum planes (exact for any
+    orientation), times ``margin``. An empty or degenerate box returns the current position.
+    """
+    if box.is_empty or float(np.linalg.norm(box.size)) < 1e-9:
+        return camera.position
+    tan_v = math.tan(camera.fov / 2.0)
+    tan_h = tan_v * camera.aspect
+    x0, y0, x1, y1 = -1.0, -1.0, 1.0, 1.0  # NDC, y up
+    if viewport is not None and region is not None:
+        w, h = float(viewport[0]), float(viewport[1])
+        rx0, ry0, rx1, ry1 = (float(v) for v in region)
+        rx0, rx1 = max(0.0, min(rx0, rx1)), min(w, max(rx0, rx1))
+        ry0, ry1 = max(0.0, min(ry0, ry1)), min(h, max(ry0, ry1))
+        if rx1 - rx0 > 1e-3 * w and ry1 - ry0 > 1e-3 * h:
+            x0, x1 = 2.0 * rx0 / w - 1.0, 2.0 * rx1 / w - 1.0
+            y0, y1 = 1.0 - 2.0 * ry1 / h, 1.0 - 2.0 * ry0 / h
+    basis = camera_basis(camera)
+    # Inward normals of the region's side planes in camera coordinates (x right, y up, z forward): a point p is
+    # inside when n . p >= 0.
+    normals = np.array([
+        [1.0, 0.0, -x0 * tan_h], [-1.0, 0.0, x1 * tan_h],
+        [0.0, 1.0, -y0 * tan_v], [0.0, -1.0, y1 * tan_v],
+    ])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    aim = np.array([(x0 + x1) / 2.0 * tan_h, (y0 + y1) / 2.0 * tan_v, 1.0])
+    aim /= np.linalg.norm(aim)
+    corners = (box.corners() - box.center) @ basis.T  # camera-frame offsets of the corners from the centre
+    # With the camera at centre - t * aim, corner c is inside plane n when n . (c + t * aim) >= 0.
+    need = -(corners @ normals.T) / (normals @ aim)
+    t = max(float(need.max()) * margin, float(np.linalg.norm(box.size)) * 0.5 + camera.near)
+    return box.center - t * (aim @ basis)
+
+
+def frame_camera(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,
+                 region: tuple[float, float, float, float] | None = None) -> None:
+    """Move ``camera`` to ``fit_box``'s position and keep the box between its near and far planes."""
+    if box.is_empty:
+        return
+    camera.position = fit_box(camera, box, viewport, region)
+    distance = float(np.linalg.norm(box.center - camera.position))
+    radius = float(np.linalg.norm(box.size)) / 2.0
+    near, far = camera.near, camera.far
+    if distance + radius > far:
+        far = (distance + radius) * 1.5
+    if near > 0.02 * max(distance - radius, 1e-6):  # a small model close up: do not clip its front
+        near = max(0.02 * max(distance - radius, 1e-6), 1e-4)
+    if (near, far) != (camera.near, camera.far):
+        camera.set_projection(near=near, far=max(far, near * 10.0))
+
+
+def model_view(box: AABB, aspect: float = 16 / 9, fov: float = math.radians(60.0),
+               viewport: tuple[float, float] | None = None,
+               region: tuple[float, float, float, float] | None = None) -> Camera:
+    """The first look at a model: three-quarter front (``MODEL_YAW``) and 25 degrees above, the box fitted into
+    ``region`` of ``viewport`` (default the whole view)."""
+    cam = Camera(yaw=MODEL_YAW, pitch=MODEL_PITCH, fov=fov, aspect=aspect)
+    frame_camera(cam, box, viewport, region)
+    return cam
+
+
+def sun_for(camera: Camera, intensity: float = 3.0, turn: float = SUN_AZIMUTH_FROM_VIEW) -> DirectionalLight:
+    """A sun 38 degrees high behind the camera's right shoulder (its azimuth the camera's yaw + ``turn``, 140
+    degrees by default): the faces toward the camera lit, shadows falling to the left and away, where the camera
+    sees them rather than hidden behind the objects casting them."""
+    return DirectionalLight(direction=sun_direction(camera.yaw + turn, SUN_ELEVATION), intensity=intensity)
+
+
+def demo_view(aspect: float = 16 / 9):
+    """The demo scene with its camera and sun: ``(scene, camera, sun)``, the same everywhere it is shown."""
+    from .scene import demo_scene
+
+    cam = Camera(position=(-4.5, 4.5, 7.5), aspect=aspect)
+    cam.look_at((0.0, 0.6, -0.5))
+    return demo_scene(), cam, sun_for(cam)

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import asset
 
 import wgpu_csm as wc
-from conftest import asset
 
 
 def model_scene() -> wc.Scene:

@@ -1,7 +1,11 @@
-"""The desktop viewer with its ImGui settings panel opens a real window (on Xvfb) and draws the scene."""
+"""The desktop viewer with its ImGui settings panel opens a real window (on Xvfb): it draws the scene and the
+panel, draws nothing while nothing changes, redraws only the panel when the panel is hovered, renders at a lower
+resolution during a drag and at full resolution after it, moves the camera for a short key tap, and keeps its
+panel inside a 720 px window."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import struct
@@ -15,6 +19,87 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 XVFB = shutil.which("Xvfb")
 
+# Run inside the window's own process: synthetic rendercanvas events, the window's counters read back as JSON.
+SESSION = r"""
+import asyncio, json, sys, time
+import numpy as np
+import wgpu_csm as wc
+from rendercanvas.auto import RenderCanvas, loop
+from wgpu_csm.viewer import Viewer
+from wgpu_csm.window import WindowViewer
+
+W, H = 1280, 720
+scene, cam, sun = wc.demo_view(W / H)
+viewer = Viewer(scene, camera=cam, lights=[sun], size=(W, H), adaptive=True)
+canvas = RenderCanvas(size=(W, H), title="wgpu-csm test", update_mode="ondemand", max_fps=60)
+win = WindowViewer(viewer, canvas)
+out = {}
+
+def ev(kind, **kw):
+    canvas.submit_event({"event_type": kind, "modifiers": (), "time_stamp": time.perf_counter(), **kw})
+
+async def settle(quiet=1.0, limit=30.0):
+    t0, last, since = time.perf_counter(), -1, time.perf_counter()
+    while time.perf_counter() - t0 < limit:
+        await asyncio.sleep(0.05)
+        if win.frames != last:
+            last, since = win.frames, time.perf_counter()
+        elif time.perf_counter() - since > quiet:
+            return
+
+async def session():
+    await settle()
+    out["panel"] = win.panel_rect
+    out["label_width"] = win.label_width
+    out["full_size"] = viewer.render_size
+    f0 = win.frames
+    await asyncio.sleep(1.5)
+    out["idle_frames"] = win.frames - f0
+    f0, r0 = win.frames, win.scene_renders
+    for k in range(5):
+        ev("pointer_move", x=60 + 10 * k, y=120, button=0, buttons=())
+        await asyncio.sleep(0.05)
+    await settle(0.5)
+    out["hover_frames"], out["hover_renders"] = win.frames - f0, win.scene_renders - r0
+    ev("pointer_move", x=900, y=400, button=0, buttons=())  # off the panel first, as a real mouse goes
+    await settle(0.3)
+    yaw0, r0, sizes = viewer.camera.yaw, win.scene_renders, []
+    ev("pointer_down", x=900, y=400, button=1, buttons=(1,))
+    for k in range(1, 21):
+        ev("pointer_move", x=900 + 8 * k, y=400, button=0, buttons=(1,))
+        await asyncio.sleep(0.05)
+        sizes.append(viewer.render_size)
+    ev("pointer_up", x=1060, y=400, button=1, buttons=())
+    await settle(0.6)
+    out["drag_renders"] = win.scene_renders - r0
+    out["drag_sizes"], out["settled_size"] = sizes, viewer.render_size
+    out["yaw_change"] = viewer.camera.yaw - yaw0
+    out["latency_ms"] = [round(1e3 * t, 1) for t in win.latencies]
+    p0 = viewer.camera.position
+    t = time.perf_counter()
+    canvas.submit_event({"event_type": "key_down", "key": "w", "modifiers": (), "time_stamp": t})
+    await asyncio.sleep(0.06)
+    t2 = time.perf_counter()
+    canvas.submit_event({"event_type": "key_up", "key": "w", "modifiers": (), "time_stamp": t2})
+    await settle(0.5)
+    out["tap_s"], out["tap_m"] = t2 - t, float(np.linalg.norm(viewer.camera.position - p0))
+    out["speed"] = viewer.controller.speed
+    win.expand_sections = True
+    ev("pointer_move", x=5, y=5, button=0, buttons=())
+    await settle(0.5)
+    out["panel_all_open"] = win.panel_rect
+    win.debug_choice = win_views.index("shadow layer")
+    ev("pointer_move", x=6, y=6, button=0, buttons=())
+    await settle(0.5)
+    out["layer_range"] = win._layer_depth_range(0)
+    print("SESSION " + json.dumps(out), flush=True)
+    canvas.close()
+
+from wgpu_csm.window import WINDOW_DEBUG_VIEWS as win_views
+loop.add_task(session)
+loop.run()
+"""
+
 
 def read_xwd(path: str) -> np.ndarray:
     """The Xvfb screen (-fbdir) as an (H, W, 3) array: XWD header, colour map, then 32-bit BGRX pixels."""
@@ -27,38 +112,69 @@ def read_xwd(path: str) -> np.ndarray:
     return px[:, : width * 4].reshape(height, width, 4)[..., [2, 1, 0]]
 
 
-@pytest.mark.skipif(XVFB is None, reason="Xvfb is not installed (scripts/setup.sh --test installs Debian's)")
-def test_view_window_draws_scene_and_panel(tmp_path):
+@pytest.fixture
+def xvfb(tmp_path):
+    if XVFB is None:
+        pytest.skip("Xvfb is not installed (scripts/setup.sh --test installs Debian's)")
     pytest.importorskip("imgui_bundle", reason="imgui-bundle comes with the test extra")
     pytest.importorskip("glfw", reason="glfw comes with the test extra")
     read_fd, write_fd = os.pipe()  # Xvfb picks a free display number and writes it here (-displayfd)
-    xvfb = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "800x600x24", "-fbdir", str(tmp_path),
-                             "-nolisten", "tcp"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            pass_fds=(write_fd,))
+    server = subprocess.Popen([XVFB, "-displayfd", str(write_fd), "-screen", "0", "1280x720x24", "-fbdir",
+                               str(tmp_path), "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, pass_fds=(write_fd,))
     os.close(write_fd)
     try:
         with os.fdopen(read_fd) as fh:
             display = ":" + fh.readline().strip()
         assert display != ":", "Xvfb did not start"
-        env = dict(os.environ, DISPLAY=display)
-        view = subprocess.Popen([sys.executable, "-m", "wgpu_csm", "view", "--size", "640x400", "--frames", "100000"],
-                                cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            screen = None
-            deadline = time.time() + 90
-            while time.time() < deadline and view.poll() is None:
-                time.sleep(1.0)
-                screen = read_xwd(str(tmp_path / "Xvfb_screen0"))
-                if screen[:400, :640].std() > 20:
-                    break
-            assert view.poll() is None, view.stderr.read()
-            window = screen[:400, :640].astype(float)
-            assert window.std() > 20, "the window shows the scene"
-            panel = window[60:400, 60:300]
-            assert (panel.mean(axis=-1) < 70).mean() > 0.3, "the dark ImGui panel is drawn over the scene"
-        finally:
-            view.terminate()
-            view.wait(20)
+        yield dict(os.environ, DISPLAY=display, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]))
     finally:
-        xvfb.terminate()
-        xvfb.wait(10)
+        server.terminate()
+        server.wait(10)
+
+
+def test_view_window_draws_scene_and_panel(xvfb, tmp_path):
+    view = subprocess.Popen([sys.executable, "-m", "wgpu_csm", "view", "--size", "640x400", "--frames", "100000"],
+                            cwd=ROOT, env=xvfb, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        screen = None
+        deadline = time.time() + 90
+        while time.time() < deadline and view.poll() is None:
+            time.sleep(1.0)
+            screen = read_xwd(str(tmp_path / "Xvfb_screen0"))
+            if screen[:400, :640].std() > 20:
+                break
+        assert view.poll() is None, view.stderr.read()
+        window = screen[:400, :640].astype(float)
+        assert window.std() > 20, "the window shows the scene"
+        panel = window[20:380, 12:300]
+        assert (panel.mean(axis=-1) < 70).mean() > 0.3, "the dark ImGui panel is drawn over the scene"
+        scene = window[:, 450:]
+        assert scene.std() > 10, "the scene shows beside the panel"
+    finally:
+        view.terminate()
+        view.wait(20)
+
+
+def test_window_draws_on_demand_adapts_and_fits_its_panel(xvfb):
+    p = subprocess.run([sys.executable, "-c", SESSION], cwd=ROOT, env=xvfb, capture_output=True, text=True,
+                       timeout=240)
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("SESSION ")]
+    assert p.returncode == 0 and lines, p.stderr[-3000:]
+    out = json.loads(lines[-1][len("SESSION "):])
+    assert out["full_size"] == [1280, 720]
+    assert out["idle_frames"] == 0, "nothing changes: nothing is drawn (no 100 % core)"
+    assert out["hover_frames"] > 0 and out["hover_renders"] == 0, "hovering the panel redraws only the panel"
+    assert out["yaw_change"] == pytest.approx(160 * 0.003), "the left-drag orbited"
+    moving = [s for s in out["drag_sizes"] if s is not None]
+    assert moving and all(s[0] < 1280 for s in moving[2:]), "lower resolution while the camera moves"
+    assert out["settled_size"] == [1280, 720], "full resolution once it is still"
+    assert out["tap_m"] == pytest.approx(out["speed"] * out["tap_s"], rel=0.02), "a 60 ms tap moves the camera"
+    x, y, w, h = out["panel"]
+    assert y + h <= 720 - 8, "the panel's open sections fit in a 720 px window"
+    assert w >= out["label_width"] + 150, "labels have their own column"
+    _, y2, _, h2 = out["panel_all_open"]
+    assert h2 > h and y2 + h2 <= 720, "with every section open it scrolls inside the window"
+    lo, hi = out["layer_range"]
+    assert 0.0 <= lo < hi <= 1.0 and hi - lo < 0.9, "the shadow-layer view is normalised to the scene's depths"
+    print("latencies (ms):", out["latency_ms"], "drag renders:", out["drag_renders"])

@@ -32,11 +32,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def demo_view(w: int, h: int) -> tuple[wc.Scene, wc.Camera, wc.DirectionalLight]:
-    scene = wc.demo_scene()
-    cam = wc.Camera(position=(-4.5, 4.5, 7.5), aspect=w / h)
-    cam.look_at((0.0, 0.6, -0.5))
-    sun = wc.DirectionalLight(direction=wc.sun_direction(cam.yaw + math.radians(140), math.radians(38)))
-    return scene, cam, sun
+    """The demo scene, camera and sun of ``wgpu-csm demo`` and ``view`` (``wgpu_csm.demo_view``)."""
+    return wc.demo_view(aspect=w / h)
 
 
 def instances_scene(n: int) -> wc.Scene:

@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -34,23 +33,18 @@ def _cmd_info(_args) -> int:
 
 def _cmd_demo(args) -> int:
     import wgpu_csm as wc
+    from wgpu_csm.framing import demo_view, model_view, sun_for
 
     t0 = time.perf_counter()
+    w, h = args.size
     if args.model:
         scene = wc.load(args.model)
+        box = scene.aabb  # the model itself, before the ground goes under it
+        wc.add_ground(scene)
+        cam = model_view(box, aspect=w / h)
+        sun = sun_for(cam)
     else:
-        scene = wc.demo_scene()
-    w, h = args.size
-    cam = wc.Camera(yaw=math.radians(-30.0), pitch=math.radians(-25.0), aspect=w / h)
-    if args.model:
-        cam.focus_on(scene.aabb)
-        ground_under(scene, wc)
-    else:
-        cam.position = (-4.5, 4.5, 7.5)
-        cam.look_at((0.0, 0.6, -0.5))
-    # Sun behind the camera's left shoulder, so shadows fall to the right and toward the back.
-    sun_dir = wc.sun_direction(cam.yaw + math.radians(140.0), math.radians(38.0))
-    sun = wc.DirectionalLight(direction=sun_dir, intensity=3.0)
+        scene, cam, sun = demo_view(aspect=w / h)
     renderer = wc.Renderer(w, h)
     frame = renderer.render(scene, cam, [sun], shadows=wc.ShadowConfig())
     out = os.path.abspath(args.out)
@@ -60,32 +54,24 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-def ground_under(scene, wc) -> None:
-    """Add a ground plane under a loaded model so its shadow has somewhere to fall."""
-    import numpy as np
+def ground_under(scene, wc=None) -> int:
+    """Add a ground plane under a loaded model so its shadow has somewhere to fall; returns its instance index.
+    (Kept for the render command; the public helper is ``wgpu_csm.add_ground``.)"""
+    from .ground import add_ground
 
-    box = scene.aabb
-    size = float(max(box.size[0], box.size[2], 1e-3)) * 4.0
-    t = np.eye(4)
-    t[:3, 3] = (box.center[0], box.min[1], box.center[2])
-    scene.add(wc.plane(size), wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.9, name="ground"), t)
+    return add_ground(scene)
 
 
 def _cmd_view(args) -> int:
-    import math
-
     import wgpu_csm as wc
+    from wgpu_csm.framing import demo_view
     from wgpu_csm.viewer import Viewer
 
-    scene = wc.load(args.model) if args.model else wc.demo_scene()
-    cam = wc.Camera(yaw=math.radians(-30.0), pitch=math.radians(-25.0), aspect=args.size[0] / args.size[1])
     if args.model:
-        cam.focus_on(scene.aabb)  # the model, before the ground goes under it
-        ground_under(scene, wc)
+        viewer = Viewer(wc.load(args.model), size=args.size)  # a ground, a three-quarter view, a sun to match
     else:
-        cam.position = (-4.5, 4.5, 7.5)
-        cam.look_at((0.0, 0.6, -0.5))
-    viewer = Viewer(scene, camera=cam, size=args.size)
+        scene, cam, sun = demo_view(aspect=args.size[0] / args.size[1])
+        viewer = Viewer(scene, camera=cam, lights=[sun], size=args.size)
     try:
         import imgui_bundle  # noqa: F401
     except ImportError:
@@ -95,7 +81,7 @@ def _cmd_view(args) -> int:
     from wgpu_csm.window import run_window
 
     win = run_window(viewer, max_frames=args.frames)
-    print(f"drew {win.frames} frames with the settings panel")
+    print(f"drew {win.frames} frames ({win.scene_renders} scene renders) with the settings panel")
     return 0
 
 
@@ -277,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     p_demo.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
     p_demo.set_defaults(func=_cmd_demo)
     _add_render_parser(sub)
-    p_view = sub.add_parser("view", help="open an interactive window (WASD, right-drag, F) on a model or the demo")
+    p_view = sub.add_parser("view", help="open an interactive window (orbit, fly, F) on a model or the demo")
     p_view.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
     p_view.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
     p_view.add_argument("--frames", type=int, help="close after this many frames (for scripted smoke tests)")

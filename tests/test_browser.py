@@ -97,7 +97,7 @@ def test_viewer_in_jupyterlab_fits_any_width_and_responds(jupyterlab, tmp_path):
                 page.keyboard.press("Control+Shift+F")
             time.sleep(1.5)  # let the kernel connect
             if page.is_visible("text=Would you like to get notified"):  # JupyterLab's news question
-                page.click("button:has-text('No')")
+                page.get_by_role("button", name="No", exact=True).click()
             page.click("text=Run", timeout=20_000)
             page.click("text=Run All Cells", timeout=20_000)
             view = page.wait_for_selector("img.renderview-view", timeout=120_000)

@@ -138,6 +138,7 @@ class Viewer:
         self._last_input = -math.inf
         self._settle_pending = False
         self._placeholder = False
+        self._placeholder_shown = False
         self.upscale = True  # bring a reduced frame to the canvas size (a browser scales it by itself)
         self._frame_listeners: list[Callable] = []
         self.on_error: Callable[[BaseException], None] | None = None
@@ -301,6 +302,7 @@ class Viewer:
         try:
             if self._placeholder:
                 self._placeholder = False
+                self._placeholder_shown = True
                 self._context.set_bitmap(_placeholder_image(self.canvas.get_physical_size()))
                 self.request_draw()
                 return
@@ -311,6 +313,8 @@ class Viewer:
                 image = _upscale(image, size)
             self._context.set_bitmap(image)
             self.after_draw()
+            if self._placeholder_shown and self.frames == 1:
+                self.request_draw()  # a second frame, so the readout shows a frame time, not shader compilation
         except Exception as exc:  # noqa: BLE001 - shown in the cell or on stderr; the next event draws again
             self.report(exc)
 

@@ -40,7 +40,7 @@ class SettingsPanel:
         self.errors = w.Output(layout=w.Layout(width="100%"))
         viewer.on_error = self.show_error
         wide = {"description_width": "112px"}
-        full = w.Layout(width="100%")
+        full = w.Layout(width="97%")  # (their own margins: 100 % would overflow the section's border)
         self._wide, self._full = wide, full
 
         # View: frame time, exposure, debug view, adaptive resolution, frame.
@@ -104,7 +104,7 @@ class SettingsPanel:
         accordions = []
         for title, box, open_ in sections:
             acc = w.Accordion(children=[box], titles=(title,), selected_index=0 if open_ else None,
-                              layout=full)
+                              layout=w.Layout(width="auto"))  # borders included: no overflow
             self.sections[title] = acc
             accordions.append(acc)
         help_text = w.HTML(f'<div style="font-size: 0.85em; line-height: 1.3; opacity: 0.75">Click the view first '

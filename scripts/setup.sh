@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Sets up wgpu-csm on this machine, idempotently and quickly when already done:
 #   - a virtual environment in .venv with the package installed (editable; --test adds the test extra,
-#     --bench the benchmark extra),
+#     --bench the benchmark extra, --jupyter the notebook viewer's (jupyter_rfb, ipywidgets), --window the desktop
+#     viewer's (glfw, imgui-bundle)),
 #   - Mesa's Vulkan driver (lavapipe) through apt when no Vulkan adapter is found and apt is available.
-# Usage: bash scripts/setup.sh [--test] [--bench]
+# Usage: bash scripts/setup.sh [--test] [--bench] [--jupyter] [--window]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,7 +13,9 @@ for arg in "$@"; do
   case "$arg" in
     --test) extras="${extras:+$extras,}test" ;;
     --bench) extras="${extras:+$extras,}bench" ;;
-    *) echo "setup.sh: unknown option $arg (use --test and/or --bench)" >&2; exit 2 ;;
+    --jupyter) extras="${extras:+$extras,}jupyter" ;;
+    --window) extras="${extras:+$extras,}window" ;;
+    *) echo "setup.sh: unknown option $arg (use --test, --bench, --jupyter and/or --window)" >&2; exit 2 ;;
   esac
 done
 

@@ -314,7 +314,7 @@ def test_one_drag_at_a_time_so_fly_and_orbit_never_conflict():
 def test_f_frames_the_focus_target_into_the_free_region():
     cam, c = make()
     box = wc.AABB(np.array([10.0, 0, -3]), np.array([12.0, 2, -1]))
-    assert not c.handle_event(key("f")) or True  # no target: nothing happens
+    c.handle_event(key("f"))  # no target: nothing happens
     np.testing.assert_array_equal(cam.position, (0, 1, 5))
     vp = (1280.0, 720.0)
     region = (430.0, 0.0, 1280.0, 720.0)  # a panel covers the left 430 px
@@ -323,25 +323,24 @@ def test_f_frames_the_focus_target_into_the_free_region():
     c.handle_event(key("f"))
     assert cam.yaw == pytest.approx(math.radians(-30)) and cam.pitch == pytest.approx(math.radians(-20))
     px = np.array([pixel(cam, p, vp) for p in box.corners()])
-    assert (px[:, 0] >= region[0] - 1e-6).all() and (px[:, 0] <= region[2] + 1e-6).all()
-    assert (px[:, 1] >= -1e-6).all() and (px[:, 1] <= vp[1] + 1e-6).all()
-    np.testing.assert_allclose(pixel(cam, box.center, vp), ((region[0] + region[2]) / 2, vp[1] / 2), atol=1e-6)
-    # Tight: with the 8 % margin taken off, a corner touches the region's edge.
-    tight = wc.fit_box(cam, box, vp, region, margin=1.0)
-    cam2 = cam.copy()
-    cam2.position = tight
-    px2 = np.array([pixel(cam2, p, vp) for p in box.corners()])
-    slack = min(px2[:, 0].min() - region[0], region[2] - px2[:, 0].max(), px2[:, 1].min(), vp[1] - px2[:, 1].max())
-    assert abs(slack) < 1e-6
+    # 6 % of the region is left free on each side; the binding axis touches those margins exactly.
+    mx, my = 0.06 * (region[2] - region[0]), 0.06 * vp[1]
+    left, right = px[:, 0].min() - (region[0] + mx), (region[2] - mx) - px[:, 0].max()
+    top, bottom = px[:, 1].min() - my, (vp[1] - my) - px[:, 1].max()
+    assert min(left, right, top, bottom) > -1e-6, "every corner is inside the free region"
+    assert (abs(left) < 1e-6 and abs(right) < 1e-6) or (abs(top) < 1e-6 and abs(bottom) < 1e-6)
     np.testing.assert_allclose(c.pivot, box.center, atol=1e-9)
 
 
-def test_a_wide_box_fills_the_width():
-    cam = wc.Camera(yaw=0.0, pitch=0.0, aspect=16 / 9)
-    wide = wc.AABB(np.array([-4.0, 0, -0.5]), np.array([4.0, 2, 0.5]))
-    cam.position = wc.fit_box(cam, wide, margin=1.0)
-    px = np.array([pixel(cam, p, (1600, 900)) for p in wide.corners()])
-    assert px[:, 0].max() - px[:, 0].min() == pytest.approx(1600, abs=1e-6), "the width is the limit, used fully"
+def test_a_wide_box_fills_the_width_and_a_tall_one_the_height():
+    cam = wc.Camera(yaw=0.0, pitch=math.radians(-10), aspect=16 / 9)
+    for lo, hi, axis, extent in (((-4.0, 0, -0.5), (4.0, 2, 0.5), 0, 1600), ((-0.3, 0, -0.3), (0.3, 4, 0.3), 1, 900)):
+        box = wc.AABB(np.array(lo), np.array(hi))
+        cam.position = wc.fit_box(cam, box, margin=0.0)
+        px = np.array([pixel(cam, p, (1600, 900)) for p in box.corners()])
+        assert px[:, axis].min() == pytest.approx(0, abs=1e-6) and px[:, axis].max() == pytest.approx(extent)
+        other = 1 - axis
+        assert px[:, other].min() > 0 and px[:, other].max() < (900, 1600)[other], "inside on the other axis"
 
 
 def test_ui_capture_is_respected_but_does_not_steal_a_drag():

@@ -36,13 +36,16 @@ def camera_basis(camera: Camera) -> np.ndarray:
 
 
 def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,
-            region: tuple[float, float, float, float] | None = None, margin: float = 1.08) -> np.ndarray:
-    """Camera position that shows all of ``box`` inside ``region`` of the view, orientation kept.
+            region: tuple[float, float, float, float] | None = None, margin: float = 0.06) -> np.ndarray:
+    """Camera position that shows all of ``box`` as large as it fits inside ``region`` of the view, orientation
+    kept.
 
     ``viewport`` is the view's (width, height) and ``region`` (x0, y0, x1, y1) a rectangle of it in the same
-    units, y down (default: all of it). The box centre is put on the ray through the region's centre, at the
-    smallest distance for which every corner lies inside the region's four frustum planes (exact for any
-    orientation), times ``margin``. An empty or degenerate box returns the current position.
+    units, y down (default: all of it), shrunk by ``margin`` (a fraction of its size) on each side. The box's
+    corners touch the region's left and right edges, or its top and bottom, whichever binds; along the other axis
+    the box is centred (equal distances to the two side planes). Exact for any orientation: each side of the
+    region is a plane through the camera, and where a corner may lie is linear in the camera's position. An empty
+    or degenerate box returns the current position.
     """
     if box.is_empty or float(np.linalg.norm(box.size)) < 1e-9:
         return camera.position
@@ -57,21 +60,36 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
         if rx1 - rx0 > 1e-3 * w and ry1 - ry0 > 1e-3 * h:
             x0, x1 = 2.0 * rx0 / w - 1.0, 2.0 * rx1 / w - 1.0
             y0, y1 = 1.0 - 2.0 * ry1 / h, 1.0 - 2.0 * ry0 / h
+    m = min(max(float(margin), 0.0), 0.45)
+    x0, x1 = x0 + m * (x1 - x0), x1 - m * (x1 - x0)
+    y0, y1 = y0 + m * (y1 - y0), y1 - m * (y1 - y0)
     basis = camera_basis(camera)
-    # Inward normals of the region's side planes in camera coordinates (x right, y up, z forward): a point p is
-    # inside when n . p >= 0.
+    # Inward normals of the region's side planes (left, right, bottom, top), camera coordinates (x right, y up,
+    # z forward) then world: a point p is inside when n . (p - C) >= 0.
     normals = np.array([
         [1.0, 0.0, -x0 * tan_h], [-1.0, 0.0, x1 * tan_h],
         [0.0, 1.0, -y0 * tan_v], [0.0, -1.0, y1 * tan_v],
     ])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    aim = np.array([(x0 + x1) / 2.0 * tan_h, (y0 + y1) / 2.0 * tan_v, 1.0])
-    aim /= np.linalg.norm(aim)
-    corners = (box.corners() - box.center) @ basis.T  # camera-frame offsets of the corners from the centre
-    # With the camera at centre - t * aim, corner c is inside plane n when n . (c + t * aim) >= 0.
-    need = -(corners @ normals.T) / (normals @ aim)
-    t = max(float(need.max()) * margin, float(np.linalg.norm(box.size)) * 0.5 + camera.near)
-    return box.center - t * (aim @ basis)
+    normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)) @ basis
+    reach = (box.corners() @ normals.T).min(axis=0)  # d_i: the box is inside plane i when n_i . C <= d_i
+    left, right, bottom, top = range(4)
+    centred = [normals[left] - normals[right], normals[bottom] - normals[top]]
+    offsets = [reach[left] - reach[right], reach[bottom] - reach[top]]
+    best = None
+    for tight in (left, bottom):  # horizontal binds, or vertical binds
+        a = np.array([*centred, normals[tight]])
+        try:
+            c = np.linalg.solve(a, np.array([*offsets, reach[tight]]))
+        except np.linalg.LinAlgError:
+            continue
+        slack = reach - normals @ c
+        if slack.min() >= -1e-9 * max(1.0, float(np.abs(reach).max())):
+            best = c
+            break
+    r = float(np.linalg.norm(box.size)) / 2.0
+    if best is None:  # degenerate region: fall back to the bounding sphere on the view axis
+        return box.center - basis[2] * (r / math.sin(min(math.atan(tan_v), math.atan(tan_h))))
+    return best
 
 
 def frame_camera(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,

@@ -91,7 +91,8 @@ class WindowViewer:
         self._rendered_key = None
         self._layer_range = None
         self._extra = _EXTRA_FRAMES
-        self._diag = viewer.scene.aabb.diagonal if not viewer.scene.aabb.is_empty else None
+        diag = viewer.scene.aabb.diagonal if not viewer.scene.aabb.is_empty else None
+        self._controls = {n: control(n, diag) for _, names in SECTIONS for n in names}
         viewer.use_canvas(canvas, self._draw)
         if frame_model:
             c.frame()
@@ -253,8 +254,7 @@ class WindowViewer:
         _, display_h = imgui.get_io().display_size
         if self.label_width is None:  # the label column fits the longest label: none is cut off
             # (checkbox labels follow the box whatever the item width)
-            labels = [self._label(c) for _, names in SECTIONS for c in (control(n, self._diag) for n in names)
-                      if c.kind != "bool"]
+            labels = [self._label(c) for c in self._controls.values() if c.kind != "bool"]
             labels += ["elevation (deg)", "azimuth (deg)", "debug view", "exposure", "intensity", "colour"]
             spacing = imgui.get_style().item_inner_spacing.x + imgui.get_style().window_padding.x
             self.label_width = max(imgui.calc_text_size(t).x for t in labels) + spacing + 4.0
@@ -320,7 +320,7 @@ class WindowViewer:
 
     def _config_widget(self, cfg: ShadowConfig, name: str) -> None:
         imgui = self.imgui
-        c = control(name, self._diag)
+        c = self._controls[name]
         value = getattr(cfg, name)
         label = self._label(c)
         if c.kind == "bool":

@@ -168,6 +168,8 @@ class WindowViewer:
         # What comes next: another frame while keys move the camera or the panel settles, the full-quality one
         # after moving, or one because the panel changed a setting during this frame.
         size = self._size()
+        if v.frames == 1:
+            self._rendered_key = None  # a second scene render, so the readout shows a frame time, not compilation
         if self._scene_key(size) != self._rendered_key or self._extra > 0:
             self._extra -= 1
             self.canvas.request_draw(self._draw)

@@ -168,3 +168,14 @@ def test_a_bad_manifest_from_the_shell(tmp_path):
     p = subprocess.run([sys.executable, "-m", "wgpu_csm", "render", "--resume", "--out", str(tmp_path),
                         "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "cannot resume" in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+def test_view_without_a_display_says_so(monkeypatch, capsys):
+    from wgpu_csm import cli
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(cli.sys, "platform", "linux")
+    assert cli.main(["view"]) == 2
+    err = capsys.readouterr().err
+    assert "no display" in err and "Jupyter viewer" in err and "Traceback" not in err

@@ -110,3 +110,10 @@ def test_the_milk_truck_gets_a_ground_and_a_visible_shadow(renderers):
     cam = wc.model_view(box, aspect=4 / 3)
     f = renderers(96, 72).render(s, cam, [wc.sun_for(cam)], outputs=("visibility",))
     assert (f.visibility[0] < 0.5).mean() > 0.03
+
+
+def test_scene_add_ground_is_the_public_helper():
+    s = wc.Scene()
+    s.add(wc.box(1.0), wc.Material())
+    k = s.add_ground()
+    assert k == 1 and wc.find_ground(s) == k

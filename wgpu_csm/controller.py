@@ -1,4 +1,4 @@
-"""CameraController (spec "Camera Controller", digest 1.6): rendercanvas events in, camera changes out. No GPU.
+"""CameraController (spec "Camera Controller"): rendercanvas events in, camera changes out. No GPU.
 
 Fly mode (the spec's) and model-viewer orbit controls at once, on different buttons, so they never conflict:
 

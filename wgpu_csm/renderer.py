@@ -21,14 +21,13 @@ import numpy as np
 
 from ._validate import MAX_SIZE, boolean, check_accumulation, check_rgb, check_size
 from .camera import Camera
-from .environment import Environment, primary_light
+from .environment import Environment
 from .frame import Frame
 from .gpu.device import GpuContext, get_context
 from .gpu.frame_data import FrameData
 from .gpu.resources import SceneGpu
 from .gpu.targets import RenderTargets
-from .imaging import Imaging, check_environment, check_exposure_ev, check_msaa, check_tonemap, subpixel_offsets
-from .layouts import DEBUG_MODE_CODES
+from .imaging import subpixel_offsets
 from .light import DirectionalLight, disc_samples, jittered_light
 from .outputs import OUTPUTS, DecodeContext
 from .passes.accumulate_pass import ACCUMULATED, AccumulatePass
@@ -40,15 +39,15 @@ from .passes.environment_pass import EnvironmentPass
 from .passes.forward_pass import ForwardPass
 from .passes.shadow_pass import ShadowPass
 from .plan import ViewPlan, plan_view
+from .render_settings import RenderSettings, check_render_args
 from .scene import Scene
 from .shadow import ShadowConfig
 
 __all__ = ["Renderer", "Frame", "OUTPUTS", "MAX_SIZE", "check_accumulation"]
 
-DEFAULT_BACKGROUND = (0.32, 0.42, 0.58, 1.0)  # the flat background where no environment is shown
 
 
-class Renderer:
+class Renderer(RenderSettings):
     """Offscreen renderer of a Scene seen by a Camera under DirectionalLights with cascaded shadows.
 
     Args:
@@ -137,79 +136,7 @@ class Renderer:
         self.frame_index = 0
         self.last_timings: dict[str, float] = {}
 
-    # ---- properties ---------------------------------------------------------------------------------------
-
-    @property
-    def exposure(self) -> float:
-        return self._exposure
-
-    @exposure.setter
-    def exposure(self, value: float) -> None:
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"exposure must be a finite number > 0, got {value!r}") from None
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"exposure must be a finite number > 0, got {value!r}")
-        self._exposure = v
-
-    @property
-    def exposure_ev(self) -> float:
-        """Exposure in stops: ``exposure == 2 ** exposure_ev``."""
-        return math.log2(self._exposure)
-
-    @exposure_ev.setter
-    def exposure_ev(self, value: float) -> None:
-        self._exposure = 2.0 ** check_exposure_ev(value)
-
-    @property
-    def background(self):
-        """"environment" or the flat linear RGBA background colour."""
-        return "environment" if self._show_environment else self._background
-
-    @background.setter
-    def background(self, value) -> None:
-        if isinstance(value, str):
-            if value != "environment":
-                raise ValueError(f"background must be 'environment' or 3 (or 4) finite values >= 0, got {value!r}")
-            self._show_environment = True
-            self._background = DEFAULT_BACKGROUND
-            return
-        bg = check_rgb(value, "background")
-        self._background = tuple(float(v) for v in (bg if len(bg) == 4 else np.append(bg, 1.0)))
-        self._show_environment = False
-
-    @property
-    def msaa(self) -> int:
-        return self._msaa
-
-    @msaa.setter
-    def msaa(self, value: int) -> None:
-        self._msaa = check_msaa(value)
-
-    @property
-    def environment(self) -> Environment | None:
-        return self._environment
-
-    @environment.setter
-    def environment(self, value) -> None:
-        self._environment = check_environment(value)
-
-    @property
-    def tonemap(self) -> str:
-        return self._tonemap
-
-    @tonemap.setter
-    def tonemap(self, value: str) -> None:
-        self._tonemap = check_tonemap(value)
-
-    @property
-    def dither(self) -> bool:
-        return self._dither
-
-    @dither.setter
-    def dither(self, value: bool) -> None:
-        self._dither = boolean(value, "dither")
+    # ---- properties ----------------------------------------------------------------------------------------
 
     @property
     def color_view(self):
@@ -299,55 +226,14 @@ class Renderer:
             readback: False leaves the image on the GPU (``color_view``) for a window to present, and returns a
                 Frame without arrays (single frames only).
         """
-        lights, outputs, config = self._check_render_args(scene, camera, lights, shadows, outputs, debug_view,
-                                                          frame_index, accumulate, seed, jitter_light, readback)
+        config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
+        lights, outputs, config = check_render_args(scene, camera, lights, config, outputs, debug_view, frame_index,
+                                                    accumulate, seed, jitter_light, readback)
         boolean(jitter_pixels, "jitter_pixels")
         with self._lock:
             self._check_alive()
             return self._render_locked(scene, camera, lights, config, outputs, debug_view, frame_index,
                                        int(accumulate), int(seed), jitter_light, readback, bool(jitter_pixels))
-
-    def _check_render_args(self, scene, camera, lights, shadows, outputs, debug_view, frame_index, accumulate,
-                           seed, jitter_light, readback):
-        if not isinstance(scene, Scene):
-            raise TypeError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
-        if not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a wgpu_csm.Camera, got {type(camera).__name__}")
-        if isinstance(lights, DirectionalLight):
-            lights = [lights]
-        try:
-            lights = list(lights)
-        except TypeError:
-            raise TypeError(f"lights must be a list of DirectionalLight, got {type(lights).__name__}") from None
-        for i, light in enumerate(lights):
-            if not isinstance(light, DirectionalLight):
-                raise TypeError(f"lights[{i}] must be a wgpu_csm.DirectionalLight, got {type(light).__name__}")
-        if isinstance(outputs, str):
-            outputs = (outputs,)
-        try:
-            outputs = tuple(dict.fromkeys(outputs))
-        except TypeError:
-            raise ValueError(f"outputs must be a non-empty subset of {tuple(OUTPUTS)}, got {outputs!r}") from None
-        if not outputs or any(not isinstance(o, str) or o not in OUTPUTS for o in outputs):
-            raise ValueError(f"outputs must be a non-empty subset of {tuple(OUTPUTS)}, got {outputs!r}")
-        if not isinstance(debug_view, (str, type(None))) or debug_view not in DEBUG_MODE_CODES:
-            valid = [k for k in DEBUG_MODE_CODES if k is not None]
-            raise ValueError(f"debug_view must be None or one of {valid}, got {debug_view!r}")
-        if frame_index is not None and (isinstance(frame_index, bool) or not isinstance(frame_index, (int, np.integer))
-                                        or frame_index < 0):
-            raise ValueError(f"frame_index must be None or an integer >= 0, got {frame_index!r}")
-        config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
-        if config is not None and not isinstance(config, ShadowConfig):
-            raise TypeError(f"shadows must be a ShadowConfig, None or 'default', got {shadows!r}")
-        check_accumulation(accumulate, seed)
-        for name, flag in (("jitter_light", jitter_light), ("readback", readback)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise TypeError(f"{name} must be True or False, got {flag!r}")
-        if accumulate > 1 and debug_view is not None:
-            raise ValueError("debug_view works on single frames; use accumulate=1 with a debug_view")
-        if accumulate > 1 and not readback:
-            raise ValueError("readback=False works on single frames; use accumulate=1")
-        return lights, outputs, config
 
     def _render_locked(self, scene, camera, lights, config, outputs, debug_view, frame_index, accumulate, seed,
                        jitter_light, readback, jitter_pixels=True) -> Frame:
@@ -362,7 +248,7 @@ class Renderer:
             cam.aspect = aspect
         sg = self._scene_gpu(scene)
         maps_drawn = 0
-        imaging = self._imaging(lights)  # from the unjittered lights: a following sky keeps one sun
+        imaging = self.imaging(lights)  # from the unjittered lights: a following sky keeps one sun
         if accumulate == 1:
             plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback,
                               imaging)
@@ -405,26 +291,13 @@ class Renderer:
             frame._id_scene = scene
         return frame
 
-    def _imaging(self, lights) -> Imaging:
-        env = self._environment
-        sun, intensity, color = None, 3.0, (1.0, 1.0, 1.0)
-        if env is not None and env.kind == "sky":
-            sun = tuple(float(v) for v in np.round(env.sky_sun(lights), 6))
-            intensity = env.sky_scale(lights)
-            primary = primary_light(lights)
-            if primary is not None:
-                color = tuple(float(c) for c in primary.color)
-        return Imaging(msaa=self._msaa, environment=env, sun_direction=sun, sun_intensity=intensity,
-                       sun_color=color, show_environment=self._show_environment, tonemap=self._tonemap,
-                       dither=self._dither)
-
     def _plan(self, scene, sg, cam, lights, config, outputs, debug_view, frame_index, subframe, readback,
               imaging=None):
         plan = plan_view(scene, sg, cam, lights, config, outputs, size=(self.width, self.height),
                          debug_view=debug_view, frame_index=frame_index, exposure=self._exposure,
                          ambient_sky=self.ambient_sky, ambient_ground=self.ambient_ground,
                          background=self._background, subframe=subframe, readback=readback,
-                         imaging=imaging if imaging is not None else self._imaging(lights))
+                         imaging=imaging if imaging is not None else self.imaging(lights))
         sg.update(scene, plan.origin)  # instance transforms relative to this view's render origin
         return plan
 

@@ -472,6 +472,13 @@ class Scene:
             self._cache["default_material"] = mat
         return mat  # type: ignore[return-value]
 
+    def add_ground(self, size_factor: float = 4.0, material: Material | None = None) -> int:
+        """Add a ground plane under the model, sized and placed from its box; returns its instance index
+        (``wgpu_csm.add_ground``)."""
+        from .ground import add_ground
+
+        return add_ground(self, size_factor, material)
+
     def set_transform(self, instance: int, transform) -> None:
         """Move one instance (4x4 world transform, checked as in ``add``)."""
         if isinstance(instance, (bool, np.bool_)) or not isinstance(instance, (int, np.integer)):

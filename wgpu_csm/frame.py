@@ -21,18 +21,23 @@ class Frame:
     {outputs}
 
     Also:
-        cascades: per light, its ShadowCascades (None for lights without shadows).
+        cascades: per light, its ShadowCascades (None for lights without shadows); with ``fit="depth"`` the
+            cascades the GPU fitted (read back with the frame).
+        shadow_stats: with ``render(shadow_stats=True)``, per light a list of ``shadow_fit.CascadeStats`` (pixels
+            served, their depth range, texel size, map coverage per cascade; None for lights without shadows).
         timings: seconds spent recording on the CPU, waiting for the GPU and readback, converting; and
             ``shadow_maps_drawn`` (0 when the maps of the previous frame were still right and were kept).
     """
 
     def __init__(self, width: int, height: int, arrays: dict[str, np.ndarray] | None = None,
-                 cascades: list[ShadowCascades | None] | None = None, timings: dict | None = None) -> None:
+                 cascades: list[ShadowCascades | None] | None = None, timings: dict | None = None,
+                 shadow_stats: list | None = None) -> None:
         self.width = width
         self.height = height
         self.arrays: dict[str, np.ndarray] = dict(arrays or {})
         self.cascades: list[ShadowCascades | None] = list(cascades or [])
         self.timings: dict = dict(timings or {})
+        self.shadow_stats: list | None = shadow_stats
         self._id_scene = None  # the scene, when instance_id / material_id were asked for (see id_table)
 
     @property

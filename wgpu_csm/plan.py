@@ -12,12 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bounds import AABB
 from .camera import Camera
 from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
 from .shadow import ShadowConfig, ShadowFrame, plan_shadows
+from .shadow_fit import translucent_bounds
 
 __all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
 
@@ -52,21 +54,31 @@ class ViewPlan:
     background: tuple[float, float, float, float]
     subframe: tuple[int, int] | None = None  # (i, n) inside an accumulation of n sub-frames
     imaging: Imaging = NO_IMAGING  # MSAA, sub-pixel jitter, environment, tone map, dither (imaging.py)
+    shadow_stats: bool = False  # gather Frame.shadow_stats (docs/design.md, "Depth fit")
+    translucent_box: AABB | None = None  # depth fit: world box of the translucent surfaces in view
+
+    @property
+    def prepass(self) -> bool:
+        """Whether the camera's depth prepass runs: contact shadows, the depth fit and the statistics read it."""
+        return self.contact or self.shadow_stats or (self.shadow is not None and self.shadow.depth_fit is not None)
 
 
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
               debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
               subframe: tuple[int, int] | None = None, readback: bool = True,
-              imaging: Imaging | None = None) -> ViewPlan:
+              imaging: Imaging | None = None, shadow_stats: bool = False) -> ViewPlan:
     """The plan of one view. ``scene_gpu`` supplies the draw groups and per-instance shadow-caster flags."""
     lights = tuple(lights)
     shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None)
     if scene.instance_count:
         lo, hi = scene.instance_aabbs()
-        layers = shadow.layer_view_proj if shadow is not None else ()
+        layers = shadow.cull_view_proj if shadow is not None else ()
         draws = cull_view(scene_gpu.groups, lo, hi, scene_gpu.casts_shadow, camera.view_projection, layers)
     else:
         draws = EMPTY_DRAWS
+    translucent = None
+    if shadow is not None and shadow.depth_fit is not None:
+        translucent = translucent_bounds(scene, scene_gpu, draws)
     wanted = targets_for(outputs)
     forward = {t for t in wanted if TARGETS[t].written_by == "forward"}
     if subframe is None:
@@ -95,4 +107,6 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         background=background,
         subframe=subframe,
         imaging=NO_IMAGING if imaging is None else imaging,
+        shadow_stats=bool(shadow_stats) and shadow is not None,
+        translucent_box=translucent,
     )

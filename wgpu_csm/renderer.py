@@ -34,6 +34,7 @@ from .passes.accumulate_pass import ACCUMULATED, AccumulatePass
 from .passes.casters import CasterPipelines
 from .passes.common import material_bind_group_layout
 from .passes.contact_shadow_pass import ContactShadowPass
+from .passes.depth_fit_pass import DepthFitPass
 from .passes.depth_prepass import DepthPrepass
 from .passes.environment_pass import EnvironmentPass
 from .passes.forward_pass import ForwardPass
@@ -121,10 +122,13 @@ class Renderer(RenderSettings):
         self.environment_pass = EnvironmentPass(dev, self.frame_data)
         self.forward_pass = ForwardPass(dev, self.material_layout, self.frame_data, self.targets, self.shadow_pass,
                                         self.environment_pass)
-        # The frame, in order. Each pass reads the plan and skips itself when the plan does not need it.
+        self.depth_fit_pass = DepthFitPass(dev, self.frame_data, self.targets)
+        # The frame, in order. Each pass reads the plan and skips itself when the plan does not need it. The depth
+        # fit reads the prepass and writes the cascades the shadow pass draws with.
         self.passes = (
-            self.shadow_pass,
             DepthPrepass(dev, casters, self.targets),
+            self.depth_fit_pass,
+            self.shadow_pass,
             ContactShadowPass(dev, self.frame_data, self.targets),
             self.environment_pass,
             self.forward_pass,
@@ -198,6 +202,7 @@ class Renderer(RenderSettings):
         jitter_light: bool = False,
         jitter_pixels: bool = True,
         readback: bool = True,
+        shadow_stats: bool = False,
     ) -> Frame:
         """Render one frame and read the requested outputs back.
 
@@ -225,18 +230,23 @@ class Renderer(RenderSettings):
                 at pixel centres.
             readback: False leaves the image on the GPU (``color_view``) for a window to present, and returns a
                 Frame without arrays (single frames only).
+            shadow_stats: also gather ``frame.shadow_stats``: per light and cascade the visible pixels it serves,
+                their depth range, its texel size and the share of its map they cover (``shadow_fit.CascadeStats``;
+                costs a depth prepass and a compute pass over it).
         """
         config = self.shadows if isinstance(shadows, str) and shadows == "default" else shadows
         lights, outputs, config = check_render_args(scene, camera, lights, config, outputs, debug_view, frame_index,
                                                     accumulate, seed, jitter_light, readback)
         boolean(jitter_pixels, "jitter_pixels")
+        boolean(shadow_stats, "shadow_stats")
         with self._lock:
             self._check_alive()
             return self._render_locked(scene, camera, lights, config, outputs, debug_view, frame_index,
-                                       int(accumulate), int(seed), jitter_light, readback, bool(jitter_pixels))
+                                       int(accumulate), int(seed), jitter_light, readback, bool(jitter_pixels),
+                                       bool(shadow_stats))
 
     def _render_locked(self, scene, camera, lights, config, outputs, debug_view, frame_index, accumulate, seed,
-                       jitter_light, readback, jitter_pixels=True) -> Frame:
+                       jitter_light, readback, jitter_pixels=True, shadow_stats=False) -> Frame:
         t_start = time.perf_counter()
         if frame_index is None:
             frame_index = self.frame_index
@@ -251,7 +261,7 @@ class Renderer(RenderSettings):
         imaging = self.imaging(lights)  # from the unjittered lights: a following sky keeps one sun
         if accumulate == 1:
             plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback,
-                              imaging)
+                              imaging, shadow_stats)
             self.device.queue.submit([self._record(plan, sg).finish()])
             maps_drawn = self.shadow_pass.maps_drawn
         else:
@@ -266,7 +276,7 @@ class Renderer(RenderSettings):
                 if jitter_pixels:
                     sub_imaging = dataclasses.replace(imaging, jitter=tuple(float(v) for v in pixel_offsets[i]))
                 plan = self._plan(scene, sg, cam, sub_lights, config, outputs, None, seed * accumulate + i,
-                                  (i, accumulate), True, sub_imaging)
+                                  (i, accumulate), True, sub_imaging, shadow_stats)
                 self.device.queue.submit([self._record(plan, sg).finish()])
                 maps_drawn += self.shadow_pass.maps_drawn
         t_submit = time.perf_counter()
@@ -274,11 +284,13 @@ class Renderer(RenderSettings):
         for name in plan.readback:
             accumulated = plan.subframe is not None and name in ACCUMULATED
             raw[name] = self.accumulate_pass.read(name) if accumulated else self.targets.read(name)
+        fitted, stats = self.depth_fit_pass.read()  # the depth fit's cascades and the statistics, if recorded
         t_read = time.perf_counter()
         context = DecodeContext(len(lights), plan.shadow.slots if plan.shadow else (), plan.contact,
                                 (self.width, self.height))
         frame = Frame.decode(raw, outputs if readback else (), context,
-                             cascades=[_cascades_of(plan, i) for i in range(len(lights))])
+                             cascades=[_cascades_of(plan, i, fitted) for i in range(len(lights))],
+                             shadow_stats=None if stats is None else [stats.get(i) for i in range(len(lights))])
         self.last_timings = {
             "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
             "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
@@ -292,12 +304,13 @@ class Renderer(RenderSettings):
         return frame
 
     def _plan(self, scene, sg, cam, lights, config, outputs, debug_view, frame_index, subframe, readback,
-              imaging=None):
+              imaging=None, shadow_stats=False):
         plan = plan_view(scene, sg, cam, lights, config, outputs, size=(self.width, self.height),
                          debug_view=debug_view, frame_index=frame_index, exposure=self._exposure,
                          ambient_sky=self.ambient_sky, ambient_ground=self.ambient_ground,
                          background=self._background, subframe=subframe, readback=readback,
-                         imaging=imaging if imaging is not None else self.imaging(lights))
+                         imaging=imaging if imaging is not None else self.imaging(lights),
+                         shadow_stats=shadow_stats and (subframe is None or subframe[0] == subframe[1] - 1))
         sg.update(scene, plan.origin)  # instance transforms relative to this view's render origin
         return plan
 
@@ -332,9 +345,11 @@ class Renderer(RenderSettings):
             self._scenes = weakref.WeakKeyDictionary()
 
 
-def _cascades_of(plan: ViewPlan, light: int):
+def _cascades_of(plan: ViewPlan, light: int, fitted=None):
+    """The cascades a light was shadowed with: the GPU's depth fit when it ran and was read back, else the plan's."""
     shadow = plan.shadow
     if shadow is None or light not in shadow.slots:
         return None
-    return shadow.cascades[shadow.slots.index(light)]
+    slot = shadow.slots.index(light)
+    return fitted[slot] if fitted is not None else shadow.cascades[slot]
 

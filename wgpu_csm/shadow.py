@@ -67,6 +67,7 @@ class CascadeFit(str, enum.Enum):
 
     TIGHT = "tight"
     STABLE = "stable"
+    DEPTH = "depth"
 
 
 class CasterCull(str, enum.Enum):
@@ -384,7 +385,7 @@ def compute_shadow_cascades(
         zmin, zmax = float(ls[:, 2].min()), float(ls[:, 2].max())
         if scene_ok:
             ls_scene = scene_corners @ rot.T - rot @ center
-            if config.fit == CascadeFit.TIGHT and config.clip_to_scene:
+            if config.fit != CascadeFit.STABLE and config.clip_to_scene:
                 s_lo, s_hi = ls_scene[:, :2].min(axis=0), ls_scene[:, :2].max(axis=0)
                 c_lo, c_hi = np.maximum(lo_xy, s_lo), np.minimum(hi_xy, s_hi)
                 if np.all(c_hi > c_lo):  # the slice sees part of the scene: spend texels only there
@@ -520,6 +521,15 @@ class ShadowFrame:
     directions: np.ndarray  # (slots, 3) each slot's light direction (toward the scene)
     layer_view_proj: np.ndarray  # (layers, 4, 4) world -> shadow NDC
     bias_clamp_exponents: tuple[int, ...]  # per layer, see bias_clamp_exponent
+    # fit="depth": the GPU fit's inputs (shadow_fit.DepthFitPlan). The cascades above are then the tight fit the
+    # GPU keeps when the view is empty; the GPU overwrites the uploaded matrices otherwise.
+    depth_fit: object | None = None
+
+    @property
+    def cull_view_proj(self) -> np.ndarray:
+        """(layers, 4, 4) boxes the casters of each layer are culled against: the layer matrices, or with the depth
+        fit, boxes that hold every box the GPU can fit (docs/design.md, "Depth fit")."""
+        return self.layer_view_proj if self.depth_fit is None else self.depth_fit.cull_view_proj
 
     @property
     def cascade_count(self) -> int:
@@ -549,15 +559,24 @@ def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB |
     if not slots:
         return None
     cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb) for i in slots)
-    exponents = tuple(
-        bias_clamp_exponent(float(tw), float(dr))
-        for sc in cascades for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
-    )
+    directions = np.array([lights[i].direction for i in slots], dtype=np.float64)
+    depth_fit = None
+    if config.fit == CascadeFit.DEPTH:
+        from .shadow_fit import plan_depth_fit  # shadow_fit builds on this module
+
+        depth_fit = plan_depth_fit(camera, directions, config, scene_aabb, cascades[0].max_distance)
+        exponents = (depth_fit.clamp_exponent,) * (len(slots) * config.cascade_count)
+    else:
+        exponents = tuple(
+            bias_clamp_exponent(float(tw), float(dr))
+            for sc in cascades for tw, dr in zip(sc.texel_world_size, sc.depth_range, strict=True)
+        )
     return ShadowFrame(
         config=config,
         slots=slots,
         cascades=cascades,
-        directions=np.array([lights[i].direction for i in slots], dtype=np.float64),
+        directions=directions,
         layer_view_proj=np.concatenate([sc.view_proj for sc in cascades]),
         bias_clamp_exponents=exponents,
+        depth_fit=depth_fit,
     )

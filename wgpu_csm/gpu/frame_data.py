@@ -24,7 +24,9 @@ class FrameData:
     def __init__(self, device) -> None:
         self.device = device
         self.frame_buffer = create_buffer(device, "frame", FRAME_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
-        self.shadow_buffer = create_buffer(device, "shadow", SHADOW_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
+        # STORAGE: the depth fit's compute pass writes the fitted cascades into it (passes/depth_fit_pass.py).
+        self.shadow_buffer = create_buffer(device, "shadow", SHADOW_UNIFORMS.itemsize,
+                                           BU.UNIFORM | BU.STORAGE | BU.COPY_DST)
         disks = np.concatenate([BLOCKER_SAMPLES, FILTER_SAMPLES]).astype(np.float32)
         self.poisson_buffer = device.create_buffer_with_data(data=disks, usage=BU.STORAGE)
         self.material_sampler = device.create_sampler(

@@ -1,5 +1,6 @@
 """DepthPrepass: the camera's reverse-Z depth (clear 0, compare greater) of opaque and masked surfaces, for the
-screen-space contact shadows. Draws with the shared caster pipelines through the camera's view."""
+screen-space contact shadows, the depth fit of the cascades and the shadow statistics. Draws with the shared caster
+pipelines through the camera's view."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ class DepthPrepass:
         self._drawn_key: tuple | None = None
 
     def record(self, encoder, plan, scene_gpu) -> None:
-        if not plan.contact:
+        if not plan.prepass:
             return
         depth_view = self.targets.prepass_view
         # The prepass depends on the scene and the camera alone: sub-frames of an accumulation and a still

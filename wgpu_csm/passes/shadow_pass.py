@@ -54,8 +54,10 @@ class ShadowPass:
         # The maps depend only on the scene, the layer matrices (relative to the render origin) and the caster
         # settings: when none changed since they were drawn (a still camera and sun, sub-frames of an
         # accumulation without light jitter), the maps on the GPU are still right and are not drawn again.
+        # With the depth fit the GPU makes the matrices; its key holds what they depend on (docs/design.md).
         key = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), shadow.layer_view_proj.tobytes(),
-               config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents)
+               config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
+               None if shadow.depth_fit is None else shadow.depth_fit.key)
         if same_key(key, self._drawn_key):
             return
         self._drawn_key = key

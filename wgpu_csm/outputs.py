@@ -132,6 +132,12 @@ def _exr_rgb(prefix: str, dtype):
     return _exr(lambda v: {n: v[..., i].astype(dtype) for i, n in enumerate(names)})
 
 
+def _density_png(value: np.ndarray) -> np.ndarray:
+    from .shadow_fit import density_colors  # false colour: red under-sampled, green 1, blue over-sampled
+
+    return density_colors(value)
+
+
 _NPY = FileFormat("npy", "npy", lambda value, _options: [value])
 _PNG = FileFormat("png", "png", lambda value, _options: [value])
 
@@ -144,6 +150,7 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("hdr", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
     Target("ids", "rg32uint", 8, np.uint32, 2, "forward", "vec2u", (0, 0, 0, 0)),
     Target("albedo", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    Target("texel_density", "r32float", 4, np.float32, 1, "forward", "f32", (0.0, 0.0, 0.0, 0.0)),
     # The contact-shadow ray march's mask (a storage texture of a compute pass).
     Target("contact", "r32float", 4, np.float32, 1, "contact"),
 )}
@@ -181,6 +188,10 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
     Output("contact", "contact", _contact,
            "(H, W) float32 contact-shadow mask of the primary shadow light, 1 = lit", (_NPY, FileFormat(
                "png", "png", _unit_png))),
+    Output("texel_density", "texel_density", lambda raw, _ctx: raw[..., 0].copy(),
+           "(H, W) float32 shadow-map texels per pixel of the primary shadow light's cascade (sqrt of the texels "
+           "in the pixel's footprint; below 1 under-sampled), 0 where none", (_NPY, FileFormat(
+               "png", "png", lambda value, _options: [_density_png(value)]))),
 )}
 
 

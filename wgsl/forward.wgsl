@@ -47,6 +47,7 @@ struct Shaded {
     hdr: vec4f,            // linear radiance before exposure and tone map
     ids: vec2u,            // instance + 1, material + 1 (0 = background)
     albedo: vec4f,         // linear base colour after textures
+    texel_density: f32,    // shadow-map texels per pixel of slot 0's cascade (texel_density_at), 0 where none
 }
 
 // FrameUniforms.debug_mode (layouts.DEBUG_MODE_CODES).
@@ -62,6 +63,18 @@ fn cascade_debug_color(c: i32) -> vec3f {
         case 3: { return vec3f(1.0, 1.0, 0.2); }
         default: { return vec3f(0.5); }
     }
+}
+
+// Shadow-map texels per pixel (the 'texel_density' output): the pixel's world footprint (dpx, dpy) mapped into
+// cascade c of shadow slot 0 in texels; the square root of its area. Below 1 a shadow texel covers several pixels.
+fn texel_density_at(c: u32, dpx: vec3f, dpy: vec3f) -> f32 {
+    let m = shadow.view_proj[cascade_layer(0u, c)];
+    let half_res = 0.5 * f32(shadow.resolution);
+    let r0 = vec3f(m[0][0], m[1][0], m[2][0]);
+    let r1 = vec3f(m[0][1], m[1][1], m[2][1]);
+    let ax = vec2f(dot(r0, dpx), dot(r1, dpx)) * half_res;
+    let ay = vec2f(dot(r0, dpy), dot(r1, dpy)) * half_res;
+    return sqrt(abs(ax.x * ay.y - ax.y * ay.x));
 }
 
 fn shade(in: VsOut) -> Shaded {
@@ -127,6 +140,11 @@ fn shade(in: VsOut) -> Shaded {
         cascade = i32(select_cascade(in.view_depth).index);
     }
 
+    var density = 0.0;
+    if (cascade >= 0) {
+        density = texel_density_at(u32(cascade), dpx, dpy);
+    }
+
     var mapped = tone_map(hdr * frame.camera_pos_exposure.w, imaging.tonemap);
     if (frame.debug_mode == DEBUG_CASCADES) {
         mapped = mix(mapped, cascade_debug_color(cascade), 0.5);
@@ -148,5 +166,6 @@ fn shade(in: VsOut) -> Shaded {
     out.hdr = vec4f(hdr, alpha);
     out.ids = vec2u(in.instance + 1u, in.material + 1u);
     out.albedo = vec4f(base.rgb, alpha);
+    out.texel_density = density;
     return out;
 }

@@ -127,15 +127,19 @@ fn reduce_depth(@builtin(global_invocation_id) gid: vec3u) {
     if (gid.x >= params.tiles_x || gid.y >= params.tiles_y) {
         return;
     }
-    let inv_size = 1.0 / vec2f(textureDimensions(depth_tex));
+    let size = textureDimensions(depth_tex);
+    let inv_size = 1.0 / vec2f(size);
     var hi = 0.0;
     var lo = 2.0;
     var count = 0u;
     for (var y = 0u; y < TILE / 2u; y++) {
         for (var x = 0u; x < TILE / 2u; x++) {
-            let d = depth_quad(gid.xy * (TILE / 2u) + vec2u(x, y), inv_size);
-            // Drawn, and no farther than the shadow range.
-            let ok = (d > vec4f(0.0)) & (d >= vec4f(params.raw_far));
+            let pair = gid.xy * (TILE / 2u) + vec2u(x, y);
+            let d = depth_quad(pair, inv_size);
+            // Drawn, no farther than the shadow range, and inside the image (not a clamped repeat of its edge).
+            let px = vec4u(pair.x * 2u) + vec4u(0u, 1u, 1u, 0u);
+            let py = vec4u(pair.y * 2u) + vec4u(1u, 1u, 0u, 0u);
+            let ok = (d > vec4f(0.0)) & (d >= vec4f(params.raw_far)) & (px < vec4u(size.x)) & (py < vec4u(size.y));
             let dh = select(vec4f(0.0), d, ok);
             let dl = select(vec4f(2.0), d, ok);
             hi = max(hi, max(max(dh.x, dh.y), max(dh.z, dh.w)));

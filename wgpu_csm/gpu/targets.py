@@ -54,8 +54,9 @@ class RenderTargets:
         self.depth = dev.create_texture(label="depth", size=(width, height, 1), format=DEPTH_FORMAT,
                                         usage=TU.RENDER_ATTACHMENT)
         self.depth_view = self.depth.create_view()
+        # COPY_SRC: tests read the prepass back to check the depth fit's reduction (tests/test_depth_fit.py).
         self.prepass_depth = dev.create_texture(label="prepass_depth", size=(width, height, 1), format=DEPTH_FORMAT,
-                                                usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING)
+                                                usage=TU.RENDER_ATTACHMENT | TU.TEXTURE_BINDING | TU.COPY_SRC)
         self.prepass_view = self.prepass_depth.create_view()
 
     def view(self, name: str) -> wgpu.GPUTextureView:

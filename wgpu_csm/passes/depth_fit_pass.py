@@ -79,7 +79,8 @@ class DepthFitPass:
         w, h = plan.size
         tiles_x, tiles_y = -(-w // TILE), -(-h // TILE)
         if self.tiles_buffer is None or self.tiles_buffer.size < tiles_x * tiles_y * 8:
-            self.tiles_buffer = create_buffer(self.device, "depth_fit.tiles", tiles_x * tiles_y * 8, BU.STORAGE)
+            self.tiles_buffer = create_buffer(self.device, "depth_fit.tiles", tiles_x * tiles_y * 8,
+                                             BU.STORAGE | BU.COPY_SRC)
         tiles = self.tiles_buffer
         bind_group = self._bind_groups.get((depth_view, fd.frame_buffer, fd.shadow_buffer, tiles), lambda: (
             self.device.create_bind_group(layout=self.layout, entries=[

@@ -367,3 +367,30 @@ def test_the_default_fit_and_bad_values():
     assert wc.ShadowConfig(fit="depth").fit == wc.CascadeFit.DEPTH
     with pytest.raises(ValueError, match="'depth'"):
         wc.ShadowConfig(fit="sdsm")
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e3])
+def test_the_fit_has_no_absolute_sizes(renderers, scale):
+    """A scene scaled by ``scale`` casts the same shadow with the depth fit (widths are quantised to powers of
+    2^(1/8), which a scale need not keep, so a few edge pixels may differ; measured 0-2 of 14880 from 1e-9 to
+    1e3)."""
+    r = renderers(W, H)
+    scene, cam = scene_and_camera()
+    light = sun(150, 25)
+
+    def scaled(k):
+        s = wc.Scene()
+        for mi, ma, t in zip(scene.mesh_ids, scene.material_ids, scene.transforms, strict=True):
+            s.add(scene.meshes[mi], scene.materials[ma], np.diag([k, k, k, 1.0]) @ t)
+        c = wc.Camera(position=cam.position * k, yaw=cam.yaw, pitch=cam.pitch, near=cam.near * k, far=cam.far * k,
+                      aspect=cam.aspect)
+        return s, c
+
+    base = r.render(*scaled(1.0), [light], shadows=CFG, outputs=("visibility", "depth"))
+    got = r.render(*scaled(scale), [light], shadows=CFG.replace(max_distance=40.0 * scale),
+                   outputs=("visibility", "depth"))
+    drawn = np.isfinite(base.depth)
+    np.testing.assert_allclose(got.cascades[0].texel_world_size / scale, base.cascades[0].texel_world_size,
+                               rtol=0.1)
+    differ = np.count_nonzero((base.visibility[0] < 0.5)[drawn] != (got.visibility[0] < 0.5)[drawn])
+    assert differ <= 0.002 * drawn.sum(), differ

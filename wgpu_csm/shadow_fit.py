@@ -77,7 +77,8 @@ FIT_PARAMS = _struct([("slots", (FIT_SLOT, 4), 0), ("near", F4, 2048), ("shadow_
                       ("slot_count", U4, 2068), ("resolution", F4, 2072), ("margin_texels", F4, 2076),
                       ("blend_width", F4, 2080), ("clamp_ndc", F4, 2084), ("bias_texels", F4, 2088),
                       ("pcss_k", F4, 2092), ("blend_near", F4, 2096), ("blend_far", F4, 2100), ("tiles_x", U4, 2104),
-                      ("tiles_y", U4, 2108)], 2112)
+                      ("tiles_y", U4, 2108), ("min_width", F4, 2112), ("_pad0", F4, 2116), ("_pad1", F4, 2120),
+                      ("_pad2", F4, 2124)], 2128)
 FIT_RESULT = _struct([("range", V4, 0), ("splits", V4, 16), ("boxes", (F4, (48, 4)), 32), ("depth", (U4, 4), 800),
                       ("bounds", (U4, 320), 816), ("stat_count", (U4, 16), 2096), ("stat_depth", (U4, 32), 2160),
                       ("coverage", (U4, 8192), 2288)], 2288 + 4 * 8192)
@@ -118,6 +119,7 @@ class DepthFitPlan:
     pcss_k: float  # 2 tan(angular diameter / 2)
     pcss_reach: float  # metres of blocker search per metre below the scene's top: k / 2 with PCSS, else 0
     clamp_exponent: int
+    min_width: float  # smallest box width: 1 mm, or 1e-3 of the scene's light-space size when that is smaller
     key: bytes  # what the fitted matrices depend on beyond the scene, origin and culling boxes
 
     @property
@@ -153,12 +155,15 @@ def plan_depth_fit(camera, directions, config: ShadowConfig, scene_aabb: AABB, s
     corners = scene_aabb.corners()
     frustum = _slice_corners(camera, camera.near, shadow_far)
     rotations, los, his, culls = [], [], [], []
+    min_width = 1e-3
     for d in np.asarray(directions, np.float64).reshape(-1, 3):
         r, u, ld = light_basis(d)
         rot = np.stack([r, u, -ld])
         ls = corners @ rot.T
         lo, hi = ls.min(axis=0), ls.max(axis=0)
-        pad = 1e-3 * (hi - lo) + 1e-4
+        extent = float(np.max(hi - lo))
+        # A margin so that casters exactly on the boundary are kept (0.1 mm, relative for tiny scenes).
+        pad = 1e-3 * (hi - lo) + min(1e-4, 1e-4 * extent)
         lo, hi = lo - pad, hi + pad
         # The shadow maps are read only within a filter's reach of a visible sample, and the samples lie in the
         # shadow range's frustum: casters outside that region widened by the largest margin are never seen, and
@@ -174,6 +179,7 @@ def plan_depth_fit(camera, directions, config: ShadowConfig, scene_aabb: AABB, s
         grow = (w - span) / 2.0 + 4.0 * w / res
         c_lo, c_hi = np.maximum(c_lo - grow, lo[:2]), np.minimum(c_hi + grow, hi[:2])
         cull = _ortho(c_lo, c_hi, lo[2], hi[2], rot)
+        min_width = min(min_width, 1e-3 * max(extent, 1e-30))
         rotations.append(rot)
         los.append(lo)
         his.append(hi)
@@ -185,7 +191,7 @@ def plan_depth_fit(camera, directions, config: ShadowConfig, scene_aabb: AABB, s
         cull_view_proj=np.array(culls), near=float(camera.near), shadow_far=float(shadow_far),
         split_lambda=float(config.split_lambda), blend_width=float(config.blend_width), cascade_count=n,
         resolution=res, margin_texels=margin_texels(config), pcss_k=k, pcss_reach=pcss_reach,
-        clamp_exponent=CLAMP_EXPONENT, key=key,
+        clamp_exponent=CLAMP_EXPONENT, min_width=min_width, key=key,
     )
 
 
@@ -230,6 +236,7 @@ def pack_fit_params(out: np.ndarray, fit: DepthFitPlan | None, camera, origin, s
     rec["clamp_ndc"] = 2.0 ** fit.clamp_exponent
     rec["bias_texels"] = SLOPE_BIAS_CLAMP_TEXELS
     rec["pcss_k"] = fit.pcss_k
+    rec["min_width"] = fit.min_width
     rec["blend_near"], rec["blend_far"] = np.inf, -np.inf
     inv = _translation(-origin) @ camera.inv_view_projection
     blend = None
@@ -253,7 +260,7 @@ def pack_fit_params(out: np.ndarray, fit: DepthFitPlan | None, camera, origin, s
         slot["scene_lo"], slot["scene_hi"] = _extents(corners)
         # Snap phases: the origin along e_k modulo 2^(M + c/8), a multiple of every texel of width class c.
         extent = float(np.max(fit.scene_hi[s][:2] - fit.scene_lo[s][:2]))
-        m_exp = math.ceil(math.log2(max(extent, 1e-3))) + 2
+        m_exp = math.ceil(math.log2(max(extent, 1e-30))) + 2
         along = DIRECTIONS_2D @ o[:2]
         for c in range(SIZE_STEPS):
             period = 2.0 ** (m_exp + c / SIZE_STEPS)

@@ -50,7 +50,11 @@ struct FitParams {
     blend_far: f32,            // 2100
     tiles_x: u32,              // 2104  tiles (TILE x TILE pixels) per row
     tiles_y: u32,              // 2108
-}                              // 2112
+    min_width: f32,            // 2112  smallest box width: 1 mm, or 1e-3 of the scene when that is smaller
+    _pad0: f32,                // 2116
+    _pad1: f32,                // 2120
+    _pad2: f32,                // 2124
+}                              // 2128
 
 struct FitResult {
     range: vec4f,                          //    0  fitted view-depth range (quantised), blend width, 1 = fitted
@@ -81,7 +85,6 @@ const CELLS: u32 = 128u;         // coverage grid per layer
 const SIZE_STEPS: f32 = 8.0;     // box widths are powers of 2^(1/8) (the snap phases are per class q mod 8)
 const DEPTH_STEPS: f32 = 8.0;    // the fitted depth range ends are powers of 2^(1/8)
 const SNAP_TEXELS: f32 = 2.0;    // margin for the texel snap (<= 1 texel) and rounding
-const MIN_WIDTH: f32 = 1e-3;     // metres
 const PCSS_MAX_TEXELS: f32 = 64.0;  // MAX_PENUMBRA_TEXELS of shadow.wgsl
 const BIG: f32 = 3.0e38;
 // cos and sin of k pi / 8, k = 0..3 (e_k); e_(k+4) = (-sin, cos) of the same angle.
@@ -361,7 +364,7 @@ fn build(@builtin(local_invocation_index) layer: u32) {
     let res = params.resolution / exp2(1.0 / SIZE_STEPS);
     let a = params.margin_texels + SNAP_TEXELS;
     let b = slot.scene_z.z * max(slot.scene_z.y - lo_z, 0.0);
-    let span = max(hi_xy - lo_xy, vec2f(MIN_WIDTH));
+    let span = max(hi_xy - lo_xy, vec2f(params.min_width));
     let big = max(span.x, span.y);
     let w_cap = big / max(1.0 - (2.0 * a + 2.0 * PCSS_MAX_TEXELS) / res, 0.25);
     let w_search = (big + 2.0 * b) / max(1.0 - 2.0 * a / res, 0.25);
@@ -378,7 +381,7 @@ fn build(@builtin(local_invocation_index) layer: u32) {
         box_hi = clamped_hi;
     }
     // Width quantised up to a power of 2^(1/8): a slowly moving view keeps its texel size.
-    let width = max(box_hi - box_lo, vec2f(MIN_WIDTH));
+    let width = max(box_hi - box_lo, vec2f(params.min_width));
     let q = vec2i(ceil(log2(width) * SIZE_STEPS));
     let wq = exp2(vec2f(q) / SIZE_STEPS);
     // Placed over the clamped box, inside the scene where it fits, then snapped: the origin of the world falls on

@@ -394,3 +394,28 @@ def test_the_fit_has_no_absolute_sizes(renderers, scale):
                                rtol=0.1)
     differ = np.count_nonzero((base.visibility[0] < 0.5)[drawn] != (got.visibility[0] < 0.5)[drawn])
     assert differ <= 0.002 * drawn.sum(), differ
+
+
+def test_a_still_view_keeps_its_fit_and_any_change_fits_again(renderers):
+    r = renderers(W, H)
+    scene, cam = scene_and_camera()
+    light = sun()
+    cfg = CFG.replace()
+
+    def frame():
+        return r.render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
+
+    first = frame()
+    assert first.timings["depth_fit_run"]
+    again = frame()
+    assert not again.timings["depth_fit_run"] and again.timings["shadow_maps_drawn"] == 0
+    np.testing.assert_array_equal(again.visibility, first.visibility)
+    np.testing.assert_array_equal(again.cascades[0].view_proj, first.cascades[0].view_proj)
+    for change in (lambda: setattr(cfg, "normal_offset", 1.0), lambda: setattr(light, "direction", (0.2, -1, 0.1)),
+                   lambda: setattr(cam, "yaw", cam.yaw + 0.01), lambda: scene.set_transform(1, translate(0.5, 0.5, 0))):
+        change()
+        f = frame()
+        assert f.timings["depth_fit_run"]
+        fresh = wc.Renderer(W, H).render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
+        np.testing.assert_array_equal(f.visibility, fresh.visibility)
+        assert not frame().timings["depth_fit_run"]

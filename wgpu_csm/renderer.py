@@ -296,6 +296,7 @@ class Renderer(RenderSettings):
             "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
             "convert_s": time.perf_counter() - t_read,
             "shadow_maps_drawn": maps_drawn,  # shadow-map layers drawn (0: the kept maps were still right)
+            "depth_fit_run": self.depth_fit_pass.ran,  # the depth fit ran (False: none, or the last one was kept)
             "camera_draws": len(plan.draws.camera),  # instanced draw calls of the forward pass
         }
         frame.timings = dict(self.last_timings)

@@ -24,9 +24,9 @@ class FrameData:
     def __init__(self, device) -> None:
         self.device = device
         self.frame_buffer = create_buffer(device, "frame", FRAME_UNIFORMS.itemsize, BU.UNIFORM | BU.COPY_DST)
-        # STORAGE: the depth fit's compute pass writes the fitted cascades into it (passes/depth_fit_pass.py).
+        # STORAGE, COPY_SRC: the depth fit writes the fitted cascades into it and keeps a copy (depth_fit_pass.py).
         self.shadow_buffer = create_buffer(device, "shadow", SHADOW_UNIFORMS.itemsize,
-                                           BU.UNIFORM | BU.STORAGE | BU.COPY_DST)
+                                           BU.UNIFORM | BU.STORAGE | BU.COPY_DST | BU.COPY_SRC)
         disks = np.concatenate([BLOCKER_SAMPLES, FILTER_SAMPLES]).astype(np.float32)
         self.poisson_buffer = device.create_buffer_with_data(data=disks, usage=BU.STORAGE)
         self.material_sampler = device.create_sampler(
@@ -50,6 +50,13 @@ class FrameData:
         self.light_buffer = create_buffer(self.device, "lights", cap * GPU_DIRECTIONAL_LIGHT.itemsize,
                                           BU.STORAGE | BU.COPY_DST)
         self._lights = np.zeros(cap, GPU_DIRECTIONAL_LIGHT)
+
+    @property
+    def shadow_record(self) -> np.ndarray:
+        """The ShadowData record of the last upload (read-only view; the depth fit keys its kept work on it)."""
+        view = self._shadow.view()
+        view.flags.writeable = False
+        return view
 
     def upload(self, plan, scene_gpu) -> None:
         """Write the plan's frame uniforms, shadow data and lights, and its draw ids into the scene's list."""

@@ -6,6 +6,10 @@ It records after the depth prepass and before the shadow pass: the fit overwrite
 with the fitted matrices and nothing waits for a readback. When the frame is read back, a copy of the small
 result (the fitted boxes and splits; the statistics' counters and coverage bits when asked for) comes back with it
 and ``read`` decodes it (docs/design.md, "Depth fit").
+
+The fit keeps its work like the other passes: while the uploaded ShadowData, the fit's inputs and the scene are
+unchanged (a still view, the sub-frames of an accumulation), it copies the ShadowData it fitted last over the
+upload instead of fitting again.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ import wgpu
 from ..gpu.bind_groups import BindGroupCache
 from ..gpu.resources import create_buffer
 from ..gpu.shaders import create_shader_module
+from ..layouts import SHADOW_UNIFORMS
 from ..shadow_fit import FIT_PARAMS, FIT_RESULT, RESULT_HEADER_BYTES, TILE, decode_fit, pack_fit_params, shadow_stats
-from .common import SS
+from .common import SS, same_key
 
 __all__ = ["DepthFitPass"]
 
@@ -38,8 +43,13 @@ class DepthFitPass:
         self.readback_buffer = create_buffer(device, "depth_fit.read", FIT_RESULT.itemsize, BU.COPY_DST | BU.MAP_READ)
         self.tiles_buffer = None  # per tile of the image: nearest and farthest depth (made for the image size)
         self._params = np.zeros(1, FIT_PARAMS)
+        # The last fitted ShadowData, and what it was fitted from.
+        self.fitted_buffer = create_buffer(device, "depth_fit.fitted", SHADOW_UNIFORMS.itemsize,
+                                           BU.COPY_SRC | BU.COPY_DST)
+        self._fitted_key: tuple | None = None
         self._bind_groups = BindGroupCache()
         self._pending = None  # what the last record() copied out: (plan, bytes)
+        self.ran = False  # the last record() ran the compute passes (False: nothing to do, or the kept fit)
 
     def _build(self) -> None:
         storage = {"type": wgpu.BufferBindingType.storage}
@@ -62,8 +72,9 @@ class DepthFitPass:
             label=f"depth_fit.{name}", layout=layout, compute={"module": module, "entry_point": name})
             for name in ENTRY_POINTS}
 
-    def record(self, encoder, plan, _scene_gpu) -> None:
+    def record(self, encoder, plan, scene_gpu) -> None:
         self._pending = None
+        self.ran = False
         shadow = plan.shadow
         if shadow is None or (shadow.depth_fit is None and not plan.shadow_stats):
             return
@@ -72,9 +83,18 @@ class DepthFitPass:
         fit = shadow.depth_fit
         pack_fit_params(self._params, fit, plan.camera, plan.origin, plan.size, cascade_count=shadow.cascade_count,
                         slot_count=len(shadow.slots), translucent=plan.translucent_box)
+        fd = self.frame_data
+        key = (scene_gpu, self.targets.prepass_depth, plan.scene_version, plan.origin.tobytes(), plan.size,
+               fd.shadow_record.tobytes(), self._params.tobytes())
+        if fit is not None and not plan.shadow_stats and same_key(key, self._fitted_key, by_identity=2):
+            # Nothing the fit reads changed: its last ShadowData (and result) are still right.
+            encoder.copy_buffer_to_buffer(self.fitted_buffer, 0, fd.shadow_buffer, 0, SHADOW_UNIFORMS.itemsize)
+            self._copy_result(encoder, plan)
+            return
+        self._fitted_key = None
+        self.ran = True
         self.device.queue.write_buffer(self.params_buffer, 0, self._params)
         encoder.clear_buffer(self.result_buffer)
-        fd = self.frame_data
         depth_view = self.targets.prepass_view
         w, h = plan.size
         tiles_x, tiles_y = -(-w // TILE), -(-h // TILE)
@@ -107,6 +127,12 @@ class DepthFitPass:
             cp.set_pipeline(self.pipelines[name])
             cp.dispatch_workgroups(*groups)
         cp.end()
+        if fit is not None:
+            encoder.copy_buffer_to_buffer(fd.shadow_buffer, 0, self.fitted_buffer, 0, SHADOW_UNIFORMS.itemsize)
+            self._fitted_key = key
+        self._copy_result(encoder, plan)
+
+    def _copy_result(self, encoder, plan) -> None:
         if plan.readback:
             size = FIT_RESULT.itemsize if plan.shadow_stats else RESULT_HEADER_BYTES
             encoder.copy_buffer_to_buffer(self.result_buffer, 0, self.readback_buffer, 0, size)

@@ -192,6 +192,17 @@ def test_visibility_matches_ray_casting(renderers, mode, azimuth, elevation):
     assert c["wrong_rate"] < 0.01 and c["iou"] > 0.95, c
 
 
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_every_cascade_count(renderers, count):
+    r = renderers(W, H)
+    scene, cam = scene_and_camera()
+    light = sun(200, 15)
+    f = r.render(scene, cam, [light], shadows=CFG.replace(cascade_count=count), outputs=("visibility", "cascade"))
+    c = compare(f.visibility[0], RayReference(scene, cam, W, H).visibility(light.direction))
+    assert c["wrong_rate"] < 0.01 and c["iou"] > 0.95, (count, c)
+    assert f.cascades[0].count == count and f.cascade.max() == count - 1
+
+
 def test_depth_fit_at_half_the_resolution_is_as_accurate_as_the_tight_fit(renderers):
     """The view of the issue: the camera 21 m from the origin, max_distance 60 m, nothing within ~15 m, so PSSM's
     first cascade serves no pixel. The depth fit at 1024 must be at least as accurate as the tight fit at 2048

@@ -195,8 +195,10 @@ RESOLUTIONS = (512, 1024, 2048)
 
 
 def frame_times(base: wc.ShadowConfig, rounds: int, size=(1280, 720)) -> dict:
-    """Median seconds per frame (colour read back, maps redrawn: the camera sways) per (fit, resolution) on the
-    demo scene, each round visiting every configuration once (interleaved)."""
+    """Per (fit, resolution) on the demo scene (the renderer's defaults, colour read back, maps redrawn: the
+    camera sways): (median, min, max) wall seconds per frame and the median CPU seconds of this process (the
+    driver's threads included: on a CPU adapter that is the frame's work, and steadier than wall time on a shared
+    machine), each round visiting every configuration once (interleaved)."""
     sys.path.insert(0, HERE)
     from bench_frame import demo_view
 
@@ -205,6 +207,7 @@ def frame_times(base: wc.ShadowConfig, rounds: int, size=(1280, 720)) -> dict:
     r = wc.Renderer(w, h)
     configs = {(fit, res): base.replace(fit=fit, resolution=res) for fit in FITS for res in RESOLUTIONS}
     samples = {k: [] for k in configs}
+    cpu = {k: [] for k in configs}
     sway = 1e-4
     for cfg in configs.values():  # warm-up: pipelines, maps
         r.render(scene, cam, [sun], shadows=cfg)
@@ -212,11 +215,13 @@ def frame_times(base: wc.ShadowConfig, rounds: int, size=(1280, 720)) -> dict:
         for k, cfg in configs.items():
             sway = -sway
             cam.yaw = cam.yaw + sway
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             r.render(scene, cam, [sun], shadows=cfg)
             samples[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
     r.release()
-    return {k: (float(np.median(v)), float(np.min(v)), float(np.max(v))) for k, v in samples.items()}
+    return {k: (float(np.median(v)), float(np.min(v)), float(np.max(v)), float(np.median(cpu[k])))
+            for k, v in samples.items()}
 
 
 def compare_fits(w: int, h: int, base: wc.ShadowConfig, rounds: int) -> None:
@@ -229,15 +234,17 @@ def compare_fits(w: int, h: int, base: wc.ShadowConfig, rounds: int) -> None:
             results[(fit, res)] = [accuracy(r, prepared, cfg) for _, prepared in sets]
     times = frame_times(base, rounds) if rounds else {}
     print(f"{w}x{h}, {base.shadow_mode.value}, {base.cascade_count} cascades; frame time: demo scene 1280x720, "
-          f"median of {rounds} interleaved rounds (min-max), ratio to tight at the same resolution")
+          f"renderer defaults, median of {rounds} interleaved rounds (min-max) of wall and CPU time, ratios to "
+          f"tight at the same resolution")
     header = "".join(f" | {name}: mean IoU, worst wrong" for name, _ in sets)
-    print(f"fit    res {header} | frame ms (range) | vs tight")
+    print(f"fit    res {header} | frame ms (range) | vs tight | CPU ms | vs tight")
     for fit in FITS:
         for res in RESOLUTIONS:
             acc = "".join(f" | {iou:.4f}, {worst * 100:.3f} %" for iou, worst in results[(fit, res)])
             if times:
-                med, lo, hi = times[(fit, res)]
-                t = f" | {med * 1e3:6.1f} ({lo * 1e3:.0f}-{hi * 1e3:.0f}) | {med / times[('tight', res)][0]:.3f}"
+                med, lo, hi, cpu = times[(fit, res)]
+                t = (f" | {med * 1e3:6.1f} ({lo * 1e3:.0f}-{hi * 1e3:.0f}) | {med / times[('tight', res)][0]:.3f}"
+                     f" | {cpu * 1e3:6.1f} | {cpu / times[('tight', res)][3]:.3f}")
             else:
                 t = ""
             print(f"{fit:6s} {res:4d}{acc}{t}")

@@ -1,7 +1,8 @@
 """The reference renders behind tests/test_reference_renders.py, and the script that records them.
 
 Each case renders a small frame through the public API only (scene, camera, lights, ShadowConfig, render
-arguments), so a refactor of the renderer's insides must reproduce it bit for bit on the same driver.
+arguments), so a refactor of the renderer's insides must reproduce it bit for bit on the same driver. The cases
+name their cascade fit (tight or stable, as recorded) so that a change of the default fit does not change them.
 
 Record again (only for a deliberate change of the images, said in the commit message):
 
@@ -70,7 +71,7 @@ def cases():
         second = wc.DirectionalLight(direction=wc.sun_direction(cam.yaw - math.radians(60.0), math.radians(25.0)),
                                      color=(0.6, 0.7, 1.0), intensity=1.5)
         return wc.demo_scene(), dict(camera=cam, lights=[sun, second],
-                                     shadows=wc.ShadowConfig(shadow_mode="pcf", pcf_radius=2),
+                                     shadows=wc.ShadowConfig(fit="tight", shadow_mode="pcf", pcf_radius=2),
                                      outputs=("color", "visibility"))
 
     def duck():
@@ -81,24 +82,26 @@ def cases():
         cam.focus_on(scene.aabb)
         sun = wc.DirectionalLight(direction=wc.sun_direction(cam.yaw + math.radians(140.0), math.radians(38.0)),
                                   intensity=3.0)
-        return scene, dict(camera=cam, lights=[sun], shadows=wc.ShadowConfig(shadow_mode="hard"),
+        return scene, dict(camera=cam, lights=[sun], shadows=wc.ShadowConfig(fit="tight", shadow_mode="hard"),
                            outputs=("color", "visibility", "depth"))
 
     all_outputs = ("color", "depth", "normal", "visibility", "cascade", "hdr")
     return {
-        "demo_pcf": demo(shadows=wc.ShadowConfig(), outputs=all_outputs),
+        "demo_pcf": demo(shadows=wc.ShadowConfig(fit="tight"), outputs=all_outputs),
         "demo_no_shadows": demo(shadows=None, outputs=("color", "hdr", "visibility", "cascade")),
         "demo_stable_hard": demo(shadows=wc.ShadowConfig(fit="stable", shadow_mode="hard", cascade_count=3),
                                  outputs=("color", "visibility", "cascade")),
-        "demo_pcss_accumulate": demo(shadows=wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.03),
+        "demo_pcss_accumulate": demo(shadows=wc.ShadowConfig(fit="tight", shadow_mode="pcss",
+                                                              light_angular_diameter=0.03),
                                      outputs=("color", "visibility", "hdr", "depth"), accumulate=4, seed=3),
-        "demo_jitter_light": demo(shadows=wc.ShadowConfig(shadow_mode="hard", light_angular_diameter=0.05),
+        "demo_jitter_light": demo(shadows=wc.ShadowConfig(fit="tight", shadow_mode="hard",
+                                                           light_angular_diameter=0.05),
                                   outputs=("color", "visibility"), accumulate=3, seed=1, jitter_light=True),
-        "demo_contact": demo(shadows=wc.ShadowConfig(contact_shadows=True, contact_distance=1.0),
+        "demo_contact": demo(shadows=wc.ShadowConfig(fit="tight", contact_shadows=True, contact_distance=1.0),
                              outputs=("color", "contact", "visibility")),
-        "demo_debug_cascades": demo(shadows=wc.ShadowConfig(), debug_view="cascades"),
-        "demo_debug_visibility": demo(shadows=wc.ShadowConfig(), debug_view="visibility"),
-        "demo_debug_normals": demo(shadows=wc.ShadowConfig(), debug_view="normals"),
+        "demo_debug_cascades": demo(shadows=wc.ShadowConfig(fit="tight"), debug_view="cascades"),
+        "demo_debug_visibility": demo(shadows=wc.ShadowConfig(fit="tight"), debug_view="visibility"),
+        "demo_debug_normals": demo(shadows=wc.ShadowConfig(fit="tight"), debug_view="normals"),
         "two_lights": two_lights,
         "duck_hard": duck,
     }

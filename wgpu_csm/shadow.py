@@ -2,12 +2,14 @@
 
 Pure numpy: this module never imports wgpu. ``compute_shadow_cascades`` follows himalaya's
 ``compute_shadow_cascades()`` step by step (PSSM splits, per-slice light view centred on the slice, tight XY
-fit, Z extended to the scene, reverse-Z orthographic projection, texel snapping) and adds two options:
+fit, Z extended to the scene, reverse-Z orthographic projection, texel snapping) and adds options:
 
 - ``fit="stable"``: a fixed-size square from the slice's bounding sphere, so camera rotation changes neither
   a cascade's texel size nor its grid alignment (no shimmer under rotation either);
-- ``clip_to_scene`` (tight fit only): the XY box is intersected with the scene's light-space box, so a
-  cascade never spends texels on empty space beyond the scene (long streets, far cascades over a small model).
+- ``clip_to_scene`` (tight fit): the XY box is intersected with the scene's light-space box, so a
+  cascade never spends texels on empty space beyond the scene (long streets, far cascades over a small model);
+- ``fit="depth"`` (the default): the GPU fits the cascades to the surfaces the camera sees (``shadow_fit.py``,
+  ``wgsl/depth_fit.wgsl``); here it is the tight, clipped fit that the GPU starts from and keeps for an empty view.
 """
 
 from __future__ import annotations
@@ -180,8 +182,10 @@ class ShadowConfig:
         distance_fade_width: fraction of max_distance over which shadows fade out, 0-1.
         light_angular_diameter: angular size of the light in radians for PCSS, (0, 0.2]; the sun is 0.00925.
         pcss_quality: 'low', 'medium' or 'high' (``PcssQuality``).
-        fit: 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
-        clip_to_scene: with the tight fit, clip each cascade's XY box to the scene's light-space box.
+        fit: 'depth' (default: splits and boxes fitted on the GPU to what the camera sees, docs/design.md
+            "Depth fit"), 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
+        clip_to_scene: with the tight fit (and the depth fit's fallback), clip each cascade's XY box to the
+            scene's light-space box.
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
         receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
             off compares every texel with the receiver's own depth, as plain PCF does.
@@ -206,7 +210,7 @@ class ShadowConfig:
     distance_fade_width: float = 0.1
     light_angular_diameter: float = 0.00925
     pcss_quality: PcssQuality = PcssQuality.MEDIUM
-    fit: CascadeFit = CascadeFit.TIGHT
+    fit: CascadeFit = CascadeFit.DEPTH
     clip_to_scene: bool = True
     caster_cull: CasterCull = CasterCull.AUTO
     receiver_plane_bias: bool = True

@@ -220,8 +220,14 @@ def frame_times(base: wc.ShadowConfig, rounds: int, size=(1280, 720)) -> dict:
             samples[k].append(time.perf_counter() - t)
             cpu[k].append(time.process_time() - c)
     r.release()
-    return {k: (float(np.median(v)), float(np.min(v)), float(np.max(v)), float(np.median(cpu[k])))
-            for k, v in samples.items()}
+    out = {}
+    for (fit, res), v in samples.items():
+        # Paired: each round's ratio to the tight fit at the same resolution in the same round (slow drifts of
+        # the machine's load cancel), then the median and quartiles over the rounds.
+        ratio = np.array(cpu[(fit, res)]) / np.array(cpu[("tight", res)])
+        out[(fit, res)] = (float(np.median(v)), float(np.median(cpu[(fit, res)])), float(np.median(ratio)),
+                           float(np.percentile(ratio, 25)), float(np.percentile(ratio, 75)))
+    return out
 
 
 def compare_fits(w: int, h: int, base: wc.ShadowConfig, rounds: int) -> None:
@@ -234,17 +240,16 @@ def compare_fits(w: int, h: int, base: wc.ShadowConfig, rounds: int) -> None:
             results[(fit, res)] = [accuracy(r, prepared, cfg) for _, prepared in sets]
     times = frame_times(base, rounds) if rounds else {}
     print(f"{w}x{h}, {base.shadow_mode.value}, {base.cascade_count} cascades; frame time: demo scene 1280x720, "
-          f"renderer defaults, median of {rounds} interleaved rounds (min-max) of wall and CPU time, ratios to "
-          f"tight at the same resolution")
+          f"renderer defaults, medians of {rounds} interleaved rounds of wall and CPU time; the CPU-time ratio to "
+          f"tight at the same resolution in the same round")
     header = "".join(f" | {name}: mean IoU, worst wrong" for name, _ in sets)
-    print(f"fit    res {header} | frame ms (range) | vs tight | CPU ms | vs tight")
+    print(f"fit    res {header} | frame ms | CPU ms | CPU vs tight, paired median (quartiles)")
     for fit in FITS:
         for res in RESOLUTIONS:
             acc = "".join(f" | {iou:.4f}, {worst * 100:.3f} %" for iou, worst in results[(fit, res)])
             if times:
-                med, lo, hi, cpu = times[(fit, res)]
-                t = (f" | {med * 1e3:6.1f} ({lo * 1e3:.0f}-{hi * 1e3:.0f}) | {med / times[('tight', res)][0]:.3f}"
-                     f" | {cpu * 1e3:6.1f} | {cpu / times[('tight', res)][3]:.3f}")
+                wall, cpu, ratio, q1, q3 = times[(fit, res)]
+                t = f" | {wall * 1e3:6.1f} | {cpu * 1e3:6.1f} | {ratio:.3f} ({q1:.3f}-{q3:.3f})"
             else:
                 t = ""
             print(f"{fit:6s} {res:4d}{acc}{t}")

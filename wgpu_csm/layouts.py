@@ -139,7 +139,7 @@ ENV_PRECOMPUTE_PARAMS = _struct(
 
 ALPHA_MODE_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 # ShadowConfig.shadow_mode -> the value of the forward pass's WGSL override SHADOW_FILTER (SHADOW_MODE_* there).
-SHADOW_FILTER = {"hard": 0, "pcf": 1, "pcss": 2}
+SHADOW_FILTER = {"hard": 0, "pcf": 1, "pcss": 2, "none": 3}  # none: frames without shadows
 # Renderer.render(debug_view=...) -> FrameUniforms.debug_mode (DEBUG_* in forward.wgsl).
 DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 2, "normals": 3}
 FRAME_FLAG_CONTACT = 1

@@ -100,10 +100,22 @@ fn shade(in: VsOut) -> Shaded {
     n = select(n, -n, dot(n, gn) < 0.0);  // back faces of double-sided surfaces, flipped normals
 
     // Shadows for every shadow slot, before the light loop.
+    // lavapipe (llvmpipe) runs a loop's body at least once, with its lanes masked off, even when the loop runs
+    // zero times, whereas an `if` on a uniform value is a real branch. So the slot loop sits behind a uniform
+    // `if` and tests at its end (do-while). Frames without shadows use a pipeline with SHADOW_FILTER ==
+    // SHADOW_MODE_NONE, which compiles the lookup out altogether (its mere presence costs registers).
     var vis = vec4f(1.0);
     let rot = pcss_rotation(in.clip.xy, frame.frame_index);
-    for (var s = 0u; s < frame.shadow_light_count; s++) {
-        vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth, rot);
+    let dither = cascade_dither(in.clip.xy);
+    if (SHADOW_FILTER != SHADOW_MODE_NONE && frame.shadow_light_count > 0u) {
+        var s = 0u;
+        loop {
+            vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth, rot, dither);
+            continuing {
+                s++;
+                break if s >= frame.shadow_light_count;
+            }
+        }
     }
 
     let roughness = clamp(mat.roughness, MIN_ROUGHNESS, 1.0);
@@ -114,21 +126,28 @@ fn shade(in: VsOut) -> Shaded {
     var direct = vec3f(0.0);
     var vis_out = vec4f(1.0);
     var slot = 0u;
-    for (var i = 0u; i < frame.light_count; i++) {
-        let light = lights[i];
-        let l = -light.direction_and_intensity.xyz;
-        var shadow_factor = 1.0;
-        if (light.color_and_shadow.w > 0.5 && slot < frame.shadow_light_count) {
-            shadow_factor = vis[slot];
-            if (slot == 0u && (frame.flags & FRAME_FLAG_CONTACT) != 0u) {
-                shadow_factor *= textureLoad(contact_mask, vec2i(in.clip.xy), 0).r;
+    var i = 0u;
+    if (frame.light_count > 0u) {
+        loop {  // do-while over the lights behind a uniform `if`, as the slot loop above
+            let light = lights[i];
+            let l = -light.direction_and_intensity.xyz;
+            var shadow_factor = 1.0;
+            if (light.color_and_shadow.w > 0.5 && slot < frame.shadow_light_count) {
+                shadow_factor = vis[slot];
+                if (slot == 0u && (frame.flags & FRAME_FLAG_CONTACT) != 0u) {
+                    shadow_factor *= textureLoad(contact_mask, vec2i(in.clip.xy), 0).r;
+                }
+                // A face turned away from the light cannot see it, whatever the map says.
+                vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= 0.0);
+                slot++;
             }
-            // A face turned away from the light cannot see it, whatever the map says.
-            vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= 0.0);
-            slot++;
+            let radiance = light.color_and_shadow.rgb * light.direction_and_intensity.w * shadow_factor;
+            direct += cook_torrance(n, v, l, diffuse_color, f0, roughness) * radiance;
+            continuing {
+                i++;
+                break if i >= frame.light_count;
+            }
         }
-        let radiance = light.color_and_shadow.rgb * light.direction_and_intensity.w * shadow_factor;
-        direct += cook_torrance(n, v, l, diffuse_color, f0, roughness) * radiance;
     }
 
     let hemi = mix(frame.ambient_ground.rgb, frame.ambient_sky.rgb, n.y * 0.5 + 0.5);

@@ -11,10 +11,17 @@
 const SHADOW_MODE_HARD: u32 = 0u;
 const SHADOW_MODE_PCF: u32 = 1u;
 const SHADOW_MODE_PCSS: u32 = 2u;
+const SHADOW_MODE_NONE: u32 = 3u;  // pipelines of frames without shadows: no shadow code at all
 // The filter is a pipeline constant, so each pipeline compiles only the filter it uses (the driver's shader
 // compile is a large part of the time to the first image on lavapipe). The renderer keeps one pipeline per
 // filter, made on first use.
 override SHADOW_FILTER: u32 = SHADOW_MODE_PCF;
+// Loop counts of the filters, also pipeline constants (forward_pass.filter_constants): lavapipe unrolls a loop of
+// constant count, and a loop of uniform count runs ~1.5x slower. The ShadowData fields they mirror
+// (pcf_radius, blocker_samples, pcf_samples) stay filled for other readers.
+override PCF_RADIUS: i32 = 1;
+override PCSS_BLOCKER_SAMPLES: u32 = 16u;
+override PCSS_FILTER_SAMPLES: u32 = 25u;
 // Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
 // ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
@@ -49,9 +56,8 @@ fn cascade_layer(slot: u32, c: u32) -> i32 {
 }
 
 fn cascade_lane(v: vec4f, c: u32) -> f32 {
-    // Dynamic vec4 indexing of a uniform value.
-    var lanes = v;
-    return lanes[c];
+    // Lane c of a vec4 by selects: a dynamically indexed local copy costs memory traffic on lavapipe.
+    return select(select(v.x, v.y, c == 1u), select(v.z, v.w, c == 3u), c >= 2u);
 }
 
 fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
@@ -127,16 +133,35 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
 }
 
 // (2r+1)^2 grid of bilinear 2x2 comparison taps with box weights, receiver plane per texel.
+// The taps overlap: together they read the (2r+2)^2 texels around the UV, each with a separable weight
+// (1 - f at the first texel of a row, f at the last, 1 between). So the kernel gathers those texels once,
+// 2x2 at a time, (r+1)^2 gathers instead of (2r+1)^2 (r = 1: 4 instead of 9), with the same sum.
 fn sample_shadow_pcf(p: ShadowProj) -> f32 {
-    let r = i32(shadow.pcf_radius);
+    let r = PCF_RADIUS;
+    let res = f32(shadow.resolution);
+    let st = p.uv * res - 0.5;
+    let base = floor(st);
+    let f = st - base;
+    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);  // receiver plane at texel `base`
+    let du = p.dz_duv.x * shadow.texel_size;
+    let dv = p.dz_duv.y * shadow.texel_size;
     var sum = 0.0;
-    for (var y = -r; y <= r; y++) {
-        for (var x = -r; x <= r; x++) {
-            sum += shadow_tap(p, vec2f(f32(x), f32(y)) * shadow.texel_size);
+    for (var by = 0; by <= r; by++) {
+        for (var bx = 0; bx <= r; bx++) {
+            // Texels base + (k, l) + {0, 1}^2; gather order x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0).
+            let k = f32(2 * bx - r);
+            let l = f32(2 * by - r);
+            let stored = textureGather(shadow_map, shadow_gather, (base + vec2f(k, l) + 1.0) / res, p.layer);
+            let rk = r00 + du * k + dv * l;
+            let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
+            let wx0 = select(1.0, 1.0 - f.x, bx == 0);
+            let wx1 = select(1.0, f.x, bx == r);
+            let wy0 = select(1.0, 1.0 - f.y, by == 0);
+            let wy1 = select(1.0, f.y, by == r);
+            sum += dot(lit, vec4f(wx0 * wy1, wx1 * wy1, wx1 * wy0, wx0 * wy0));
         }
     }
-    let taps = f32((2 * r + 1) * (2 * r + 1));
-    return sum / taps;
+    return sum / f32((2 * r + 1) * (2 * r + 1));
 }
 
 fn rotate_sample(s: vec2f, rot: vec2f) -> vec2f {
@@ -165,7 +190,7 @@ struct BlockerResult {
 fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
     var sum = 0.0;
     var count = 0.0;
-    let n = min(shadow.blocker_samples, 32u);
+    let n = min(PCSS_BLOCKER_SAMPLES, 32u);
     for (var i = 0u; i < n; i++) {
         let q = texel_quad(p, p.uv + rotate_sample(poisson[i], rot) * radius);
         let is_blocker = q.stored > q.receiver;
@@ -198,7 +223,7 @@ fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     let separation = max(blockers.avg_depth - p.depth, 0.0);
     let radius = clamp(0.5 * separation * scale, texel, MAX_PENUMBRA_TEXELS * texel);
     // Step 3: variable-width PCF over the Poisson disk.
-    let n = min(shadow.pcf_samples, 49u);
+    let n = min(PCSS_FILTER_SAMPLES, 49u);
     var sum = 0.0;
     for (var i = 0u; i < n; i++) {
         sum += shadow_tap(p, rotate_sample(poisson[POISSON_FILTER_BASE + i], rot) * (radius * aniso));
@@ -217,22 +242,19 @@ fn sample_projected(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
 }
 
 // First cascade whose far split lies beyond view_depth; blend ramps over split * (1 - blend_width) .. split.
+// Branch-free: the splits increase, so the first one beyond view_depth is the count of active splits (all but
+// the last cascade's) at or below it. (lavapipe runs a loop body at least once and every side of a branch.)
 fn select_cascade(view_depth: f32) -> CascadeSelection {
     var sel: CascadeSelection;
     let count = shadow.cascade_count;
-    sel.index = count - 1u;
-    sel.blend = 0.0;
-    for (var i = 0u; i + 1u < count; i++) {
-        let split = cascade_lane(shadow.splits, i);
-        if (view_depth < split) {
-            sel.index = i;
-            let start = split * (1.0 - shadow.blend_width);
-            if (shadow.blend_width > 0.0 && view_depth > start) {
-                sel.blend = clamp((view_depth - start) / max(split - start, 1e-12), 0.0, 1.0);
-            }
-            break;
-        }
-    }
+    let in_use = vec4<u32>(0u, 1u, 2u, 3u) + vec4<u32>(1u) < vec4<u32>(count);  // lanes i < count - 1
+    let below = in_use & (vec4f(view_depth) >= shadow.splits);
+    sel.index = dot(select(vec4<u32>(0u), vec4<u32>(1u), below), vec4<u32>(1u));
+    let split = cascade_lane(shadow.splits, sel.index);
+    let start = split * (1.0 - shadow.blend_width);
+    let ramp = clamp((view_depth - start) / max(split - start, 1e-12), 0.0, 1.0);
+    let blends = sel.index + 1u < count && shadow.blend_width > 0.0 && view_depth > start;
+    sel.blend = select(0.0, ramp, blends);
     return sel;
 }
 
@@ -250,24 +272,37 @@ fn shadow_distance_fade(view_depth: f32) -> f32 {
 }
 
 // The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed.
-// `rot` is the per-pixel Poisson rotation (pcss_rotation), used by PCSS.
-fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, rot: vec2f) -> f32 {
+// `rot` is the per-pixel Poisson rotation (pcss_rotation), used by PCSS; `dither` a per-pixel threshold in
+// [0, 1) (cascade_dither).
+//
+// One filter evaluation per pixel: lavapipe runs both sides of a per-pixel branch, so blending two filtered
+// lookups in the band before a split cost two lookups at every pixel. Instead a pixel of the band takes the
+// next cascade when its blend factor exceeds the pixel's dither threshold: over the band the share of pixels
+// on the next map follows the blend ramp.
+fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, rot: vec2f, dither: f32) -> f32 {
     let fade = shadow_distance_fade(view_depth);
     if (fade <= 0.0) {
         return 1.0;
     }
     let sel = select_cascade(view_depth);
-    let p = project_to_cascade(slot, sel.index, world_pos, n);
+    var c = sel.index;
+    var p = project_to_cascade(slot, c, world_pos, n);
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
     }
-    var s = sample_projected(p, slot, sel.index, rot);
-    if (sel.blend > 0.0 && sel.index + 1u < shadow.cascade_count) {
-        // Tight fits need not cover the previous slice's blend band: blend only where the next map does.
-        let q = project_to_cascade(slot, sel.index + 1u, world_pos, n);
+    if (sel.blend > dither && c + 1u < shadow.cascade_count) {
+        // Tight fits need not cover the previous slice's blend band: use the next map only where it does.
+        let q = project_to_cascade(slot, c + 1u, world_pos, n);
         if (q.inside) {
-            s = mix(s, sample_projected(q, slot, sel.index + 1u, rot), sel.blend);
+            p = q;
+            c = c + 1u;
         }
     }
-    return mix(1.0, s, fade);
+    return mix(1.0, sample_projected(p, slot, c, rot), fade);
+}
+
+// Per-pixel threshold for the cascade blend: interleaved gradient noise, the same every frame (hard and PCF
+// shadows do not depend on the frame index; a still view does not shimmer in the band).
+fn cascade_dither(pixel: vec2f) -> f32 {
+    return interleaved_gradient_noise(pixel + vec2f(5.588238));  // offset: decorrelated from the PCSS rotation
 }

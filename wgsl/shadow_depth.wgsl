@@ -16,7 +16,7 @@
 @group(1) @binding(1) var base_color_sampler: sampler;
 
 struct VsOut {
-    @builtin(position) clip: vec4f,
+    @builtin(position) @invariant clip: vec4f,  // invariant: the forward pass tests equal against it
     @location(0) uv: vec2f,
     @location(1) @interpolate(flat) material: u32,
 }

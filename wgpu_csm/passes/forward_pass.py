@@ -35,6 +35,22 @@ _BLEND_OVER = {
 }
 
 
+def filter_constants(shadow) -> tuple[tuple[str, int], ...]:
+    """The forward pipeline's shadow constants for a frame's ShadowFrame (or None): SHADOW_FILTER, and the chosen
+    filter's loop counts (shadow.wgsl), since lavapipe unrolls a loop of constant count and runs a loop of uniform
+    count ~1.5x slower. Frames without shadows get SHADOW_MODE_NONE, which compiles the lookup out."""
+    if shadow is None:
+        return (("SHADOW_FILTER", SHADOW_FILTER["none"]),)
+    mode, config = shadow.shadow_mode, shadow.config
+    counts: tuple = ()
+    if mode == "pcf":
+        counts = (("PCF_RADIUS", int(config.pcf_radius)),)
+    elif mode == "pcss":
+        blocker, taps = config.pcss_samples
+        counts = (("PCSS_BLOCKER_SAMPLES", int(blocker)), ("PCSS_FILTER_SAMPLES", int(taps)))
+    return (("SHADOW_FILTER", SHADOW_FILTER[mode]), *counts)
+
+
 def fragment_entry(targets: tuple[str, ...]) -> str:
     """WGSL for ``fs_main`` writing the fields of ``Shaded`` that ``targets`` name, at locations 0..n-1."""
     fields = "\n".join(f"    @location({i}) {t}: {TARGETS[t].wgsl_type}," for i, t in enumerate(targets))
@@ -97,9 +113,10 @@ class ForwardPass:
             self._modules[targets] = mod
         return mod
 
-    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_mode: str, samples: int = 1,
+    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_filter: tuple, samples: int = 1,
                  jitter: bool = False) -> wgpu.GPURenderPipeline:
-        key = (targets, blend, cull, shadow_mode, samples, jitter)
+        """``shadow_filter``: the filter's pipeline constants (``filter_constants``)."""
+        key = (targets, blend, cull, shadow_filter, samples, jitter)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
@@ -124,7 +141,7 @@ class ForwardPass:
                 },
                 multisample={"count": samples},
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
-                          "constants": {"SHADOW_FILTER": SHADOW_FILTER[shadow_mode]}},
+                          "constants": dict(shadow_filter)},
             )
             self._pipelines[key] = pipe
         return pipe
@@ -228,7 +245,7 @@ class ForwardPass:
             rp.set_bind_group(2, self.environment.bind_group)
         material_bound = False
         if draws:
-            shadow_mode = plan.shadow.shadow_mode if plan.shadow is not None else "hard"
+            shadow_filter = filter_constants(plan.shadow)
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:
@@ -239,7 +256,7 @@ class ForwardPass:
                     self._draw_background(rp, names, samples, material_bound)
                     background, current = False, None
                 cull = "none" if sg.group_double_sided[d.group] else "back"
-                pipe = self.pipeline(names, blend, cull, shadow_mode, samples, jitter)
+                pipe = self.pipeline(names, blend, cull, shadow_filter, samples, jitter)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe

@@ -185,3 +185,24 @@ def test_select_cascade_and_fade_cpu_mirror():
     np.testing.assert_array_equal(blend1, [0, 0])
     f = distance_fade([10.0, 90.0, 95.0, 100.0, 120.0], 100.0, 0.1)
     np.testing.assert_allclose(f, [1.0, 1.0, 0.5, 0.0, 0.0], atol=1e-12)
+
+
+def test_mesh_plane_detects_planar_meshes_only():
+    point, normal = wc.plane(4.0).plane
+    np.testing.assert_allclose(np.abs(normal), [0, 1, 0], atol=1e-9)
+    assert abs(point[1]) < 1e-9
+    assert wc.box(1.0).plane is None and wc.sphere(0.5).plane is None
+
+
+def test_planes_casting_nothing_under_a_ground_with_boxes_on_it():
+    from wgpu_csm.shadow import planes_casting_nothing
+
+    # instance 0: the ground (plane y = 0), 1: a box standing on it, 2: a box sunk 1 cm into it
+    lo = np.array([[-20, 0, -20], [0, 0, 0], [3, -0.01, 3]], float)
+    hi = np.array([[20, 0, 20], [1, 1, 1], [4, 1, 4]], float)
+    plane = (np.zeros((1, 3)), np.array([[0.0, -1.0, 0.0]]), np.array([0]))  # normal sign does not matter
+    sun = (-0.4, -1.0, -0.3)
+    assert planes_casting_nothing(*plane, lo[:2], hi[:2], sun, 1e-6).tolist() == [True]
+    assert planes_casting_nothing(*plane, lo, hi, sun, 1e-6).tolist() == [False]  # the sunk box is behind it
+    assert planes_casting_nothing(*plane, lo[:2], hi[:2], (0.3, 1.0, 0.0), 1e-6).tolist() == [False]  # from below
+    assert planes_casting_nothing(*plane, lo[:2], hi[:2], (1.0, 0.0, 0.0), 1e-6).tolist() == [False]  # grazing

@@ -187,6 +187,9 @@ def test_up_to_four_lights_cast_shadows(renderers, ref):
 def test_shadow_map_layers_and_rebuild_only_on_change(renderers):
     r = renderers(W, H)
     s, cam = caster_scene(), view_camera()
+    # A box under the ground keeps the ground in the maps (a plane with nothing behind it casts nothing and is
+    # not drawn, shadow.planes_casting_nothing).
+    s.add(wc.box(1.0), wc.Material(), translate(0, -2.0, 0))
     sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
     r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024))
     tex = r.shadow_pass.texture

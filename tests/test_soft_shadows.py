@@ -161,6 +161,9 @@ def test_receiver_plane_bias_removes_acne_on_grazing_surfaces(renderers):
     r = renderers(W, H)
     s = wc.Scene()
     s.add(wc.plane(40.0), wc.Material())
+    # Hidden under the ground, a box keeps the ground in the shadow maps (a plane with nothing behind it casts
+    # nothing and is not drawn, shadow.planes_casting_nothing), so the ground receives its own depths.
+    s.add(wc.box(1.0), wc.Material(), translate(0.0, -3.0, -2.0))
     cam = wc.Camera(position=(0.0, 3.0, 6.0), aspect=W / H)
     cam.look_at((0.0, 0.0, -2.0))
     sun = wc.DirectionalLight(direction=wc.sun_direction(math.radians(30), math.radians(6)))  # nearly parallel

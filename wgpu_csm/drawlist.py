@@ -79,13 +79,14 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
               camera_view_proj: np.ndarray, layer_view_projs) -> ViewDraws:
     """Frustum-cull instance boxes (``lo``, ``hi``: (K, 3) world) against the camera and each shadow layer.
 
-    Layers keep only shadow casters (``casts_shadow``: (K,) bool). An instance may appear in several lists;
-    ``ids`` holds them all, camera first.
+    Layers keep only shadow casters (``casts_shadow``: (K,) bool, or one such mask per layer). An instance may
+    appear in several lists; ``ids`` holds them all, camera first.
     """
     if len(lo) == 0:
         return ViewDraws([], [[] for _ in layer_view_projs], np.zeros(0, np.uint32))
+    casters = np.broadcast_to(casts_shadow, (len(layer_view_projs), len(lo)))
     masks = [~aabbs_outside_planes(frustum_planes(camera_view_proj), lo, hi)]
-    masks += [casts_shadow & ~aabbs_outside_planes(frustum_planes(vp), lo, hi) for vp in layer_view_projs]
+    masks += [casters[k] & ~aabbs_outside_planes(frustum_planes(vp), lo, hi) for k, vp in enumerate(layer_view_projs)]
     ids = np.zeros(int(sum(int(m.sum()) for m in masks)), np.uint32)
     lists, end = [], 0
     for mask in masks:

@@ -18,7 +18,7 @@ from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
-from .shadow import ShadowConfig, ShadowFrame, plan_shadows
+from .shadow import ShadowConfig, ShadowFrame, plan_shadows, planes_casting_nothing
 from .shadow_fit import translucent_bounds
 
 __all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
@@ -63,6 +63,19 @@ class ViewPlan:
         return self.contact or self.shadow_stats or (self.shadow is not None and self.shadow.depth_fit is not None)
 
 
+def layer_casters(scene, scene_gpu, shadow, lo, hi) -> np.ndarray:
+    """(slots, K) shadow casters per shadow slot: planes with every other instance on their light's side (a
+    ground under the objects) cast nothing under that light and are left out of its maps
+    (``shadow.planes_casting_nothing``, exact)."""
+    tol = 1e-6 * max(scene.aabb.diagonal, 1e-30)
+    out = np.repeat(scene_gpu.casts_shadow[None, :], len(shadow.slots), axis=0)
+    for slot, direction in enumerate(shadow.directions):
+        idle = planes_casting_nothing(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
+                                      lo, hi, direction, tol)
+        out[slot, scene_gpu.plane_owners[idle]] = False
+    return out
+
+
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
               debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
               subframe: tuple[int, int] | None = None, readback: bool = True,
@@ -73,7 +86,11 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
     if scene.instance_count:
         lo, hi = scene.instance_aabbs()
         layers = shadow.cull_view_proj if shadow is not None else ()
-        draws = cull_view(scene_gpu.groups, lo, hi, scene_gpu.casts_shadow, camera.view_projection, layers)
+        casters = scene_gpu.casts_shadow
+        # (The plane test is (planes x instances); past a few million pairs it would cost more than it saves.)
+        if shadow is not None and 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
+            casters = np.repeat(layer_casters(scene, scene_gpu, shadow, lo, hi), shadow.cascade_count, axis=0)
+        draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers)
     else:
         draws = EMPTY_DRAWS
     translucent = None

@@ -210,6 +210,25 @@ class Mesh:
         return cached
 
     @property
+    def plane(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(point, unit normal) of the plane holding every vertex (within 1e-6 of the mesh size), else None.
+        A planar mesh cannot shadow itself, nor anything on the light's side of its plane."""
+        cached = getattr(self, "_plane", False)
+        if cached is False:
+            cached = None
+            p = self.positions.astype(np.float64)
+            centre = p.mean(axis=0)
+            scale = float(np.max(self.aabb.size))
+            if len(p) >= 3 and scale > 0:
+                _, sv, vt = np.linalg.svd(p - centre, full_matrices=False)
+                if len(sv) == 3 and sv[1] > 1e-9 * scale:
+                    normal = vt[2]
+                    if float(np.max(np.abs((p - centre) @ normal))) <= 1e-6 * scale:
+                        cached = (centre, normal / np.linalg.norm(normal))
+            self._plane = cached
+        return cached
+
+    @property
     def vertex_count(self) -> int:
         return len(self.positions)
 

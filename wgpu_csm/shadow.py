@@ -39,6 +39,7 @@ __all__ = [
     "plan_shadows",
     "shadow_slots",
     "bias_clamp_exponent",
+    "planes_casting_nothing",
     "MAX_CASCADES",
     "MAX_SHADOW_LIGHTS",
 ]
@@ -584,3 +585,27 @@ def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB |
         bias_clamp_exponents=exponents,
         depth_fit=depth_fit,
     )
+
+
+def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, lo: np.ndarray,
+                           hi: np.ndarray, light_dir, tol: float) -> np.ndarray:
+    """For planar instances (world plane ``points`` / ``normals`` (P, 3), instance ids ``owners`` (P,)): True
+    where the plane can shadow nothing under a light travelling along ``light_dir``, because every other
+    instance's box (``lo``/``hi`` (K, 3)) lies on the light's side of it (within ``tol``).
+
+    Exact: a point on the light's side (or on the plane) moves away from the plane toward the light, so its ray
+    never meets it, and a plane never shadows itself. Such planes need not be drawn into the shadow maps; a
+    ground under the objects standing on it is the usual case. A plane nearly parallel to the light is kept.
+    """
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    to_light = -np.asarray(light_dir, np.float64)
+    to_light = to_light / np.linalg.norm(to_light)
+    n = np.asarray(normals, np.float64)
+    facing = n @ to_light  # (P,)
+    n = np.where(facing[:, None] < 0, -n, n)  # orient each normal toward the light
+    # The corner of each box farthest behind each plane: per axis, lo where the normal is positive.
+    low = np.where(n[:, None, :] >= 0, lo[None, :, :], hi[None, :, :])  # (P, K, 3)
+    dist = np.einsum("pkj,pj->pk", low, n) - np.einsum("pj,pj->p", np.asarray(points, np.float64), n)[:, None]
+    dist[np.arange(len(owners)), owners] = np.inf  # not itself
+    return (np.abs(facing) > 1e-3) & np.all(dist >= -tol, axis=1)

@@ -173,9 +173,22 @@ class SceneGpu:
             sort_key = self.material_alpha * 2 + self.material_double_sided
             self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key)
             self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
+            # Planar instances (world plane point and normal), for shadow.planes_casting_nothing.
+            planes = [m.plane for m in scene.meshes]
+            ids = np.array([i for i, mi in enumerate(scene.mesh_ids) if planes[mi] is not None], np.int64)
+            self.plane_owners = ids
+            self.plane_points = np.zeros((len(ids), 3))
+            self.plane_normals = np.zeros((len(ids), 3))
+            for row, i in enumerate(ids):
+                point, normal = planes[scene.mesh_ids[i]]
+                self.plane_points[row] = t[i, :3, :3] @ point + t[i, :3, 3]
+                nw = np.linalg.solve(t[i, :3, :3].T, normal)  # inverse-transpose
+                self.plane_normals[row] = nw / np.linalg.norm(nw)
         else:
             self.groups = build_groups(np.zeros(0), np.zeros(0), np.zeros(0))
             self.casts_shadow = np.zeros(0, bool)
+            self.plane_owners = np.zeros(0, np.int64)
+            self.plane_points = self.plane_normals = np.zeros((0, 3))
         self.group_alpha = self.material_alpha[self.groups.material]
         self.group_double_sided = self.material_double_sided[self.groups.material]
         self.group_closed = self.mesh_closed[self.groups.mesh] if len(self.mesh_closed) else np.zeros(0, bool)

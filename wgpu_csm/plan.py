@@ -58,9 +58,20 @@ class ViewPlan:
     translucent_box: AABB | None = None  # depth fit: world box of the translucent surfaces in view
 
     @property
+    def early_z(self) -> bool:
+        """Whether the single-sample forward pass of this frame (the whole frame without MSAA or jitter, else the
+        data pass) depth-tests equal against the prepass: each pixel is then shaded once, and fragments hidden by
+        nearer ones never run the shadow filter. Shadowed frames only, where overdraw is expensive."""
+        if self.shadow is None or not self.draws.camera:
+            return False
+        return not self.imaging.split_data_pass or bool(self.forward_targets - {"color", "hdr"})
+
+    @property
     def prepass(self) -> bool:
-        """Whether the camera's depth prepass runs: contact shadows, the depth fit and the statistics read it."""
-        return self.contact or self.shadow_stats or (self.shadow is not None and self.shadow.depth_fit is not None)
+        """Whether the camera's depth prepass runs: contact shadows, the depth fit and the statistics read it, and
+        the forward pass's early-z test."""
+        return (self.contact or self.shadow_stats or self.early_z
+                or (self.shadow is not None and self.shadow.depth_fit is not None))
 
 
 def layer_casters(scene, scene_gpu, shadow, lo, hi) -> np.ndarray:

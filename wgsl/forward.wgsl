@@ -13,7 +13,7 @@ struct VsIn {
 }
 
 struct VsOut {
-    @builtin(position) clip: vec4f,
+    @builtin(position) @invariant clip: vec4f,  // invariant: bit-equal to the depth prepass's (early z)
     @location(0) world_pos: vec3f,
     @location(1) normal: vec3f,
     @location(2) uv: vec2f,

@@ -114,9 +114,10 @@ class ForwardPass:
         return mod
 
     def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_filter: tuple, samples: int = 1,
-                 jitter: bool = False) -> wgpu.GPURenderPipeline:
-        """``shadow_filter``: the filter's pipeline constants (``filter_constants``)."""
-        key = (targets, blend, cull, shadow_filter, samples, jitter)
+                 jitter: bool = False, early_z: bool = False) -> wgpu.GPURenderPipeline:
+        """``shadow_filter``: the filter's pipeline constants (``filter_constants``). ``early_z``: the depth buffer
+        already holds the opaque surfaces (the depth prepass), so opaque draws test equal without writing."""
+        key = (targets, blend, cull, shadow_filter, samples, jitter, early_z)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
@@ -136,8 +137,9 @@ class ForwardPass:
                 primitive={"topology": wgpu.PrimitiveTopology.triangle_list, "front_face": "ccw", "cull_mode": cull},
                 depth_stencil={
                     "format": DEPTH_FORMAT,
-                    "depth_write_enabled": not blend,
-                    "depth_compare": wgpu.CompareFunction.greater,
+                    "depth_write_enabled": not blend and not early_z,
+                    "depth_compare": wgpu.CompareFunction.equal if early_z and not blend
+                    else wgpu.CompareFunction.greater,
                 },
                 multisample={"count": samples},
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
@@ -229,15 +231,20 @@ class ForwardPass:
                 attachment.update(view=self.msaa.view(t), resolve_target=self.targets.view(t),
                                   store_op=wgpu.StoreOp.discard)
             attachments.append(attachment)
+        # Early z: a single-sample, unjittered pass starts from the depth prepass (same vertex positions, bit for
+        # bit: @invariant) and shades each pixel once.
+        early_z = plan.early_z and samples == 1 and not jitter
+        if early_z:
+            depth = {"view": self.targets.prepass_view, "depth_load_op": wgpu.LoadOp.load,
+                     "depth_store_op": wgpu.StoreOp.store}
+        else:
+            depth = {"view": self.msaa.view("depth") if samples > 1 else self.targets.depth_view,
+                     "depth_clear_value": 0.0, "depth_load_op": wgpu.LoadOp.clear,
+                     "depth_store_op": wgpu.StoreOp.discard if samples > 1 else wgpu.StoreOp.store}
         rp = encoder.begin_render_pass(
             label="forward data" if data_only else "forward",
             color_attachments=attachments,
-            depth_stencil_attachment={
-                "view": self.msaa.view("depth") if samples > 1 else self.targets.depth_view,
-                "depth_clear_value": 0.0,
-                "depth_load_op": wgpu.LoadOp.clear,
-                "depth_store_op": wgpu.StoreOp.discard if samples > 1 else wgpu.StoreOp.store,
-            },
+            depth_stencil_attachment=depth,
         )
         draws = plan.draws.camera
         if draws or background:
@@ -256,7 +263,7 @@ class ForwardPass:
                     self._draw_background(rp, names, samples, material_bound)
                     background, current = False, None
                 cull = "none" if sg.group_double_sided[d.group] else "back"
-                pipe = self.pipeline(names, blend, cull, shadow_filter, samples, jitter)
+                pipe = self.pipeline(names, blend, cull, shadow_filter, samples, jitter, early_z)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe

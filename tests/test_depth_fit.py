@@ -374,7 +374,7 @@ def test_texel_density_is_texels_per_pixel(renderers):
 
 
 def test_the_default_fit_and_bad_values():
-    assert wc.ShadowConfig().fit == wc.CascadeFit.DEPTH
+    assert wc.ShadowConfig().fit == wc.CascadeFit.TIGHT  # depth is opt-in: +25 % of the matched frame (README)
     assert wc.ShadowConfig(fit="depth").fit == wc.CascadeFit.DEPTH
     with pytest.raises(ValueError, match="'depth'"):
         wc.ShadowConfig(fit="sdsm")

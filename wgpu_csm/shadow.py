@@ -211,7 +211,7 @@ class ShadowConfig:
     distance_fade_width: float = 0.1
     light_angular_diameter: float = 0.00925
     pcss_quality: PcssQuality = PcssQuality.MEDIUM
-    fit: CascadeFit = CascadeFit.DEPTH
+    fit: CascadeFit = CascadeFit.TIGHT
     clip_to_scene: bool = True
     caster_cull: CasterCull = CasterCull.AUTO
     receiver_plane_bias: bool = True

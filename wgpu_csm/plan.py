@@ -61,8 +61,9 @@ class ViewPlan:
     def early_z(self) -> bool:
         """Whether the single-sample forward pass of this frame (the whole frame without MSAA or jitter, else the
         data pass) depth-tests equal against the prepass: each pixel is then shaded once, and fragments hidden by
-        nearer ones never run the shadow filter. Shadowed frames only, where overdraw is expensive."""
-        if self.shadow is None or not self.draws.camera:
+        nearer ones never run the shading (and the shadow filter). Measured on the matched benchmark, shadow-free
+        frames gain from it as well at N=1000 (overdraw), see the commit."""
+        if not self.draws.camera:
             return False
         return not self.imaging.split_data_pass or bool(self.forward_targets - {"color", "hdr"})
 

@@ -206,3 +206,29 @@ def test_planes_casting_nothing_under_a_ground_with_boxes_on_it():
     assert planes_casting_nothing(*plane, lo, hi, sun, 1e-6).tolist() == [False]  # the sunk box is behind it
     assert planes_casting_nothing(*plane, lo[:2], hi[:2], (0.3, 1.0, 0.0), 1e-6).tolist() == [False]  # from below
     assert planes_casting_nothing(*plane, lo[:2], hi[:2], (1.0, 0.0, 0.0), 1e-6).tolist() == [False]  # grazing
+
+
+def test_caster_planes_keep_every_caster_that_can_shadow_the_slice():
+    from wgpu_csm.shadow import aabbs_outside_planes, caster_planes
+
+    cam = wc.Camera(position=(0, 2, 0), aspect=1.0)  # looks along -Z
+    cfg = wc.ShadowConfig(cascade_count=2, max_distance=20.0)
+    away = np.array([0.0, -1.0, -1.0])  # light travels down and away from the camera
+    sc = wc.compute_shadow_cascades(cam, away, cfg, BIG)
+    planes = caster_planes(cam, sc, away, 3.0, cfg.blend_width)[0]
+    # Slice 0 ends at splits[0]; a box well beyond it (farther along the light's travel) cannot shadow it,
+    # a box above the slice toward the light (behind the camera side) can.
+    far = sc.splits[0] + 5.0
+    lo = np.array([[-0.5, 0.0, -far - 1.0], [-0.5, 6.0, 3.0]])
+    hi = np.array([[0.5, 1.0, -far], [0.5, 7.0, 4.0]])
+    assert aabbs_outside_planes(planes, lo, hi).tolist() == [True, False]
+    # Every point of the slice, moved back toward the light, stays inside: no possible caster is cut.
+    corners = _slice_corners(cam, sc.near[0], sc.splits[0])
+    steps = np.linspace(0.0, 30.0, 7)[:, None, None]
+    back = (corners[None] - steps * away / np.linalg.norm(away)).reshape(-1, 3)
+    assert np.all(back @ planes[:, :3].T + planes[:, 3] >= -1e-9)
+    toward = -away  # light toward the camera: the near face takes the far face's role
+    sc2 = wc.compute_shadow_cascades(cam, toward, cfg, BIG)
+    p2 = caster_planes(cam, sc2, toward, 3.0, cfg.blend_width)[1]
+    behind = np.array([[-0.5, 0.0, 5.0]]), np.array([[0.5, 1.0, 6.0]])  # behind the camera, the light going there
+    assert aabbs_outside_planes(p2, *behind).tolist() == [True]

@@ -76,17 +76,22 @@ EMPTY_DRAWS = ViewDraws([], [], np.zeros(0, np.uint32))
 
 
 def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: np.ndarray,
-              camera_view_proj: np.ndarray, layer_view_projs) -> ViewDraws:
+              camera_view_proj: np.ndarray, layer_view_projs, layer_planes=None) -> ViewDraws:
     """Frustum-cull instance boxes (``lo``, ``hi``: (K, 3) world) against the camera and each shadow layer.
 
-    Layers keep only shadow casters (``casts_shadow``: (K,) bool, or one such mask per layer). An instance may
-    appear in several lists; ``ids`` holds them all, camera first.
+    Layers keep only shadow casters (``casts_shadow``: (K,) bool, or one such mask per layer), inside the layer's
+    box and inside its extra planes (``layer_planes``: per layer, (P, 4) planes n.p + d >= 0, or None). An
+    instance may appear in several lists; ``ids`` holds them all, camera first.
     """
     if len(lo) == 0:
         return ViewDraws([], [[] for _ in layer_view_projs], np.zeros(0, np.uint32))
     casters = np.broadcast_to(casts_shadow, (len(layer_view_projs), len(lo)))
     masks = [~aabbs_outside_planes(frustum_planes(camera_view_proj), lo, hi)]
-    masks += [casters[k] & ~aabbs_outside_planes(frustum_planes(vp), lo, hi) for k, vp in enumerate(layer_view_projs)]
+    for k, vp in enumerate(layer_view_projs):
+        planes = frustum_planes(vp)
+        if layer_planes is not None and len(layer_planes[k]):
+            planes = np.concatenate([planes, layer_planes[k]])
+        masks.append(casters[k] & ~aabbs_outside_planes(planes, lo, hi))
     ids = np.zeros(int(sum(int(m.sum()) for m in masks)), np.uint32)
     lists, end = [], 0
     for mask in masks:

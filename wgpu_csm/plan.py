@@ -18,7 +18,7 @@ from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
-from .shadow import ShadowConfig, ShadowFrame, plan_shadows, planes_casting_nothing
+from .shadow import ShadowConfig, ShadowFrame, caster_planes, plan_shadows, planes_casting_nothing
 from .shadow_fit import translucent_bounds
 
 __all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
@@ -88,6 +88,23 @@ def layer_casters(scene, scene_gpu, shadow, lo, hi) -> np.ndarray:
     return out
 
 
+# The widest PCSS filter and blocker-search radius in texels (MAX_PENUMBRA_TEXELS in shadow.wgsl).
+MAX_PENUMBRA_TEXELS = 64.0
+
+
+def slice_caster_planes(camera, shadow):
+    """Per shadow layer, the planes a caster must be inside of to shadow its cascade's slice
+    (``shadow.caster_planes``: the slice faces the light leaves through, pushed out by the filter's footprint),
+    or None. Only for fits whose cascade c serves the receivers of slice c (tight, stable): the depth fit moves
+    the slices on the GPU."""
+    if shadow is None or shadow.depth_fit is not None:
+        return None
+    config = shadow.config
+    margin = 2.0 + (MAX_PENUMBRA_TEXELS if config.shadow_mode.value == "pcss" else config.pcf_radius)
+    return [planes for sc, direction in zip(shadow.cascades, shadow.directions, strict=True)
+            for planes in caster_planes(camera, sc, direction, margin, config.blend_width)]
+
+
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
               debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
               subframe: tuple[int, int] | None = None, readback: bool = True,
@@ -102,7 +119,8 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         # (The plane test is (planes x instances); past a few million pairs it would cost more than it saves.)
         if shadow is not None and 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
             casters = np.repeat(layer_casters(scene, scene_gpu, shadow, lo, hi), shadow.cascade_count, axis=0)
-        draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers)
+        draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers,
+                          slice_caster_planes(camera, shadow))
     else:
         draws = EMPTY_DRAWS
     translucent = None

@@ -40,6 +40,7 @@ __all__ = [
     "shadow_slots",
     "bias_clamp_exponent",
     "planes_casting_nothing",
+    "caster_planes",
     "MAX_CASCADES",
     "MAX_SHADOW_LIGHTS",
 ]
@@ -609,3 +610,43 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
     dist = np.einsum("pkj,pj->pk", low, n) - np.einsum("pj,pj->p", np.asarray(points, np.float64), n)[:, None]
     dist[np.arange(len(owners)), owners] = np.inf  # not itself
     return (np.abs(facing) > 1e-3) & np.all(dist >= -tol, axis=1)
+
+
+# Corner indices (see _slice_corners: index = far * 4 + (sx > 0) * 2 + (sy > 0)) of each face of a slice.
+_SLICE_FACES = ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 4, 5), (2, 3, 6, 7), (0, 2, 4, 6), (1, 3, 5, 7))
+
+
+def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: float,
+                  blend_width: float) -> list[np.ndarray]:
+    """Per cascade, planes (P, 4) that every caster able to shadow the cascade's slice is inside of
+    (n.p + d >= 0): the slice faces that the light leaves through (n.L <= 0 for the inward normal n).
+
+    A caster point x shadows a receiver y = x + t L (t > 0) of the slice; for a face with n.L <= 0 moving along
+    L never re-enters it, so x must already be inside it. The cascade box (frustum_planes of its view_proj)
+    keeps casters in the map's rectangle; these planes also drop the casters beyond the slice on the far side
+    of the light's travel (with the sun behind the camera: everything farther than the slice). Each face is
+    pushed out by ``margin_texels`` of the cascade's texels (filter footprint) and the near face of cascade
+    c > 0 down to the start of the blend band that samples it.
+    """
+    to_scene = np.asarray(light_dir, np.float64)
+    to_scene = to_scene / np.linalg.norm(to_scene)
+    out = []
+    for c in range(cascades.count):
+        near = cascades.near[c] * (1.0 - blend_width if c > 0 else 1.0)
+        corners = _slice_corners(camera, near, cascades.splits[c])
+        centre = corners.mean(axis=0)
+        margin = margin_texels * float(cascades.texel_world_size[c])
+        planes = []
+        for face in _SLICE_FACES:
+            a, b, e = corners[face[0]], corners[face[1]], corners[face[2]]
+            n = np.cross(b - a, e - a)
+            length = np.linalg.norm(n)
+            if length < 1e-12:
+                continue
+            n = n / length
+            if np.dot(n, centre - a) < 0:
+                n = -n
+            if np.dot(n, to_scene) <= 0.0:
+                planes.append(np.append(n, margin - np.dot(n, a)))
+        out.append(np.array(planes).reshape(-1, 4))
+    return out

@@ -57,7 +57,7 @@ class ShadowPass:
         # With the depth fit the GPU makes the matrices; its key holds what they depend on (docs/design.md).
         key = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), shadow.layer_view_proj.tobytes(),
                config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
-               None if shadow.depth_fit is None else shadow.depth_fit.key)
+               None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes())
         if same_key(key, self._drawn_key):
             return
         self._drawn_key = key
@@ -108,3 +108,8 @@ def _cull_policy(policy: str, scene_gpu):
         return lambda g: "none" if scene_gpu.group_double_sided[g] else "back"
     return lambda g: "none"
 
+
+def _layer_ids(draws) -> np.ndarray:
+    """The instance ids drawn into the shadow layers (after the camera's in ``draws.ids``): the caster culling
+    depends on the camera too (slice faces), so the kept maps must have been drawn from the same casters."""
+    return draws.ids[sum(d.count for d in draws.camera):]

@@ -91,7 +91,10 @@ async def session():
     win.debug_choice = win_views.index("shadow layer")
     ev("pointer_move", x=6, y=6, button=0, buttons=())
     await settle(0.5)
-    out["layer_range"] = win._layer_depth_range(0)
+    # The first layer with casters in it (a cascade may hold none: the ground is left out of the maps when nothing
+    # lies below it, and casters outside a slice's faces are culled).
+    ranges = [win._layer_depth_range(k) for k in range(viewer.renderer.shadow_layers)]
+    out["layer_range"] = next((r for r in ranges if r != (0.0, 1.0)), ranges[0])
     print("SESSION " + json.dumps(out), flush=True)
     canvas.close()
 

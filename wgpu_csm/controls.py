@@ -105,6 +105,6 @@ def control(name: str, scene_diagonal: float | None = None) -> Control:
 # The lights' controls (display units: degrees) and the view's.
 LIGHT_CONTROLS = {"azimuth": (-180.0, 180.0), "elevation": (0.0, 90.0), "intensity": (0.0, 20.0)}
 EXPOSURE = (0.05, 8.0)
-DEBUG_VIEWS = ["none", "cascades", "visibility", "normals"]  # the window adds "shadow layer"
+DEBUG_VIEWS = ["none", "cascades", "visibility", "normals", "texel_density"]  # the window adds "shadow layer"
 CONTROLS_HELP = ("left-drag orbit · right-drag look · middle or Shift+left-drag pan · wheel zoom · "
                  "WASD fly, Space/E up, Ctrl/Q down, Shift faster · F frame the model")

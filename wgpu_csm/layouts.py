@@ -141,7 +141,7 @@ ALPHA_MODE_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 # ShadowConfig.shadow_mode -> the value of the forward pass's WGSL override SHADOW_FILTER (SHADOW_MODE_* there).
 SHADOW_FILTER = {"hard": 0, "pcf": 1, "pcss": 2, "none": 3}  # none: frames without shadows
 # Renderer.render(debug_view=...) -> FrameUniforms.debug_mode (DEBUG_* in forward.wgsl).
-DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 2, "normals": 3}
+DEBUG_MODE_CODES = {None: 0, "cascades": 1, "visibility": 2, "normals": 3, "texel_density": 4}
 FRAME_FLAG_CONTACT = 1
 SHADOW_FLAG_BLOCKER_EARLY_OUT = 1
 SHADOW_FLAG_RECEIVER_PLANE_OFF = 2

@@ -213,9 +213,11 @@ class Renderer(RenderSettings):
             lights: directional lights; the first 4 with ``cast_shadows`` get cascaded shadows.
             shadows: a ShadowConfig, ``None`` for no shadows, or the renderer's default config.
             outputs: any of the names in ``wgpu_csm.outputs.OUTPUTS`` ('color', 'depth', 'normal',
-                'visibility', 'cascade', 'hdr', 'contact').
+                'visibility', 'cascade', 'hdr', 'instance_id', 'material_id', 'albedo', 'texel_density',
+                'contact'; each documented there and in ``Frame``).
             debug_view: None, 'cascades' (cascade colours over the image), 'visibility' (primary light's
-                visibility as grey) or 'normals'. Single frames only (``accumulate=1``).
+                visibility as grey), 'normals' or 'texel_density' (shadow texels per pixel in false colour, see
+                ``shadow_fit.density_colors``). Single frames only (``accumulate=1``).
             frame_index: frame counter (integer >= 0) for the temporal part of the PCSS rotation (default: one
                 more per call).
             accumulate: render this many sub-frames (1-1024) with new PCSS rotations and average colour, HDR

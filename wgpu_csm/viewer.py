@@ -129,6 +129,9 @@ class Viewer:
         self._draw_function = None
         self._context = None
         self.last_frame = None
+        # Gather frame.shadow_stats (pixels each cascade serves, share of its map in use) for the statistics
+        # table; costs a pass over the image (~15 ms at 720p on lavapipe), so off unless asked for.
+        self.shadow_statistics = False
         self.frame_time_s: float | None = None
         self.render_size: tuple[int, int] | None = None
         self.frames = 0
@@ -238,7 +241,8 @@ class Viewer:
         if reduced and shadows is not None and shadows.resolution > INTERACTION_SHADOW_RESOLUTION:
             shadows = shadows.replace(resolution=INTERACTION_SHADOW_RESOLUTION)
         frame = self.renderer.render(self.scene, self.camera, self.lights, shadows=shadows,
-                                     debug_view=self.debug_view, readback=readback)
+                                     debug_view=self.debug_view, readback=readback,
+                                     shadow_stats=bool(self.shadow_statistics and readback and shadows is not None))
         self.render_size = (rw, rh)
         self._reduced = reduced and (scale < 1.0 or shadows is not self.shadows)
         self.last_frame = frame
@@ -336,13 +340,26 @@ class Viewer:
 
     # -- information
     def cascade_statistics(self) -> list[dict]:
-        """Cascade ranges and densities for the primary shadow-casting light (see ``cascade_statistics``)."""
-        casters = [lt for lt in self.lights if lt.cast_shadows]
+        """Cascade ranges and densities for the primary shadow-casting light (see ``cascade_statistics``): the
+        cascades the last frame used (as the GPU fitted them with ``fit="depth"``), else computed for the
+        camera. With ``shadow_statistics`` on, each also has ``pixel_share`` (of the visible pixels this cascade
+        serves) and ``coverage`` (share of its map under visible receivers)."""
+        casters = [i for i, lt in enumerate(self.lights) if lt.cast_shadows]
         if not casters or self.shadows is None:
             return []
-        cam = self.camera
-        sc = compute_shadow_cascades(cam, casters[0].direction, self.shadows, self.scene.aabb)
-        return cascade_statistics(sc, cam, self.shadows.resolution)
+        cam, frame, light = self.camera, self.last_frame, casters[0]
+        used = getattr(frame, "cascades", None) or []
+        sc = used[light] if light < len(used) and used[light] is not None else None
+        if sc is None:
+            sc = compute_shadow_cascades(cam, self.lights[light].direction, self.shadows, self.scene.aabb)
+        stats = cascade_statistics(sc, cam, self.shadows.resolution)
+        per_light = getattr(frame, "shadow_stats", None)
+        served = per_light[light] if per_light and light < len(per_light) and per_light[light] else None
+        if served:
+            total = max(1, sum(c.pixels for c in served))
+            for s, c in zip(stats, served, strict=False):
+                s["pixel_share"], s["coverage"] = c.pixels / total, c.coverage
+        return stats
 
     def status(self) -> str:
         """A one-line readout: render size, frame time and adapter."""

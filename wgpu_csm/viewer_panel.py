@@ -53,13 +53,18 @@ class SettingsPanel:
                                 style=wide, layout=full),
             "adaptive": w.Checkbox(value=viewer.adaptive, description="lower resolution while moving", indent=False,
                                    layout=full),
+            "statistics": w.Checkbox(value=viewer.shadow_statistics, indent=False, layout=full,
+                                     description="shadow statistics (pixels served, map use)"),
         }
         frame_button = w.Button(description="Frame the model (F)", layout=w.Layout(width="auto"))
         frame_button.on_click(self._guard(lambda _b: self._frame()))
         self.view["exposure"].observe(self._guard(lambda ch: self._set_view("exposure", ch["new"])), names="value")
         self.view["debug"].observe(self._guard(lambda ch: self._set_view("debug", ch["new"])), names="value")
         self.view["adaptive"].observe(self._guard(lambda ch: self._set_view("adaptive", ch["new"])), names="value")
-        view_box = w.VBox([self.view["exposure"], self.view["debug"], self.view["adaptive"], frame_button])
+        self.view["statistics"].observe(self._guard(lambda ch: self._set_view("statistics", ch["new"])),
+                                        names="value")
+        view_box = w.VBox([self.view["exposure"], self.view["debug"], self.view["adaptive"], self.view["statistics"],
+                           frame_button])
 
         # Sun (the first light; a selector when there are several).
         self.light_index = 0
@@ -205,6 +210,8 @@ class SettingsPanel:
             v.exposure = value
         elif key == "debug":
             v.debug_view = None if value == "none" else value
+        elif key == "statistics":
+            v.shadow_statistics = bool(value)
         else:
             v.adaptive = bool(value)
         v.request_draw()
@@ -263,15 +270,19 @@ class SettingsPanel:
         if not stats:
             self.cascades.value = "<i>no shadow-casting light</i>"
             return
+        served = "pixel_share" in stats[0]
         rows = "".join(f"<tr><td>{s['cascade']}</td><td>{s['near_m']:.2f}-{s['far_m']:.2f} m</td>"
-                       f"<td>{s['texels_per_m']:.0f}</td></tr>" for s in stats)
+                       f"<td>{s['texels_per_m']:.0f}</td>"
+                       + (f"<td>{100 * s['pixel_share']:.0f} %</td><td>{100 * s['coverage']:.0f} %</td>" if served
+                          else "") + "</tr>" for s in stats)
         far = stats[-1]["far_m"] if stats else 1.0
         bars = "".join(
             f'<rect x="{280 * s["near_m"] / far:.1f}" y="0" width="{280 * (s["far_m"] - s["near_m"]) / far:.1f}"'
             f' height="12" fill="{CASCADE_COLOURS[s["cascade"] % 4]}"/>' for s in stats)
         svg = f'<svg width="280" height="12">{bars}</svg><div>0 m &mdash; {far:.1f} m</div>'
-        value = (f'{svg}<table style="font-size: 0.9em"><tr><th>cascade</th><th>range</th><th>texels/m</th></tr>'
-                 f'{rows}</table>')
+        extra = "<th>pixels</th><th>map used</th>" if served else ""
+        value = (f'{svg}<table style="font-size: 0.9em"><tr><th>cascade</th><th>range</th><th>texels/m</th>'
+                 f'{extra}</tr>{rows}</table>')
         if self.cascades.value != value:
             self.cascades.value = value
 

@@ -54,6 +54,22 @@ struct Shaded {
 const DEBUG_CASCADES: u32 = 1u;
 const DEBUG_VISIBILITY: u32 = 2u;
 const DEBUG_NORMALS: u32 = 3u;
+const DEBUG_TEXEL_DENSITY: u32 = 4u;
+
+// The false colours of shadow_fit.density_colors: red at 1/4 texel per pixel and below (under-sampled), yellow,
+// green at 1, cyan, blue at 4 and above, on a log scale; dark grey where no cascade serves the pixel. Returned
+// linear (the colour target encodes sRGB), so the picture matches density_image's.
+fn texel_density_debug_color(density: f32) -> vec3f {
+    if (!(density > 0.0)) {
+        return vec3f(0.2 * 0.2);
+    }
+    let t = clamp((log2(density) + 2.0) / 4.0, 0.0, 1.0) * 4.0;
+    var c = vec3f(1.0, t, 0.0);                                  // red -> yellow
+    if (t > 1.0) { c = vec3f(2.0 - t, 1.0, 0.0); }               // yellow -> green
+    if (t > 2.0) { c = vec3f(0.0, 1.0, t - 2.0); }               // green -> cyan
+    if (t > 3.0) { c = vec3f(0.0, 4.0 - t, 1.0); }               // cyan -> blue
+    return pow(c, vec3f(2.2));
+}
 
 fn cascade_debug_color(c: i32) -> vec3f {
     switch c {
@@ -171,6 +187,8 @@ fn shade(in: VsOut) -> Shaded {
         mapped = vec3f(vis_out.x);
     } else if (frame.debug_mode == DEBUG_NORMALS) {
         mapped = n * 0.5 + 0.5;
+    } else if (frame.debug_mode == DEBUG_TEXEL_DENSITY) {
+        mapped = texel_density_debug_color(density);
     }
     if (imaging.dither == 1u) {
         mapped = dither_linear(mapped, in.clip.xy, frame.frame_index);

@@ -40,8 +40,9 @@ import numpy as np
 from .bounds import AABB
 from .camera import Camera
 from .framing import camera_basis, fit_box
+from .key_timeline import KeyTimeline
 
-__all__ = ["CameraController", "PITCH_LIMIT"]
+__all__ = ["CameraController", "CameraMotions", "PITCH_LIMIT"]
 
 PITCH_LIMIT = math.radians(89.0)
 LEFT_BUTTON, RIGHT_BUTTON, MIDDLE_BUTTON = 1, 2, 3
@@ -61,112 +62,20 @@ def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1.0 - c)
 
 
-class CameraController:
-    """Fly and orbit controller for a ``Camera``.
+class CameraMotions:
+    """The camera operations the controller maps input onto, callable directly: turn in place, orbit round a
+    pivot, pan, zoom toward a point, frame a box. The pivot is held in the camera's own frame (right, up,
+    forward), so any camera motion carries it along."""
 
-    Args:
-        camera: the camera to drive.
-        speed: metres per second (> 0).
-        sensitivity: radians per pixel of look and orbit drags (> 0).
-        sprint: speed factor while Shift is held (>= 1).
-        capture_cursor: called with True when a look drag starts and False when it ends, so a window can
-            hide and capture the cursor (rendercanvas: ``canvas.set_cursor("none")``).
-        zoom_rate: the wheel's zoom per pixel of scroll: the distance to the cursor's point is multiplied by
-            ``2 ** (dy * zoom_rate)`` (> 0; the default halves it over 500 px, about five notches).
-        clock: the controller's time source in seconds (default ``time.perf_counter``, rendercanvas's).
-    """
-
-    def __init__(self, camera: Camera, speed: float = 5.0, sensitivity: float = 0.003, sprint: float = 3.0,
-                 capture_cursor: Callable[[bool], None] | None = None, *, zoom_rate: float = 1.0 / 500.0,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(self, camera: Camera) -> None:
         if not isinstance(camera, Camera):
             raise TypeError(f"camera must be a wgpu_csm.Camera, got {type(camera).__name__}")
         self.camera = camera
-        self.speed = speed
-        self.sensitivity = sensitivity
-        self.sprint = sprint
-        self.zoom_rate = zoom_rate
-        self.capture_cursor = capture_cursor
         self.focus_target: AABB | None = None
         self.free_region: tuple | Callable[[], tuple | None] | None = None
         self.viewport: tuple[float, float] | None = None
-        self.ui_wants_mouse: bool | Callable[[], bool] = False
-        self.ui_wants_keyboard: bool | Callable[[], bool] = False
         self.on_frame: Callable[[], None] | None = None  # called after F framed the target
-        self._clock = clock
         self._pivot_local = np.array([0.0, 0.0, 5.0])  # right, up, forward coordinates of the pivot
-        self._keys: dict[str, list[list]] = {}  # key -> intervals [start, end or None] on the controller clock
-        self._t: float | None = None  # motion is integrated up to here (None: nothing held or pending)
-        self._fresh = False  # the timeline began and nothing was integrated yet
-        self._fixed_steps = False  # the last update was update(dt)
-        self._offset: float | None = None  # controller clock - event clock, the smallest seen
-        self._shift_modifier = False
-        self._drag: str | None = None  # "look", "orbit" or "pan"
-        self._drag_button: int | None = None
-        self._down_time: float | None = None
-        self._last: tuple[float, float] | None = None
-
-    # -- settings
-    @staticmethod
-    def _positive(value, name: str, minimum: float = 0.0, strict: bool = True) -> float:
-        v = float(value)
-        ok = (v > minimum if strict else v >= minimum) and math.isfinite(v)
-        if not ok:
-            raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {value!r}")
-        return v
-
-    @property
-    def speed(self) -> float:
-        return self._speed
-
-    @speed.setter
-    def speed(self, value: float) -> None:
-        self._speed = self._positive(value, "speed (m/s)")
-
-    @property
-    def sensitivity(self) -> float:
-        return self._sensitivity
-
-    @sensitivity.setter
-    def sensitivity(self, value: float) -> None:
-        self._sensitivity = self._positive(value, "sensitivity (rad/px)")
-
-    @property
-    def sprint(self) -> float:
-        return self._sprint
-
-    @sprint.setter
-    def sprint(self, value: float) -> None:
-        self._sprint = self._positive(value, "sprint", 1.0, strict=False)
-
-    @property
-    def zoom_rate(self) -> float:
-        return self._zoom_rate
-
-    @zoom_rate.setter
-    def zoom_rate(self, value: float) -> None:
-        self._zoom_rate = self._positive(value, "zoom_rate (per px)")
-
-    # -- state
-    @property
-    def rotating(self) -> bool:
-        """True while a right-button drag turns the camera in place."""
-        return self._drag == "look"
-
-    @property
-    def dragging(self) -> str | None:
-        """The drag in progress: "look", "orbit", "pan" or None."""
-        return self._drag
-
-    @property
-    def is_moving(self) -> bool:
-        """True while a movement key is held, or a release has not been integrated yet: keep calling update()."""
-        return any(k in _MOVES for k, ivs in self._keys.items() if ivs)
-
-    @property
-    def is_interacting(self) -> bool:
-        """True while the camera is being moved by keys or a drag."""
-        return self.is_moving or self._drag is not None
 
     @property
     def pivot(self) -> np.ndarray:
@@ -180,181 +89,6 @@ class CameraController:
         if not (np.all(np.isfinite(local)) and local[2] > 1e-9):
             raise ValueError(f"the pivot must be a finite point in front of the camera, got {point!r}")
         self._pivot_local = local
-
-    # -- events
-    def handle_event(self, event: dict) -> bool:
-        """Feed one rendercanvas event; returns True if the controller used it. Unknown events are ignored."""
-        if not isinstance(event, Mapping):  # rendercanvas backends hand over dicts or dict-like event objects
-            return False
-        kind = event.get("event_type")
-        if kind in ("key_down", "key_up"):
-            return self._key(event, kind == "key_down")
-        if kind == "pointer_down":
-            return self._pointer_down(event)
-        if kind == "pointer_move":
-            return self._pointer_move(event)
-        if kind == "pointer_up":
-            return self._pointer_up(event)
-        if kind == "wheel":
-            return self._wheel(event)
-        if kind == "resize":
-            w, h = float(event.get("width", 0) or 0), float(event.get("height", 0) or 0)
-            if w > 0 and h > 0:
-                self.viewport = (w, h)
-            return False
-        if kind in ("blur", "close"):
-            self.reset(self._event_time(event))
-        return False
-
-    def _event_time(self, event: Mapping) -> float:
-        """The event's time on the controller's clock (its receipt time when it has no time stamp)."""
-        now = self._clock()
-        ts = event.get("time_stamp")
-        if ts is None:  # with fixed steps (update(dt)), or before any update, the controller's time is the present
-            return self._t if (self._t is not None and (self._fixed_steps or self._fresh)) else now
-        ts = float(ts)
-        lag = now - ts
-        if self._offset is None:
-            self._offset = lag
-        elif lag < self._offset:  # this one came quicker: move what is pending with it, keeping their spacing
-            self._shift_pending(lag - self._offset)
-            self._offset = lag
-        return ts + self._offset
-
-    def _shift_pending(self, delta: float) -> None:
-        floor = -math.inf
-        if self._t is not None:
-            if self._fresh:  # nothing integrated since the timeline began: it may start earlier
-                self._t += delta
-            floor = self._t
-        for ivs in self._keys.values():
-            for iv in ivs:
-                if iv[0] > floor:
-                    new = max(iv[0] + delta, floor)
-                    iv[2] += new - (iv[0] + delta)
-                    iv[0] = new
-                if iv[1] is not None and iv[1] > floor:
-                    iv[1] = max(iv[1] + delta, floor)
-
-    def _key(self, event: Mapping, down: bool) -> bool:
-        key = str(event.get("key", "")).lower()
-        key = "space" if key == " " else key
-        mods = {str(m).lower() for m in event.get("modifiers", ()) or ()}
-        self._shift_modifier = "shift" in mods
-        stamp = event.get("time_stamp")
-        stamp = None if stamp is None else float(stamp)
-        if not down:
-            # Always honour releases (a key pressed before the UI took the keyboard must not stick).
-            return self._release(key, self._event_time(event), stamp)
-        if _flag(self.ui_wants_keyboard):
-            return False
-        if key == "f":
-            self.frame()
-            return True
-        if key in _KEYS:
-            self._press(key, self._event_time(event), stamp)
-            return True
-        return False
-
-    def _press(self, key: str, t: float, stamp: float | None) -> None:
-        ivs = self._keys.setdefault(key, [])
-        if ivs and ivs[-1][1] is None:
-            return  # auto-repeat of a held key
-        start = t if self._t is None else max(t, self._t)
-        if ivs:
-            start = max(start, ivs[-1][1])  # after its previous (shifted) release
-        if self._t is None:
-            self._t = start
-            self._fresh = True
-        # [start, end, how much later than it happened, the press's own time stamp]
-        ivs.append([start, None, start - t, stamp])
-
-    def _release(self, key: str, t: float, stamp: float | None) -> bool:
-        ivs = self._keys.get(key)
-        if not ivs or ivs[-1][1] is not None:
-            return False
-        iv = ivs[-1]
-        if stamp is not None and iv[3] is not None and stamp >= iv[3]:
-            end = iv[0] + (stamp - iv[3])  # exactly as long as it was held, on the event clock
-        else:
-            end = t + iv[2]
-        # Never before what has been integrated already (a release delivered after a frame that moved past it).
-        iv[1] = max(end, iv[0], self._t if self._t is not None else iv[0])
-        return True
-
-    def _pointer_down(self, event: Mapping) -> bool:
-        if self._drag is not None or _flag(self.ui_wants_mouse):
-            return False
-        button = event.get("button")
-        mods = {str(m).lower() for m in event.get("modifiers", ()) or ()}
-        if button == RIGHT_BUTTON:
-            drag = "look"
-        elif button == MIDDLE_BUTTON or (button == LEFT_BUTTON and "shift" in mods):
-            drag = "pan"
-        elif button == LEFT_BUTTON:
-            drag = "orbit"
-        else:
-            return False
-        self._drag, self._drag_button = drag, button
-        self._down_time = event.get("time_stamp")
-        self._last = (float(event.get("x", 0.0)), float(event.get("y", 0.0)))
-        if drag == "look" and self.capture_cursor is not None:
-            self.capture_cursor(True)
-        return True
-
-    def _pointer_move(self, event: Mapping) -> bool:
-        if self._drag is None:
-            return False
-        buttons = event.get("buttons")
-        if buttons is not None and self._drag_button not in tuple(buttons):
-            t = event.get("time_stamp")
-            if t is not None and self._down_time is not None and t <= self._down_time:
-                return False  # a move from before the press, delivered late (rendercanvas coalesces moves)
-            self._end_drag()  # the release happened outside the canvas
-            return False
-        x, y = float(event.get("x", 0.0)), float(event.get("y", 0.0))
-        lx, ly = self._last if self._last is not None else (x, y)
-        self._last = (x, y)
-        dx, dy = x - lx, y - ly
-        if self._drag == "look":
-            self._turn(dx * self._sensitivity, -dy * self._sensitivity)
-        elif self._drag == "orbit":
-            self.orbit(dx * self._sensitivity, -dy * self._sensitivity)
-        else:
-            self.pan(dx, dy)
-        return True
-
-    def _pointer_up(self, event: Mapping) -> bool:
-        if self._drag is None or event.get("button") != self._drag_button:
-            return False
-        self._end_drag()
-        return True
-
-    def _end_drag(self) -> None:
-        was_look = self._drag == "look"
-        self._drag, self._drag_button, self._last = None, None, None
-        if was_look and self.capture_cursor is not None:
-            self.capture_cursor(False)
-
-    def _wheel(self, event: Mapping) -> bool:
-        if _flag(self.ui_wants_mouse):
-            return False
-        dy = float(event.get("dy", 0.0) or 0.0)
-        if dy == 0.0:
-            return False
-        x, y = event.get("x"), event.get("y")
-        self.zoom(2.0 ** (dy * self._zoom_rate), None if x is None or y is None else (float(x), float(y)))
-        return True
-
-    def reset(self, t: float | None = None) -> None:
-        """Release every held key (at time ``t``, default now) and end any drag (focus lost, window closed)."""
-        t = self._clock() if t is None else t
-        for key, ivs in self._keys.items():
-            if ivs and ivs[-1][1] is None:
-                self._release(key, t, None)
-        self._shift_modifier = False
-        if self._drag is not None:
-            self._end_drag()
 
     # -- camera motions (also callable directly)
     def _turn(self, d_yaw: float, d_pitch: float) -> float:
@@ -432,6 +166,219 @@ class CameraController:
             self.on_frame()
         return True
 
+
+class CameraController(CameraMotions):
+    """Fly and orbit controller for a ``Camera``: rendercanvas events mapped onto ``CameraMotions``.
+
+    Args:
+        camera: the camera to drive.
+        speed: metres per second (> 0).
+        sensitivity: radians per pixel of look and orbit drags (> 0).
+        sprint: speed factor while Shift is held (>= 1).
+        capture_cursor: called with True when a look drag starts and False when it ends, so a window can
+            hide and capture the cursor (rendercanvas: ``canvas.set_cursor("none")``).
+        zoom_rate: the wheel's zoom per pixel of scroll: the distance to the cursor's point is multiplied by
+            ``2 ** (dy * zoom_rate)`` (> 0; the default halves it over 500 px, about five notches).
+        clock: the controller's time source in seconds (default ``time.perf_counter``, rendercanvas's).
+    """
+
+    def __init__(self, camera: Camera, speed: float = 5.0, sensitivity: float = 0.003, sprint: float = 3.0,
+                 capture_cursor: Callable[[bool], None] | None = None, *, zoom_rate: float = 1.0 / 500.0,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        super().__init__(camera)
+        self.speed = speed
+        self.sensitivity = sensitivity
+        self.sprint = sprint
+        self.zoom_rate = zoom_rate
+        self.capture_cursor = capture_cursor
+        self.ui_wants_mouse: bool | Callable[[], bool] = False
+        self.ui_wants_keyboard: bool | Callable[[], bool] = False
+        self._clock = clock
+        self._keys = KeyTimeline(clock)  # the key holds as intervals of the controller's clock
+        self._shift_modifier = False
+        self._drag: str | None = None  # "look", "orbit" or "pan"
+        self._drag_button: int | None = None
+        self._down_time: float | None = None
+        self._last: tuple[float, float] | None = None
+
+    # -- settings
+    @staticmethod
+    def _positive(value, name: str, minimum: float = 0.0, strict: bool = True) -> float:
+        v = float(value)
+        ok = (v > minimum if strict else v >= minimum) and math.isfinite(v)
+        if not ok:
+            raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+        return v
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    @speed.setter
+    def speed(self, value: float) -> None:
+        self._speed = self._positive(value, "speed (m/s)")
+
+    @property
+    def sensitivity(self) -> float:
+        return self._sensitivity
+
+    @sensitivity.setter
+    def sensitivity(self, value: float) -> None:
+        self._sensitivity = self._positive(value, "sensitivity (rad/px)")
+
+    @property
+    def sprint(self) -> float:
+        return self._sprint
+
+    @sprint.setter
+    def sprint(self, value: float) -> None:
+        self._sprint = self._positive(value, "sprint", 1.0, strict=False)
+
+    @property
+    def zoom_rate(self) -> float:
+        return self._zoom_rate
+
+    @zoom_rate.setter
+    def zoom_rate(self, value: float) -> None:
+        self._zoom_rate = self._positive(value, "zoom_rate (per px)")
+
+    # -- state
+    @property
+    def rotating(self) -> bool:
+        """True while a right-button drag turns the camera in place."""
+        return self._drag == "look"
+
+    @property
+    def dragging(self) -> str | None:
+        """The drag in progress: "look", "orbit", "pan" or None."""
+        return self._drag
+
+    @property
+    def is_moving(self) -> bool:
+        """True while a movement key is held, or a release has not been integrated yet: keep calling update()."""
+        return self._keys.any_held(_MOVES)
+
+    @property
+    def is_interacting(self) -> bool:
+        """True while the camera is being moved by keys or a drag."""
+        return self.is_moving or self._drag is not None
+
+    # -- events
+    def handle_event(self, event: dict) -> bool:
+        """Feed one rendercanvas event; returns True if the controller used it. Unknown events are ignored."""
+        if not isinstance(event, Mapping):  # rendercanvas backends hand over dicts or dict-like event objects
+            return False
+        kind = event.get("event_type")
+        if kind in ("key_down", "key_up"):
+            return self._key(event, kind == "key_down")
+        if kind == "pointer_down":
+            return self._pointer_down(event)
+        if kind == "pointer_move":
+            return self._pointer_move(event)
+        if kind == "pointer_up":
+            return self._pointer_up(event)
+        if kind == "wheel":
+            return self._wheel(event)
+        if kind == "resize":
+            w, h = float(event.get("width", 0) or 0), float(event.get("height", 0) or 0)
+            if w > 0 and h > 0:
+                self.viewport = (w, h)
+            return False
+        if kind in ("blur", "close"):
+            self.reset(self._keys.event_time(event))
+        return False
+
+    def _key(self, event: Mapping, down: bool) -> bool:
+        key = str(event.get("key", "")).lower()
+        key = "space" if key == " " else key
+        mods = {str(m).lower() for m in event.get("modifiers", ()) or ()}
+        self._shift_modifier = "shift" in mods
+        stamp = event.get("time_stamp")
+        stamp = None if stamp is None else float(stamp)
+        if not down:
+            # Always honour releases (a key pressed before the UI took the keyboard must not stick).
+            return self._keys.release(key, self._keys.event_time(event), stamp)
+        if _flag(self.ui_wants_keyboard):
+            return False
+        if key == "f":
+            self.frame()
+            return True
+        if key in _KEYS:
+            self._keys.press(key, self._keys.event_time(event), stamp)
+            return True
+        return False
+
+    def _pointer_down(self, event: Mapping) -> bool:
+        if self._drag is not None or _flag(self.ui_wants_mouse):
+            return False
+        button = event.get("button")
+        mods = {str(m).lower() for m in event.get("modifiers", ()) or ()}
+        if button == RIGHT_BUTTON:
+            drag = "look"
+        elif button == MIDDLE_BUTTON or (button == LEFT_BUTTON and "shift" in mods):
+            drag = "pan"
+        elif button == LEFT_BUTTON:
+            drag = "orbit"
+        else:
+            return False
+        self._drag, self._drag_button = drag, button
+        self._down_time = event.get("time_stamp")
+        self._last = (float(event.get("x", 0.0)), float(event.get("y", 0.0)))
+        if drag == "look" and self.capture_cursor is not None:
+            self.capture_cursor(True)
+        return True
+
+    def _pointer_move(self, event: Mapping) -> bool:
+        if self._drag is None:
+            return False
+        buttons = event.get("buttons")
+        if buttons is not None and self._drag_button not in tuple(buttons):
+            t = event.get("time_stamp")
+            if t is not None and self._down_time is not None and t <= self._down_time:
+                return False  # a move from before the press, delivered late (rendercanvas coalesces moves)
+            self._end_drag()  # the release happened outside the canvas
+            return False
+        x, y = float(event.get("x", 0.0)), float(event.get("y", 0.0))
+        lx, ly = self._last if self._last is not None else (x, y)
+        self._last = (x, y)
+        dx, dy = x - lx, y - ly
+        if self._drag == "look":
+            self._turn(dx * self._sensitivity, -dy * self._sensitivity)
+        elif self._drag == "orbit":
+            self.orbit(dx * self._sensitivity, -dy * self._sensitivity)
+        else:
+            self.pan(dx, dy)
+        return True
+
+    def _pointer_up(self, event: Mapping) -> bool:
+        if self._drag is None or event.get("button") != self._drag_button:
+            return False
+        self._end_drag()
+        return True
+
+    def _end_drag(self) -> None:
+        was_look = self._drag == "look"
+        self._drag, self._drag_button, self._last = None, None, None
+        if was_look and self.capture_cursor is not None:
+            self.capture_cursor(False)
+
+    def _wheel(self, event: Mapping) -> bool:
+        if _flag(self.ui_wants_mouse):
+            return False
+        dy = float(event.get("dy", 0.0) or 0.0)
+        if dy == 0.0:
+            return False
+        x, y = event.get("x"), event.get("y")
+        self.zoom(2.0 ** (dy * self._zoom_rate), None if x is None or y is None else (float(x), float(y)))
+        return True
+
+    def reset(self, t: float | None = None) -> None:
+        """Release every held key (at time ``t``, default now) and end any drag (focus lost, window closed)."""
+        self._keys.release_all(self._clock() if t is None else t)
+        self._shift_modifier = False
+        if self._drag is not None:
+            self._end_drag()
+
     # -- per frame
     def update(self, dt: float | None = None) -> bool:
         """Move the camera for the keys held since the last update; returns True if it moved.
@@ -442,41 +389,20 @@ class CameraController:
             dt = float(dt)
             if not math.isfinite(dt) or dt < 0:
                 raise ValueError(f"dt must be a finite number of seconds >= 0, got {dt!r}")
-        self._fixed_steps = dt is not None
-        if self._t is None:
+        span = self._keys.advance(dt)
+        if span is None:
             return False
-        end = self._clock() if dt is None else self._t + dt
-        end = max(end, self._t)
-        self._fresh = False
         moved = False
         if not _flag(self.ui_wants_keyboard):  # typing into the UI does not fly the camera
-            moved = self._integrate(self._t, end)
-        self._t = end
-        for key in list(self._keys):
-            self._keys[key] = [iv for iv in self._keys[key] if iv[1] is None or iv[1] > end]
-            if not self._keys[key]:
-                del self._keys[key]
-        if not self._keys:
-            self._t = None  # idle: the next press starts a new timeline
+            moved = self._integrate(*span)
+        self._keys.forget_before(span[1])
         return moved
 
     def _integrate(self, start: float, end: float) -> bool:
-        if end <= start:
-            return False
-        cuts = {start, end}
-        for ivs in self._keys.values():
-            for s, e, *_ in ivs:
-                if start < s < end:
-                    cuts.add(s)
-                if e is not None and start < e < end:
-                    cuts.add(e)
-        times = sorted(cuts)
         cam = self.camera
         fwd, right = cam.forward(), cam.right()
         step = np.zeros(3)
-        for a, b in zip(times[:-1], times[1:], strict=True):
-            held = {k for k, ivs in self._keys.items()
-                    if any(s <= a and (e is None or e >= b) for s, e, *_ in ivs)}
+        for a, b, held in self._keys.segments(start, end):
             move = np.zeros(3)
             for k in held & _MOVES.keys():
                 axis, sign = _MOVES[k]

@@ -13,7 +13,6 @@ while the camera moves (``adaptive``), at full resolution once it is still.
 
 from __future__ import annotations
 
-import asyncio
 import math
 import sys
 import time
@@ -22,6 +21,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .adaptive import AdaptiveDrawing
 from .camera import Camera
 from .controller import CameraController
 from .framing import model_view, sun_for
@@ -33,8 +33,6 @@ from .shadow import ShadowCascades, ShadowConfig, compute_shadow_cascades
 __all__ = ["Viewer", "cascade_statistics", "default_size"]
 
 GPU_SIZE, CPU_SIZE = (960, 540), (640, 360)
-SCALES = (1.0, 0.75, 0.5, 0.375)  # adaptive render scales, largest first (below 3/8 it stops paying)
-SETTLE_S = 0.2  # full resolution once the camera has been still this long
 INTERACTION_SHADOW_RESOLUTION = 1024  # the shadow maps' cap while the camera moves (adaptive)
 
 
@@ -70,7 +68,7 @@ def default_size() -> tuple[int, int]:
     return CPU_SIZE if _is_cpu_adapter() else GPU_SIZE
 
 
-class Viewer:
+class Viewer(AdaptiveDrawing):
     """An interactive view of a scene.
 
     Args:
@@ -212,10 +210,6 @@ class Viewer:
                 pass
         traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
 
-    def _interacting(self) -> bool:
-        c = self.controller
-        return c.is_interacting or time.perf_counter() - self._last_input < SETTLE_S
-
     def render_frame(self, size: tuple[int, int], readback: bool = True, *, advance: bool = True):
         """One frame for a canvas of ``size`` pixels: move the camera for the time since the last frame (unless
         ``advance`` is False: the caller did), create or resize the renderer (at the adaptive scale while the
@@ -254,53 +248,6 @@ class Viewer:
             except Exception as exc:  # noqa: BLE001
                 self.report(exc)
         return frame
-
-    def record_frame_time(self, seconds: float) -> None:
-        """The last frame's wall time, for the readout and the adaptive resolution. ``render_frame`` records it;
-        a window that presents without a readback records it again once the GPU has finished the frame."""
-        self.frame_time_s = float(seconds)
-        if not self._reduced and self.frames > 1:  # the first frame's time is mostly shader compilation
-            self._full_time = self.frame_time_s
-
-    def _adapt_scale(self) -> float:
-        """The render scale of a moving frame, aiming at ``target_fps``: first guessed from the last full-quality
-        frame time (time ~ pixels), then stepped by each reduced frame's time."""
-        target = 1.0 / self.target_fps
-        if self._scale_index is None:
-            full = self._full_time or 0.0
-            self._scale_index = next((i for i, s in enumerate(SCALES) if full * s * s <= target), len(SCALES) - 1)
-        elif self._reduced and self.frame_time_s is not None:
-            if self.frame_time_s > 1.3 * target and self._scale_index < len(SCALES) - 1:
-                self._scale_index += 1
-            elif self.frame_time_s < 0.5 * target and self._scale_index > 0:
-                self._scale_index -= 1
-        return SCALES[self._scale_index]
-
-    def after_draw(self) -> None:
-        """Schedule what follows a frame: the next one while keys move the camera, the full-quality one once
-        it is still."""
-        if self.controller.is_moving or (self._reduced and self._interacting()):
-            if self.controller.is_moving:
-                self.request_draw()
-            else:
-                self._settle_later()
-        elif self._reduced:
-            self.request_draw()
-
-    def _settle_later(self) -> None:
-        if self._settle_pending:
-            return
-        try:
-            loop = asyncio.get_running_loop()
-        except RuntimeError:
-            return  # no event loop (offscreen): the caller draws when it wants
-        self._settle_pending = True
-
-        def settle():
-            self._settle_pending = False
-            self.request_draw()
-
-        loop.call_later(SETTLE_S, settle)
 
     def _draw(self) -> None:
         try:

@@ -58,3 +58,24 @@ def test_contact_settings_are_validated():
                        ("contact_thickness", 2.0), ("contact_shadows", "on")):
         with pytest.raises(ValueError, match=field):
             wc.ShadowConfig(**{field: bad})
+
+
+@pytest.mark.parametrize("size", [(160, 90), (480, 270), (960, 540), (1920, 1080)])
+def test_lit_faces_get_no_contact_hits_at_any_resolution(size):
+    # Before the footprint term, a grazing ground far away speckled (990 of ~78,000 lit pixels at 480x270 with this
+    # sun): a ray sample anywhere inside a pixel was compared with the depth at the pixel's centre. Now a hit must
+    # lie behind the stored depth by more than the receiver's own depth step across a pixel. Lit = lit by the map,
+    # facing the sun (N.L > 0.3); the few contact hits left on such pixels are at shadow edges and contacts (bound
+    # 0.05 %: measured <= 10 pixels at 480x270 over 54 suns).
+    w, h = size
+    scene, cam, _ = wc.demo_view(aspect=w / h)
+    r = wc.Renderer(w, h, msaa=1, environment=None, dither=False)
+    worst = 0.0
+    for az, el in ((80, 41), (-20, 41), (-100, 41), (160, 25)):
+        sun = wc.DirectionalLight(direction=wc.sun_direction(math.radians(az), math.radians(el)))
+        f = r.render(scene, cam, [sun], shadows=wc.ShadowConfig(shadow_mode="hard", contact_shadows=True),
+                     outputs=("contact", "visibility", "normal", "depth"))
+        lit = (f.visibility[0] > 0.99) & ((f.normal @ -np.asarray(sun.direction)) > 0.3) & np.isfinite(f.depth)
+        worst = max(worst, float((lit & (f.contact < 0.5)).sum() / lit.sum()))
+    r.release()
+    assert worst < 5e-4, worst

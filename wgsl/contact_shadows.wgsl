@@ -81,6 +81,12 @@ fn main(@builtin(global_invocation_id) id: vec3u) {
     let tolerance = max(2.0 * abs(end_clip.w - start_clip.w) / f32(steps), params.thickness);
     // Self-shadow bias: start the ray a tolerance (more at grazing angles) off the surface, fading along it.
     let bias = tolerance / max(n_dot_l, 0.25);
+    // The receiver's own depth step across one pixel (its footprint): the depth buffer holds the surface at
+    // pixel centres, a ray sample lies anywhere in its pixel, so on a surface seen at a grazing angle the sample
+    // can be up to a pixel's step "behind" the stored depth of its own surface. A hit must be behind by more than
+    // that step, scaled to the sample's depth (a plane's step per pixel grows as depth squared).
+    let view_z = vec3f(frame.view[0][2], frame.view[1][2], frame.view[2][2]);  // the view matrix's z row
+    let pixel_step = max(abs(dot(dx, view_z)), abs(dot(dy, view_z)));
     let noise = ign_temporal(vec2f(pixel), params.frame_index);
     var lit = 1.0;
     for (var i = 0u; i < steps; i++) {
@@ -97,7 +103,8 @@ fn main(@builtin(global_invocation_id) id: vec3u) {
         let scene_depth = linear_depth(textureLoad(depth_tex, vec2i(uv * size), 0));
         let ray_depth = clip.w - bias * (1.0 - smoothstep(0.0, BIAS_FADE, t));
         let delta = ray_depth - scene_depth;
-        if (delta > 0.0 && delta < tolerance) {
+        let footprint = pixel_step * (clip.w * clip.w) / (start_clip.w * start_clip.w);
+        if (delta > footprint && delta < tolerance + footprint) {
             let edge = min(min(uv.x, 1.0 - uv.x), min(uv.y, 1.0 - uv.y));
             let edge_fade = smoothstep(0.0, 0.05, edge);
             lit = 1.0 - (1.0 - smoothstep(0.75, 1.0, t)) * edge_fade;

@@ -238,3 +238,49 @@ def test_view_along_the_light_has_no_nan(renderers, scene):
     f = r.render(scene, wc.Camera(position=(0.0, 3.0, 8.0), pitch=-0.3), [wc.DirectionalLight()], shadows=None,
                  outputs=("hdr",))
     assert not np.isnan(f.hdr).any()
+
+
+@st.composite
+def render_args(draw):
+    """Keyword arguments of Renderer.render, each valid or wild (a wild one is always given)."""
+    valid = {
+        "outputs": st.lists(st.sampled_from(["color", "depth", "hdr", "visibility", "cascade", "instance_id"]),
+                            min_size=1, max_size=3),
+        "debug_view": st.sampled_from([None, "cascades", "visibility", "normals", "texel_density"]),
+        "frame_index": st.one_of(st.none(), st.integers(0, 2**40)),
+        "accumulate": st.integers(1, 3),
+        "seed": st.integers(0, 2**40),
+        "jitter_light": st.booleans(),
+        "readback": st.just(True),
+    }
+    args, wild = {}, set()
+    for name, strategy in valid.items():
+        if draw(st.booleans()):
+            is_wild, value = draw(wild_or(strategy))
+            args[name] = value
+            if is_wild:
+                wild.add(name)
+    return args, wild
+
+
+@SETTINGS
+@given(render_args())
+def test_render_arguments_reject_with_a_name_or_render(renderers, scene, drawn):
+    # The wild pool holds values that are valid for some arguments (None for frame_index, a bool for
+    # jitter_light), so the property is the issue's: a refusal names an argument that was given, an acceptance
+    # renders without NaN.
+    args, wild = drawn
+    call = dict(args)
+    if "outputs" not in wild:
+        call["outputs"] = tuple(dict.fromkeys(("hdr", *args.get("outputs", ()))))
+    cam = wc.Camera(position=(0.0, 3.0, 8.0), pitch=-0.3, aspect=W / H)
+    try:
+        f = renderers(W, H).render(scene, cam, [wc.DirectionalLight()], **call)
+    except (ValueError, TypeError) as exc:
+        _note("rejected")
+        assert named(exc, args), f"{exc!r} names no argument of {sorted(args)}"
+        return
+    _note("rendered")
+    for name, value in f.arrays.items():
+        if value.dtype.kind == "f":
+            assert not np.isnan(value).any(), f"NaN in {name}"

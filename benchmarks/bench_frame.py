@@ -1,4 +1,4 @@
-"""Frame-time benchmark: wgpu-csm against itself (shadow settings, instance counts) and against pygfx.
+"""Frame-time benchmark: wgpu-csm against itself (shadow settings, instance counts).
 
 Every figure is a ratio to a baseline measured in the same run, on the same device:
 
@@ -6,9 +6,10 @@ Every figure is a ratio to a baseline measured in the same run, on the same devi
 - steady state: median of N frames of ``Renderer.render`` with colour readback at 1280x720;
 - shadow settings: off / hard / PCF r=1 / PCF r=3 and 1-4 cascades, as ratios to shadows off;
 - soft shadows: PCSS low / medium / high, contact shadows, accumulate=4/16, as ratios to PCF r=1;
-- instances: 1 to 10,000 instances of one mesh, as ratios to 1 instance;
-- pygfx (``pip install -e .[bench]``): the same scene, camera, light and size with its directional-light shadow
-  (one map) and readback, against our 4 cascades.
+- instances: 1 to 10,000 instances of one mesh, as ratios to 1 instance.
+
+The comparison with pygfx lives in ``bench_matched.py``, on matched work (no AA on either side, the same scene
+arrays, map size and light frustum); with their defaults the two renderers do different work.
 
 Run: ``.venv/bin/python benchmarks/bench_frame.py [--frames 20] [--size 1280x720] [--quick]``.
 """
@@ -71,44 +72,6 @@ def first_image_seconds(w: int, h: int) -> float:
     t0 = time.time()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1]) - t0
-
-
-def pygfx_frame_seconds(scene: wc.Scene, cam: wc.Camera, sun: wc.DirectionalLight, w: int, h: int,
-                        frames: int, pixel_ratio: float | None) -> float | None:
-    try:
-        import pygfx as gfx
-        from rendercanvas.offscreen import RenderCanvas
-    except ImportError:
-        return None
-    canvas = RenderCanvas(size=(w, h), pixel_ratio=1)
-    renderer = gfx.WgpuRenderer(canvas)
-    if pixel_ratio is not None:
-        renderer.pixel_ratio = pixel_ratio
-    root = gfx.Scene()
-    for mi, ma, t in zip(scene.mesh_ids, scene.material_ids, scene.transforms, strict=True):
-        mesh, mat = scene.meshes[mi], scene.materials[ma]
-        geo = gfx.Geometry(positions=mesh.positions, normals=mesh.normals, indices=mesh.indices.reshape(-1, 3))
-        obj = gfx.Mesh(geo, gfx.MeshStandardMaterial(color=mat.base_color, roughness=mat.roughness,
-                                                     metalness=mat.metallic))
-        obj.local.matrix = t
-        obj.cast_shadow = obj.receive_shadow = True
-        root.add(obj)
-    box = scene.aabb
-    light = gfx.DirectionalLight(intensity=sun.intensity)
-    light.local.position = box.center - sun.direction * box.diagonal
-    light.target.local.position = box.center
-    light.cast_shadow = True
-    light.shadow.camera.width = light.shadow.camera.height = box.diagonal
-    root.add(light, light.target, gfx.AmbientLight(intensity=0.3))
-    camera = gfx.PerspectiveCamera(math.degrees(cam.fov), w / h, depth_range=(cam.near, cam.far))
-    camera.local.matrix = cam.inv_view
-    canvas.request_draw(lambda: renderer.render(root, camera))
-
-    def frame():
-        img = np.asarray(canvas.draw())
-        assert img.shape[:2] == (h, w)
-
-    return timed(frame, frames)
 
 
 def main(argv=None) -> int:
@@ -195,17 +158,6 @@ def main(argv=None) -> int:
         print(f"  {n:>6d}                       {t * 1e3:8.1f}   {t / inst_rows[0][1]:6.2f}"
               f"                {cpu * 1e3:6.2f} ({cpu / inst_rows[0][2]:.2f})")
 
-    ours = timed(run(wc.ShadowConfig()), frames)  # swaying camera: maps redrawn, as pygfx redraws its map
-    results["demo_pcf_4_cascades_s"] = ours
-    print("\npeer: pygfx, same scene, camera, sun and size, its single shadow map, readback included")
-    for label, ratio in (("pygfx defaults", None), ("pygfx pixel_ratio=1", 1.0)):
-        t = pygfx_frame_seconds(scene, cam, sun, w, h, frames, ratio)
-        if t is None:
-            print("  pygfx not installed (pip install -e '.[bench]')")
-            break
-        results[label] = t
-        print(f"  {label:28s} {t * 1e3:8.1f} ms   wgpu-csm PCF 4 cascades {ours * 1e3:.1f} ms = "
-              f"{ours / t:.2f} x pygfx's time")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

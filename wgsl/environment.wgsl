@@ -16,6 +16,9 @@
 const ENV_MODE_HEMISPHERE: u32 = 0u;
 const ENV_MODE_ENVIRONMENT: u32 = 1u;
 const ENV_PI: f32 = 3.14159265358979;
+// ImagingParams.mode as a pipeline constant of the forward pipelines: lavapipe runs both sides of a uniform
+// branch, so the hemisphere ambient would pay for the environment's two filtered fetches and its SH.
+override ENV_MODE: u32 = 0u;  // ENV_MODE_HEMISPHERE
 
 // Sub-pixel jitter of the colour pass inside an accumulation (a pipeline constant: the data pass and single
 // frames compile it out, so their positions are exactly the unjittered ones).
@@ -54,7 +57,7 @@ fn sh_irradiance(n: vec3f) -> vec3f {
 // (prefiltered radiance x DFG) and Fdez-Aguera's multiple-scattering energy compensation, so a white rough
 // dielectric in a white furnace reflects exactly 1. No shadows or occlusion (documented).
 fn ambient_light(n: vec3f, v: vec3f, diffuse_color: vec3f, f0: vec3f, roughness: f32, hemi: vec3f) -> vec3f {
-    if (imaging.mode == ENV_MODE_HEMISPHERE) {
+    if (ENV_MODE == ENV_MODE_HEMISPHERE) {
         return hemi * (diffuse_color + f0 * 0.25);
     }
     let n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
@@ -114,8 +117,8 @@ struct BackgroundShaded {
 
 fn shade_background(pixel: vec2f) -> BackgroundShaded {
     let radiance = background_radiance(pixel_direction(pixel));
-    var mapped = tone_map(radiance * frame.camera_pos_exposure.w, imaging.tonemap);
-    if (imaging.dither == 1u) {
+    var mapped = tone_map(radiance * frame.camera_pos_exposure.w, TONEMAP);
+    if (DITHER) {
         mapped = dither_linear(mapped, pixel, frame.frame_index);
     }
     var out: BackgroundShaded;

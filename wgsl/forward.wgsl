@@ -50,7 +50,11 @@ struct Shaded {
     texel_density: f32,    // shadow-map texels per pixel of slot 0's cascade (texel_density_at), 0 where none
 }
 
-// FrameUniforms.debug_mode (layouts.DEBUG_MODE_CODES).
+// The debug view (layouts.DEBUG_MODE_CODES; FrameUniforms.debug_mode mirrors it) and whether contact shadows are
+// on (FrameUniforms.flags & FRAME_FLAG_CONTACT) are pipeline constants: lavapipe runs both sides of every branch,
+// so the debug colours, the texel density and the contact mask's fetch would otherwise cost every frame.
+override DEBUG_MODE: u32 = 0u;
+override CONTACT: bool = false;
 const DEBUG_CASCADES: u32 = 1u;
 const DEBUG_VISIBILITY: u32 = 2u;
 const DEBUG_NORMALS: u32 = 3u;
@@ -150,7 +154,7 @@ fn shade(in: VsOut) -> Shaded {
             var shadow_factor = 1.0;
             if (light.color_and_shadow.w > 0.5 && slot < frame.shadow_light_count) {
                 shadow_factor = vis[slot];
-                if (slot == 0u && (frame.flags & FRAME_FLAG_CONTACT) != 0u) {
+                if (CONTACT && slot == 0u) {
                     shadow_factor *= textureLoad(contact_mask, vec2i(in.clip.xy), 0).r;
                 }
                 // A face turned away from the light cannot see it, whatever the map says.
@@ -180,17 +184,17 @@ fn shade(in: VsOut) -> Shaded {
         density = texel_density_at(u32(cascade), dpx, dpy);
     }
 
-    var mapped = tone_map(hdr * frame.camera_pos_exposure.w, imaging.tonemap);
-    if (frame.debug_mode == DEBUG_CASCADES) {
+    var mapped = tone_map(hdr * frame.camera_pos_exposure.w, TONEMAP);
+    if (DEBUG_MODE == DEBUG_CASCADES) {
         mapped = mix(mapped, cascade_debug_color(cascade), 0.5);
-    } else if (frame.debug_mode == DEBUG_VISIBILITY) {
+    } else if (DEBUG_MODE == DEBUG_VISIBILITY) {
         mapped = vec3f(vis_out.x);
-    } else if (frame.debug_mode == DEBUG_NORMALS) {
+    } else if (DEBUG_MODE == DEBUG_NORMALS) {
         mapped = n * 0.5 + 0.5;
-    } else if (frame.debug_mode == DEBUG_TEXEL_DENSITY) {
+    } else if (DEBUG_MODE == DEBUG_TEXEL_DENSITY) {
         mapped = texel_density_debug_color(density);
     }
-    if (imaging.dither == 1u) {
+    if (DITHER) {
         mapped = dither_linear(mapped, in.clip.xy, frame.frame_index);
     }
     let alpha = select(1.0, base.a, mat.alpha_mode == ALPHA_BLEND);

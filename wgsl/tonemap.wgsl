@@ -6,6 +6,13 @@ const TONEMAP_ACES: u32 = 0u;
 const TONEMAP_AGX: u32 = 1u;
 const TONEMAP_LINEAR: u32 = 2u;
 
+// The frame's tone map and dither as pipeline constants of the forward and background pipelines (lavapipe runs
+// every side of a branch, uniform or not, so a uniform switch between three tone maps costs all three at every
+// pixel; a constant compiles the others out). The accumulation's resolve, a compute pass run once per image,
+// passes its uniform instead.
+override TONEMAP: u32 = 0u;  // TONEMAP_ACES
+override DITHER: bool = false;
+
 // AgX (Troy Sobotka's, as in Blender 4 and Filament): inset matrix, log2 encoding over [-12.47, 4.03] EV around
 // mid grey, the default-contrast sigmoid, outset and a 2.2 display power. This is the widely used fit for
 // linear sRGB input (Benjamin Wrensch's "minimal AgX": a 6th-order polynomial of the sigmoid).

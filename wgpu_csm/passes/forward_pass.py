@@ -22,11 +22,13 @@ from ..gpu.bind_groups import BindGroupCache
 from ..gpu.msaa import COLOUR_TARGETS, MultisampleTargets
 from ..gpu.shaders import create_shader_module
 from ..gpu.targets import DEPTH_FORMAT
-from ..layouts import ALPHA_MODE_CODES, SHADOW_FILTER
+from ..imaging import TONEMAPS
+from ..layouts import ALPHA_MODE_CODES, DEBUG_MODE_CODES, SHADOW_FILTER
 from ..outputs import FORWARD_TARGETS, TARGETS
 from .common import SS, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
-__all__ = ["ForwardPass", "fragment_entry", "background_entry"]
+__all__ = ["ForwardPass", "fragment_entry", "background_entry", "filter_constants", "shading_constants",
+           "image_constants"]
 
 BLEND = ALPHA_MODE_CODES["BLEND"]
 _BLEND_OVER = {
@@ -49,6 +51,24 @@ def filter_constants(shadow) -> tuple[tuple[str, int], ...]:
         blocker, taps = config.pcss_samples
         counts = (("PCSS_BLOCKER_SAMPLES", int(blocker)), ("PCSS_FILTER_SAMPLES", int(taps)))
     return (("SHADOW_FILTER", SHADOW_FILTER[mode]), *counts)
+
+
+def image_constants(imaging) -> tuple[tuple[str, int], ...]:
+    """The tone map and the dither as pipeline constants (tonemap.wgsl): lavapipe runs both sides of a branch even
+    on a uniform, so the frame's choice is compiled in and the others compiled out."""
+    return (("TONEMAP", TONEMAPS[imaging.tonemap]), ("DITHER", int(bool(imaging.dither))))
+
+
+def shading_constants(plan) -> tuple[tuple[str, int], ...]:
+    """Every pipeline constant of the forward fragment stage for a frame: the shadow filter (``filter_constants``),
+    the ambient (hemisphere or environment), tone map, dither, debug view and contact shadows. Each frame's
+    features are fixed for all its pixels, and on lavapipe a feature behind a uniform branch costs as much as one
+    always on (measured on the matched benchmark: the unused environment, tone maps, dither and debug colours
+    were about a fifth of the shadow-free frame), so each combination in use gets its own pipeline."""
+    imaging = plan.imaging
+    return (*filter_constants(plan.shadow), *image_constants(imaging),
+            ("ENV_MODE", 0 if imaging.environment is None else 1),
+            ("DEBUG_MODE", DEBUG_MODE_CODES[plan.debug_view]), ("CONTACT", int(bool(plan.contact))))
 
 
 def fragment_entry(targets: tuple[str, ...]) -> str:
@@ -113,11 +133,11 @@ class ForwardPass:
             self._modules[targets] = mod
         return mod
 
-    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, shadow_filter: tuple, samples: int = 1,
+    def pipeline(self, targets: tuple[str, ...], blend: bool, cull: str, constants: tuple, samples: int = 1,
                  jitter: bool = False, early_z: bool = False) -> wgpu.GPURenderPipeline:
-        """``shadow_filter``: the filter's pipeline constants (``filter_constants``). ``early_z``: the depth buffer
-        already holds the opaque surfaces (the depth prepass), so opaque draws test equal without writing."""
-        key = (targets, blend, cull, shadow_filter, samples, jitter, early_z)
+        """``constants``: the fragment stage's pipeline constants (``shading_constants``). ``early_z``: the depth
+        buffer already holds the opaque surfaces (the depth prepass), so opaque draws test equal without writing."""
+        key = (targets, blend, cull, constants, samples, jitter, early_z)
         pipe = self._pipelines.get(key)
         if pipe is None:
             color_targets = []
@@ -143,13 +163,14 @@ class ForwardPass:
                 },
                 multisample={"count": samples},
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,
-                          "constants": dict(shadow_filter)},
+                          "constants": dict(constants)},
             )
             self._pipelines[key] = pipe
         return pipe
 
-    def background_pipeline(self, targets: tuple[str, ...], samples: int) -> wgpu.GPURenderPipeline:
-        key = ("background", targets, samples)
+    def background_pipeline(self, targets: tuple[str, ...], samples: int, constants: tuple) -> wgpu.GPURenderPipeline:
+        """``constants``: the tone map and dither (``image_constants``)."""
+        key = ("background", targets, samples, constants)
         pipe = self._pipelines.get(key)
         if pipe is None:
             module = create_shader_module(self.device, "environment.wgsl", extra=background_entry(targets))
@@ -163,7 +184,8 @@ class ForwardPass:
                 depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": False,
                                "depth_compare": wgpu.CompareFunction.equal},
                 multisample={"count": samples},
-                fragment={"module": module, "entry_point": "fs_background", "targets": color_targets},
+                fragment={"module": module, "entry_point": "fs_background", "targets": color_targets,
+                          "constants": dict(constants)},
             )
             self._pipelines[key] = pipe
         return pipe
@@ -252,7 +274,7 @@ class ForwardPass:
             rp.set_bind_group(2, self.environment.bind_group)
         material_bound = False
         if draws:
-            shadow_filter = filter_constants(plan.shadow)
+            constants = shading_constants(plan)
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:
@@ -260,10 +282,10 @@ class ForwardPass:
                 if blend and data_only:
                     break  # translucent surfaces write no data
                 if blend and background:
-                    self._draw_background(rp, names, samples, material_bound)
+                    self._draw_background(rp, plan, names, samples, material_bound)
                     background, current = False, None
                 cull = "none" if sg.group_double_sided[d.group] else "back"
-                pipe = self.pipeline(names, blend, cull, shadow_filter, samples, jitter, early_z)
+                pipe = self.pipeline(names, blend, cull, constants, samples, jitter, early_z)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe
@@ -271,11 +293,11 @@ class ForwardPass:
                 material_bound = True
                 draw_instanced(rp, sg, d)
         if background:
-            self._draw_background(rp, names, samples, material_bound)
+            self._draw_background(rp, plan, names, samples, material_bound)
         rp.end()
 
-    def _draw_background(self, rp, names, samples: int, material_bound: bool) -> None:
-        rp.set_pipeline(self.background_pipeline(names, samples))
+    def _draw_background(self, rp, plan, names, samples: int, material_bound: bool) -> None:
+        rp.set_pipeline(self.background_pipeline(names, samples, image_constants(plan.imaging)))
         if not material_bound:
             rp.set_bind_group(1, self._material_placeholder())
         rp.draw(3, 1, 0, 0)

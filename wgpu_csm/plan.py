@@ -18,7 +18,15 @@ from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
-from .shadow import ShadowConfig, ShadowFrame, caster_planes, plan_shadows, planes_casting_nothing
+from .shadow import (
+    ShadowConfig,
+    ShadowFrame,
+    cascade_depth_ranges,
+    caster_planes,
+    plan_shadows,
+    planes_casting_nothing,
+    slices_with_receivers,
+)
 from .shadow_fit import translucent_bounds
 
 __all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
@@ -56,6 +64,7 @@ class ViewPlan:
     imaging: Imaging = NO_IMAGING  # MSAA, sub-pixel jitter, environment, tone map, dither (imaging.py)
     shadow_stats: bool = False  # gather Frame.shadow_stats (docs/design.md, "Depth fit")
     translucent_box: AABB | None = None  # depth fit: world box of the translucent surfaces in view
+    idle_layers: frozenset[int] = frozenset()  # shadow layers no visible surface reads (idle_shadow_layers)
 
     @property
     def early_z(self) -> bool:
@@ -124,6 +133,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
     else:
         draws = EMPTY_DRAWS
     translucent = None
+    idle = idle_shadow_layers(scene, camera, shadow, draws)
     if shadow is not None and shadow.depth_fit is not None:
         translucent = translucent_bounds(scene, scene_gpu, draws)
     wanted = targets_for(outputs)
@@ -156,4 +166,23 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         imaging=NO_IMAGING if imaging is None else imaging,
         shadow_stats=bool(shadow_stats) and shadow is not None,
         translucent_box=translucent,
+        idle_layers=idle,
     )
+
+
+def idle_shadow_layers(scene, camera, shadow, draws) -> frozenset[int]:
+    """Shadow layers whose cascade slice holds none of the camera's drawn surfaces (``shadow.slices_with_receivers``
+    on their world boxes): no pixel reads them, so the shadow pass neither clears nor draws them. In a view looking
+    down from above, the first cascades often lie wholly in the air between the eye and the nearest surface. Not
+    with the depth fit, whose slices the GPU places."""
+    if shadow is None or shadow.depth_fit is not None or not draws.camera:
+        return frozenset()
+    ids = draws.ids[:sum(d.count for d in draws.camera)]
+    lo, hi = scene.instance_aabbs()
+    lo, hi = lo[ids], hi[ids]
+    idle = set()
+    for slot, sc in enumerate(shadow.cascades):
+        ranges = cascade_depth_ranges(camera.near, sc.splits, shadow.config.blend_width)
+        used = slices_with_receivers(camera, ranges, lo, hi)
+        idle.update(slot * shadow.cascade_count + c for c in np.flatnonzero(~used))
+    return frozenset(idle)

@@ -41,6 +41,8 @@ __all__ = [
     "bias_clamp_exponent",
     "planes_casting_nothing",
     "caster_planes",
+    "cascade_depth_ranges",
+    "slices_with_receivers",
     "MAX_CASCADES",
     "MAX_SHADOW_LIGHTS",
 ]
@@ -330,9 +332,10 @@ def light_basis(light_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return r, u, d
 
 
-def _slice_corners(camera, c_near: float, c_far: float) -> np.ndarray:
+def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None) -> np.ndarray:
     fwd, rgt, up = camera.forward(), camera.right(), camera.up()
-    tan_half = math.tan(camera.fov / 2.0)
+    if tan_half is None:
+        tan_half = math.tan(camera.fov / 2.0)
     pos = camera.position
     out = []
     for dist in (c_near, c_far):
@@ -495,6 +498,44 @@ def aabbs_outside_planes(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> 
     p = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])  # (K, P, 3)
     dist = np.einsum("kpi,pi->kp", p, n) + planes[None, :, 3]
     return np.any(dist < 0, axis=1)
+
+
+# A slice's frustum is widened by this share of its half-extent before the receiver test: a sub-pixel jitter of the
+# image (accumulation) shows a sliver beyond the unjittered frustum, and the test must stay conservative.
+SLICE_TEST_MARGIN = 0.01
+
+
+def cascade_depth_ranges(near: float, splits, blend_width: float) -> np.ndarray:
+    """(n, 2) planar view depths whose pixels may read cascade c (``select_cascade``): from the previous split's
+    blend band (``splits[c-1] * (1 - blend_width)``; the camera's near plane for c = 0) to ``splits[c]``."""
+    s = np.asarray(splits, dtype=np.float64)
+    starts = np.concatenate([[near], s[:-1] * (1.0 - blend_width)])
+    return np.stack([starts, s], axis=1)
+
+
+def slices_with_receivers(camera, depth_ranges: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(n,) bool: whether any box (``lo``, ``hi``: (K, 3) world, the surfaces the camera draws) may hold a visible
+    point whose view depth lies in each cascade's range (``cascade_depth_ranges``). A cascade that holds none
+    serves no pixel: its map need not be drawn. Conservative (a separating-axis test on the box's axes and the
+    slice frustum's six planes, the frustum widened by SLICE_TEST_MARGIN): False only where no pixel can read it."""
+    out = np.zeros(len(depth_ranges), dtype=bool)
+    if len(lo) == 0:
+        return out
+    lo = np.asarray(lo, np.float64)
+    hi = np.asarray(hi, np.float64)
+    pos, fwd = camera.position, camera.forward()
+    axes = np.stack([camera.right(), camera.up()])  # frustum side planes through the eye
+    tan_half = math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN)
+    half = np.array([tan_half * camera.aspect, tan_half])
+    side = [np.concatenate([fwd * half[i] - sign * axes[i], [0.0]]) for i in range(2) for sign in (-1.0, 1.0)]
+    side = np.array([[*n[:3], -np.dot(n[:3], pos)] for n in side])  # n.p + d >= 0 inside, d through the eye
+    for c, (start, end) in enumerate(depth_ranges):
+        corners = _slice_corners(camera, float(start), float(end), tan_half)
+        apart = np.any((lo > corners.max(axis=0)) | (hi < corners.min(axis=0)), axis=1)
+        depth = np.array([[*fwd, -np.dot(fwd, pos) - start], [*-fwd, np.dot(fwd, pos) + end]])
+        apart |= aabbs_outside_planes(np.concatenate([side, depth]), lo, hi)
+        out[c] = not bool(np.all(apart))
+    return out
 
 
 # ---- the shadow frame: everything the passes need about shadows for one view ------------------------------

@@ -57,12 +57,16 @@ class ShadowPass:
         # With the depth fit the GPU makes the matrices; its key holds what they depend on (docs/design.md).
         key = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), shadow.layer_view_proj.tobytes(),
                config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
-               None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes())
+               None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes(),
+               plan.idle_layers)
         if same_key(key, self._drawn_key):
             return
         self._drawn_key = key
         cull_of = _cull_policy(config.caster_cull.value, scene_gpu)
         for layer, draws in enumerate(plan.draws.layers):
+            if layer in plan.idle_layers:
+                continue  # no visible surface reads this layer (plan.idle_shadow_layers): left as it was
+            self.maps_drawn += 1
             rp = encoder.begin_render_pass(
                 label=f"shadow layer {layer}",
                 color_attachments=[],
@@ -76,7 +80,6 @@ class ShadowPass:
             self.casters.draw(rp, scene_gpu, draws, layer, cull_of,
                               (config.slope_bias, shadow.bias_clamp_exponents[layer]))
             rp.end()
-        self.maps_drawn = len(plan.draws.layers)
 
     def read_layer(self, layer: int) -> np.ndarray:
         """Read one shadow-map layer back as (res, res) float32 reverse-Z depth (a debug view, not per frame)."""

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import wgpu
 
+from .cffi_types import prime_struct_types
+
 __all__ = ["GpuContext", "NoAdapterError", "get_context", "describe_adapters"]
 
 INSTALL_HINT = (
@@ -72,6 +74,7 @@ def _quiet_headless_wsi() -> None:
 def _configure_instance() -> str:
     global _instance_configured
     _quiet_headless_wsi()
+    prime_struct_types()  # ~1.2 s of cffi type parsing saved before the first image (cffi_types.py)
     backend = os.environ.get("WGPU_CSM_BACKEND", "Vulkan").strip() or "Vulkan"
     names = {"vulkan": "Vulkan", "metal": "Metal", "d3d12": "DX12", "dx12": "DX12", "gl": "GL", "all": "All"}
     if backend.lower() not in names:

@@ -13,7 +13,7 @@ Matched work:
   spreads ``2 tan(fov/2)`` over width + height), so it gets the fov that gives the same vertical 60 degrees.
 - wgpu-csm: ``Renderer(msaa=1, environment=None, dither=False)`` with a flat background (``MATCHED``: no AA,
   hemisphere ambient as pygfx's ambient light, no dither), 4 cascades of 2048, ``max_distance=60``, the default
-  depth-fitted cascades (and one row with the tight fit); the camera moves 1 mm each frame (both renderers), so
+  tight fit (and one row with the depth fit, ``fit="depth"``); the camera moves 1 mm each frame (both renderers), so
   our shadow maps are redrawn every frame as pygfx's are (checked with ``compute_shadow_cascades``), except in
   the 'still camera' row.
 
@@ -175,7 +175,7 @@ def ours_configs(wc=wc) -> list[tuple[str, wc.ShadowConfig | None, bool]]:
         ("ours shadows off", None, True),
         ("ours hard, 4 cascades", cfg(shadow_mode="hard"), True),
         ("ours PCF r=1, 4 cascades", cfg(pcf_radius=1), True),
-        ("ours PCF r=1, 4 cascades, tight fit", cfg(pcf_radius=1, fit="tight"), True),
+        ("ours PCF r=1, 4 cascades, depth fit", cfg(pcf_radius=1, fit="depth"), True),
         ("ours PCF r=1, 4 cascades, still camera", cfg(pcf_radius=1), False),
         ("ours PCF r=1, 1 cascade", cfg(pcf_radius=1, cascade_count=1), True),
         ("ours PCSS medium, 4 cascades", cfg(shadow_mode="pcss", pcss_quality="medium"), True),

@@ -281,6 +281,7 @@ class _Job:
     jitter_light: bool
     depth_png_scale: float
     exr_multichannel: bool = False  # every output written as exr goes into one <index>.exr
+    image: dict = dataclasses.field(default_factory=dict)  # Renderer image settings (check_image)
 
     def header(self, frames, scene: dict) -> dict:
         from . import __version__
@@ -298,6 +299,7 @@ class _Job:
             "jitter_light": self.jitter_light,
             "depth_png_scale_m": self.depth_png_scale if self.formats.get("depth") == "png16" else None,
             "exr_multichannel": self.exr_multichannel,
+            "image": image_record(self.image),
             "scene": scene,
             "frame_hashes": _frame_hashes(frames),
             "adapter": None,
@@ -529,7 +531,7 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
                          f"sha256 {str(o.get('sha256'))[:16]}, this job's {n['sha256'][:16]})")
     for key, label in (("frames", "frame count"), ("size", "size"), ("outputs", "outputs"), ("formats", "formats"),
                        ("accumulate", "accumulate"), ("seed", "seed"), ("jitter_light", "jitter_light"),
-                       ("depth_png_scale_m", "depth PNG scale (m)")):
+                       ("depth_png_scale_m", "depth PNG scale (m)"), ("image", "image settings")):
         if old.get(key) != header[key]:
             diffs.append(f"{label} was {_fmt(old.get(key))}, this job has {_fmt(header[key])}")
     os_, ns = old.get("shadows"), header["shadows"]
@@ -583,16 +585,77 @@ def _verified_frames(old: dict, job: _Job, frames) -> tuple[dict[int, dict], int
 
 # ---- rendering ----------------------------------------------------------------------------------------------
 
-_WORKER_RENDERERS: dict[tuple[int, int], object] = {}
+_WORKER_RENDERERS: dict[tuple, object] = {}
+
+# Renderer settings a batch job may set (``render_batch(image=...)``); the rest keep the Renderer's defaults.
+IMAGE_SETTINGS = ("msaa", "environment", "tonemap", "exposure", "exposure_ev", "dither", "background",
+                  "ambient_sky", "ambient_ground")
 
 
-def _renderer_for(size: tuple[int, int]):
-    """One renderer per image size for this process's lifetime (Dask workers keep theirs between chunks)."""
+def check_image(image) -> dict:
+    """``render_batch(image=...)``: a dict of Renderer image settings (IMAGE_SETTINGS), each validated as the
+    Renderer validates it; ``environment`` by name only ('sky', 'hemisphere' or None), so the manifest can record
+    it. Returns the settings with JSON-friendly values (tuples as lists)."""
+    if image is None:
+        return {}
+    if not isinstance(image, dict):
+        raise BatchError(f"image must be a dict of Renderer settings ({', '.join(IMAGE_SETTINGS)}), "
+                         f"got {type(image).__name__}")
+    unknown = sorted(set(image) - set(IMAGE_SETTINGS), key=str)
+    if unknown:
+        raise BatchError(f"image: unknown setting(s) {unknown}; valid: {', '.join(IMAGE_SETTINGS)}")
+    if "exposure" in image and "exposure_ev" in image:
+        raise BatchError("image: give exposure (a linear multiplier) or exposure_ev (stops), not both")
+    env = image.get("environment", "sky")
+    if not (env is None or (isinstance(env, str) and env in ("sky", "hemisphere"))):
+        raise BatchError(f"image: environment must be 'sky', 'hemisphere' or None in a batch job (the manifest "
+                         f"records it by name), got {env!r}")
+    from .render_settings import RenderSettings
+
+    probe = RenderSettings()
+    out = {}
+    for key in IMAGE_SETTINGS:
+        if key not in image:
+            continue
+        try:
+            setattr(probe, key, image[key])
+        except (TypeError, ValueError) as exc:
+            raise BatchError(f"image: {exc}") from None
+        value = image[key]
+        out[key] = [float(v) for v in value] if isinstance(value, (tuple, list, np.ndarray)) else value
+    return out
+
+
+def image_record(image: dict) -> dict:
+    """The manifest's record of a job's image settings: every IMAGE_SETTINGS key, the Renderer's default where
+    the job gave none, so that a change of the library's defaults shows on resume as a different job."""
+    import inspect
+
     from .renderer import Renderer
 
-    r = _WORKER_RENDERERS.get(size)
+    defaults = {k: p.default for k, p in inspect.signature(Renderer.__init__).parameters.items()
+                if k in IMAGE_SETTINGS}
+    rec = {k: image.get(k, defaults[k]) for k in IMAGE_SETTINGS}
+    return {k: [float(x) for x in v] if isinstance(v, (tuple, list)) else v for k, v in rec.items()}
+
+
+def _renderer_key(size: tuple[int, int], image: dict) -> tuple:
+    return size, json.dumps(image, sort_keys=True)
+
+
+def _renderer_for(size: tuple[int, int], image: dict | None = None):
+    """One renderer per image size and settings for this process's lifetime (Dask workers keep theirs between
+    chunks)."""
+    from .renderer import Renderer
+
+    image = image or {}
+    key = _renderer_key(size, image)
+    r = _WORKER_RENDERERS.get(key)
     if r is None:
-        r = _WORKER_RENDERERS[size] = Renderer(*size)
+        kwargs = dict(image)
+        if kwargs.get("environment") == "hemisphere":
+            kwargs["environment"] = None
+        r = _WORKER_RENDERERS[key] = Renderer(*size, **kwargs)
     return r
 
 
@@ -638,7 +701,7 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
 def _dask_chunk(scene: Scene, frames, indices, job: _Job) -> list[dict]:
     """Runs on a Dask worker: render a chunk with the worker's long-lived renderer, return manifest entries."""
     entries: list[dict] = []
-    _render_frames(scene, frames, indices, job, _renderer_for(job.size), entries.append, writers=2)
+    _render_frames(scene, frames, indices, job, _renderer_for(job.size, job.image), entries.append, writers=2)
     return entries
 
 
@@ -706,6 +769,7 @@ def render_batch(
     scene_info: dict | None = None,
     exr_multichannel: bool = False,
     transforms_json: bool = False,
+    image: dict | None = None,
     config=_UNSET,
 ) -> dict:
     """Render every (camera, light set) to files in ``out_dir`` and return the manifest (also saved there).
@@ -733,6 +797,9 @@ def render_batch(
         scene_info: more of the scene's identity, recorded under the manifest's ``scene`` and compared on resume
             (except the key ``model``, a display name), e.g. the model file's SHA-256 as the CLI records it.
             The scene's arrays are always hashed (``scene_digest``), once per job.
+        image: Renderer image settings for every frame, e.g. ``{"msaa": 1, "environment": "hemisphere"}``
+            (``IMAGE_SETTINGS``: msaa, environment by name, tonemap, exposure or exposure_ev, dither, background,
+            ambient_sky, ambient_ground); the others keep the Renderer's defaults. Recorded in the manifest.
         config: deprecated spelling of ``shadows`` with another meaning (``None`` = default shadows,
             ``False`` = none); warns with a DeprecationWarning.
 
@@ -766,6 +833,7 @@ def render_batch(
                                    or chunk_size < 1):
         raise BatchError(f"chunk_size must be an integer >= 1 or None, got {chunk_size!r}")
     info = _check_scene_info(scene_info)
+    image = check_image(image)
     outputs, formats = _check_outputs(outputs, formats)
     for name, flag in (("exr_multichannel", exr_multichannel), ("transforms_json", transforms_json)):
         if not isinstance(flag, (bool, np.bool_)):
@@ -778,7 +846,7 @@ def render_batch(
             raise BatchError("transforms_json holds one set of intrinsics: every camera needs the same fov")
     out_dir = _prepare_dir(out_dir)
     job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
-               float(depth_png_scale), bool(exr_multichannel))
+               float(depth_png_scale), bool(exr_multichannel), image)
     header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
     if {"instance_id", "material_id"} & set(outputs):
         header["ids"] = id_table(scene)
@@ -801,7 +869,7 @@ def render_batch(
 
     renderer = None
     if client is None:
-        renderer = _renderer_for(size)
+        renderer = _renderer_for(size, image)
         header["adapter"] = renderer.adapter_summary
     else:
         header["adapter"] = "dask workers"
@@ -842,7 +910,7 @@ def render_batch(
         if futures:
             client.cancel(futures)
         if renderer is not None:  # it may have been stopped mid-frame: the next job gets a fresh one
-            _WORKER_RENDERERS.pop(size, None)
+            _WORKER_RENDERERS.pop(_renderer_key(size, image), None)
         _close(bar)
         manifest.try_write()
         raise BatchInterrupted(manifest.on_disk, len(frames), manifest.as_dict(False)) from None

@@ -300,6 +300,13 @@ def _interrupt_handlers():
     return previous
 
 
+def _image_settings(args) -> dict:
+    """render_batch(image=...) from the render command's image flags (only those given)."""
+    given = {"msaa": args.msaa, "environment": args.environment, "tonemap": args.tonemap,
+             "exposure_ev": args.exposure_ev}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def _cmd_render(args) -> int:
     import wgpu_csm as wc
     from wgpu_csm.batch import BatchError, BatchInterrupted, _prepare_dir, render_batch
@@ -329,7 +336,7 @@ def _cmd_render(args) -> int:
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
                                 scene_info=info, exr_multichannel=args.exr_multichannel,
-                                transforms_json=args.transforms_json)
+                                transforms_json=args.transforms_json, image=_image_settings(args))
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
         return 130
@@ -395,6 +402,12 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--shadow", action="append", type=_parse_shadow_setting, metavar="FIELD=VALUE",
                    help="set any ShadowConfig field, e.g. --shadow shadow_mode=pcss --shadow cascade_count=3")
     p.add_argument("--no-shadows", action="store_true", help="render without shadows")
+    look = p.add_argument_group("image (default: the Renderer's: 4x MSAA, sky environment, ACES)")
+    look.add_argument("--msaa", type=int, choices=(1, 4), help="samples per pixel: 1 (no anti-aliasing) or 4")
+    look.add_argument("--environment", choices=("sky", "hemisphere"),
+                      help="ambient light: the sky environment or the flat hemisphere ambient")
+    look.add_argument("--tonemap", choices=("aces", "agx", "linear"), help="tone map")
+    look.add_argument("--exposure-ev", type=float, metavar="EV", help="exposure in stops (-24 to 24)")
     p.add_argument("--accumulate", type=_int_in(1, MAX_ACCUMULATE), default=1,
                    help=f"sub-frames averaged per frame, 1-{MAX_ACCUMULATE} (default 1)")
     p.add_argument("--jitter-light", action="store_true", help="with --accumulate: spread the sun over its disc")

@@ -8,7 +8,7 @@ fit, Z extended to the scene, reverse-Z orthographic projection, texel snapping)
   a cascade's texel size nor its grid alignment (no shimmer under rotation either);
 - ``clip_to_scene`` (tight fit): the XY box is intersected with the scene's light-space box, so a
   cascade never spends texels on empty space beyond the scene (long streets, far cascades over a small model);
-- ``fit="depth"`` (the default): the GPU fits the cascades to the surfaces the camera sees (``shadow_fit.py``,
+- ``fit="depth"`` (opt-in): the GPU fits the cascades to the surfaces the camera sees (``shadow_fit.py``,
   ``wgsl/depth_fit.wgsl``); here it is the tight, clipped fit that the GPU starts from and keeps for an empty view.
 """
 
@@ -186,8 +186,8 @@ class ShadowConfig:
         distance_fade_width: fraction of max_distance over which shadows fade out, 0-1.
         light_angular_diameter: angular size of the light in radians for PCSS, (0, 0.2]; the sun is 0.00925.
         pcss_quality: 'low', 'medium' or 'high' (``PcssQuality``).
-        fit: 'depth' (default: splits and boxes fitted on the GPU to what the camera sees, docs/design.md
-            "Depth fit"), 'tight' (the spec's fit) or 'stable' (rotation-invariant, see module docs).
+        fit: 'tight' (default: the spec's fit of each frustum slice), 'depth' (splits and boxes fitted on the GPU
+            to what the camera sees, docs/design.md "Depth fit") or 'stable' (rotation-invariant, see module docs).
         clip_to_scene: with the tight fit (and the depth fit's fallback), clip each cascade's XY box to the
             scene's light-space box.
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from .shadow import ShadowConfig
 
-__all__ = ["Control", "SECTIONS", "LABELS", "control", "LIGHT_CONTROLS", "EXPOSURE", "DEBUG_VIEWS", "CONTROLS_HELP"]
+__all__ = ["Control", "SECTIONS", "LABELS", "control", "LIGHT_CONTROLS", "EXPOSURE", "DEBUG_VIEWS", "CONTROLS_HELP",
+           "cascade_table"]
 
 # Sections in panel order; the first two are open by default.
 SECTIONS: list[tuple[str, list[str]]] = [
@@ -108,3 +109,31 @@ EXPOSURE = (0.05, 8.0)
 DEBUG_VIEWS = ["none", "cascades", "visibility", "normals", "texel_density"]  # the window adds "shadow layer"
 CONTROLS_HELP = ("left-drag orbit · right-drag look · middle or Shift+left-drag pan · wheel zoom · "
                  "WASD fly, Space/E up, Ctrl/Q down, Shift faster · F frame the model")
+
+
+def _metres(x: float) -> str:
+    return f"{x:.2f}" if x < 10 else f"{x:.1f}" if x < 100 else f"{x:.0f}"
+
+
+def _density(x: float) -> str:
+    return f"{x:.0f}" if x >= 10 else f"{x:.2g}"
+
+
+def cascade_table(stats: list[dict], frustum: bool = False) -> tuple[list[str], list[list[str]]]:
+    """The cascade table both panels show, as text: (column headers, one row per cascade) from
+    ``Viewer.cascade_statistics()``: the cascade, its view-depth range in metres, its shadow texels per metre
+    (1 / texel world size), and with the statistics gathered (``pixel_share`` present) the share of the visible
+    pixels it serves and the share of its map they land on. ``frustum`` adds the reference UI's density (texels
+    over the frustum's width at the far split, ``frustum_px_per_m``)."""
+    served = bool(stats) and "pixel_share" in stats[0]
+    headers = ["#", "range (m)", "texels/m"] + (["px/m"] if frustum else []) + (["pixels", "map used"] if served
+                                                                              else [])
+    rows = []
+    for s in stats:
+        row = [str(s["cascade"]), f"{_metres(s['near_m'])}-{_metres(s['far_m'])}", _density(s["texels_per_m"])]
+        if frustum:
+            row.append(_density(s["frustum_px_per_m"]))
+        if served:
+            row += [f"{100 * s['pixel_share']:.0f} %", f"{100 * s['coverage']:.0f} %"]
+        rows.append(row)
+    return headers, rows

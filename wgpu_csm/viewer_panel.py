@@ -15,7 +15,7 @@ import math
 import time
 import traceback
 
-from .controls import CONTROLS_HELP, DEBUG_VIEWS, EXPOSURE, LIGHT_CONTROLS, SECTIONS, control
+from .controls import CONTROLS_HELP, DEBUG_VIEWS, EXPOSURE, LIGHT_CONTROLS, SECTIONS, cascade_table, control
 from .light import sun_angles, sun_direction
 
 __all__ = ["settings_panel", "SettingsPanel", "PANEL_WIDTH"]
@@ -270,19 +270,15 @@ class SettingsPanel:
         if not stats:
             self.cascades.value = "<i>no shadow-casting light</i>"
             return
-        served = "pixel_share" in stats[0]
-        rows = "".join(f"<tr><td>{s['cascade']}</td><td>{s['near_m']:.2f}-{s['far_m']:.2f} m</td>"
-                       f"<td>{s['texels_per_m']:.0f}</td>"
-                       + (f"<td>{100 * s['pixel_share']:.0f} %</td><td>{100 * s['coverage']:.0f} %</td>" if served
-                          else "") + "</tr>" for s in stats)
+        headers, rows = cascade_table(stats)
+        cells = "".join("<tr>" + "".join(f"<td>{html.escape(t)}</td>" for t in row) + "</tr>" for row in rows)
         far = stats[-1]["far_m"] if stats else 1.0
         bars = "".join(
             f'<rect x="{280 * s["near_m"] / far:.1f}" y="0" width="{280 * (s["far_m"] - s["near_m"]) / far:.1f}"'
             f' height="12" fill="{CASCADE_COLOURS[s["cascade"] % 4]}"/>' for s in stats)
         svg = f'<svg width="280" height="12">{bars}</svg><div>0 m &mdash; {far:.1f} m</div>'
-        extra = "<th>pixels</th><th>map used</th>" if served else ""
-        value = (f'{svg}<table style="font-size: 0.9em"><tr><th>cascade</th><th>range</th><th>texels/m</th>'
-                 f'{extra}</tr>{rows}</table>')
+        head = "".join(f"<th>{html.escape(t)}</th>" for t in headers)
+        value = f'{svg}<table style="font-size: 0.9em"><tr>{head}</tr>{cells}</table>'
         if self.cascades.value != value:
             self.cascades.value = value
 

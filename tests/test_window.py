@@ -1,7 +1,8 @@
 """The desktop viewer with its ImGui settings panel opens a real window (on Xvfb): it draws the scene and the
 panel, draws nothing while nothing changes, redraws only the panel when the panel is hovered, renders at a lower
-resolution during a drag and at full resolution after it, moves the camera for a short key tap, and keeps its
-panel inside a 720 px window."""
+resolution during a drag and at full resolution after it, moves the camera for a short key tap, keeps its
+panel inside a 720 px window, and shows the shadow statistics table (read back at a modest rate) when its
+checkbox is ticked."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 XVFB = shutil.which("Xvfb")
 
 # Run inside the window's own process: synthetic rendercanvas events, the window's counters read back as JSON.
-SESSION = r"""
+PRELUDE = r"""
 import asyncio, json, sys, time
 import numpy as np
 import wgpu_csm as wc
@@ -46,7 +47,9 @@ async def settle(quiet=1.0, limit=30.0):
             last, since = win.frames, time.perf_counter()
         elif time.perf_counter() - since > quiet:
             return
+"""
 
+SESSION = PRELUDE + r"""
 async def session():
     await settle()
     out["panel"] = win.panel_rect
@@ -102,6 +105,86 @@ from wgpu_csm.window import WINDOW_DEBUG_VIEWS as win_views
 loop.add_task(session)
 loop.run()
 """
+
+
+# The statistics checkbox, clicked as a user would: a section header and the checkbox at the places the panel drew
+# them; every rendered frame's shadow_stats recorded by a frame listener.
+STATS_SESSION = PRELUDE + r"""
+from wgpu_csm.controls import cascade_table
+from wgpu_csm.window_panel import STATS_LABEL
+
+frames = []  # per scene render: (frame, whether it has shadow statistics)
+viewer.add_frame_listener(lambda v: frames.append((v.last_frame, v.last_frame.shadow_stats is not None)))
+
+async def click(label):
+    x0, y0, x1, y1 = win.item_rects[label]
+    x, y = (x0 + x1) / 2, (y0 + y1) / 2
+    ev("pointer_move", x=x, y=y, button=0, buttons=())
+    await asyncio.sleep(0.1)
+    ev("pointer_down", x=x, y=y, button=1, buttons=(1,))
+    await asyncio.sleep(0.1)
+    ev("pointer_up", x=x, y=y, button=1, buttons=())
+    await settle(0.8)
+
+async def drag(steps):
+    ev("pointer_move", x=900, y=400, button=0, buttons=())
+    await settle(0.3)
+    t0, r0, g0 = time.perf_counter(), win.scene_renders, win.stats.gathered
+    ev("pointer_down", x=900, y=400, button=1, buttons=(1,))
+    for k in range(1, steps + 1):
+        ev("pointer_move", x=900 + 8 * k, y=400, button=0, buttons=(1,))
+        await asyncio.sleep(0.05)
+    ev("pointer_up", x=900 + 8 * steps, y=400, button=1, buttons=())
+    t1 = time.perf_counter()
+    await settle(1.0)
+    return {"s": t1 - t0, "renders": win.scene_renders - r0, "gathered": win.stats.gathered - g0}
+
+def table(stats):
+    return [{k: s[k] for k in ("cascade", "near_m", "far_m", "texels_per_m", "pixel_share", "coverage") if k in s}
+            for s in stats]
+
+async def session():
+    await settle()
+    await click("Cascade statistics")  # opens the section: the table without statistics
+    out["off_table"] = win.table_shown
+    out["off_drag"] = await drag(10)
+    out["off_frames_with_stats"] = sum(has for _, has in frames)
+    out["off_gathered"] = win.stats.gathered
+    await click(STATS_LABEL)
+    out["on"] = viewer.shadow_statistics
+    out["on_drag"] = await drag(20)
+    f0 = win.frames
+    await asyncio.sleep(1.5)
+    out["idle_frames"] = win.frames - f0
+    last, has = frames[-1]
+    out["last_render_gathered"] = has and not win.stats.stale
+    out["shown"] = win.table_shown
+    out["table"] = table(win.stats.table)
+    out["formatted"] = cascade_table(win.stats.table, frustum=True)
+    sc = last.cascades[0]
+    out["frame"] = {"near": [float(x) for x in sc.near], "splits": [float(x) for x in sc.splits],
+                    "stats": [c.as_dict() for c in last.shadow_stats[0]]}
+    # The same camera read back once more, outside the window's schedule: what the Jupyter viewer would show.
+    viewer.render_frame(win._size(), readback=True, advance=False)
+    out["viewer_table"] = table(viewer.cascade_statistics())
+    n0 = len(frames)
+    await click(STATS_LABEL)  # off again: no more read-backs
+    out["off_again"] = not viewer.shadow_statistics
+    out["off_again_drag"] = await drag(5)
+    out["off_again_with_stats"] = sum(has for _, has in frames[n0:])
+    print("SESSION " + json.dumps(out), flush=True)
+    canvas.close()
+
+loop.add_task(session)
+loop.run()
+"""
+
+
+def run_session(script: str, env: dict) -> dict:
+    p = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("SESSION ")]
+    assert p.returncode == 0 and lines, p.stderr[-3000:]
+    return json.loads(lines[-1][len("SESSION "):])
 
 
 def read_xwd(path: str) -> np.ndarray:
@@ -160,11 +243,7 @@ def test_view_window_draws_scene_and_panel(xvfb, tmp_path):
 
 
 def test_window_draws_on_demand_adapts_and_fits_its_panel(xvfb):
-    p = subprocess.run([sys.executable, "-c", SESSION], cwd=ROOT, env=xvfb, capture_output=True, text=True,
-                       timeout=240)
-    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("SESSION ")]
-    assert p.returncode == 0 and lines, p.stderr[-3000:]
-    out = json.loads(lines[-1][len("SESSION "):])
+    out = run_session(SESSION, xvfb)
     assert out["full_size"] == [1280, 720]
     assert out["idle_frames"] == 0, "nothing changes: nothing is drawn (no 100 % core)"
     assert out["hover_frames"] > 0 and out["hover_renders"] == 0, "hovering the panel redraws only the panel"
@@ -181,3 +260,41 @@ def test_window_draws_on_demand_adapts_and_fits_its_panel(xvfb):
     lo, hi = out["layer_range"]
     assert 0.0 <= lo < hi <= 1.0 and hi - lo < 0.9, "the shadow-layer view is normalised to the scene's depths"
     print("latencies (ms):", out["latency_ms"], "drag renders:", out["drag_renders"])
+
+
+def test_window_shadow_statistics_table_reads_back_a_frame_now_and_then(xvfb):
+    out = run_session(STATS_SESSION, xvfb)
+    # Off (the default): the table has ranges and densities only, and no frame is read back for statistics.
+    headers, rows = out["off_table"]
+    assert headers == ["#", "range (m)", "texels/m", "px/m"] and len(rows) == 4
+    assert out["off_drag"]["renders"] > 2
+    assert out["off_frames_with_stats"] == 0 and out["off_gathered"] == 0, "no statistics gathered while off"
+    # On: read-back renders at a modest rate while the camera moves, one more once it is still, none while idle.
+    assert out["on"] is True
+    drag = out["on_drag"]
+    assert 1 <= drag["gathered"] <= drag["s"] / 0.5 + 2, drag
+    assert drag["gathered"] < drag["renders"], "not every frame is read back"
+    assert out["idle_frames"] == 0, "statistics on, nothing changing: nothing is drawn"
+    assert out["last_render_gathered"], "the table ends on the view shown"
+    # The table shows the last read-back frame's statistics, as Viewer.cascade_statistics gives them.
+    headers, rows = out["shown"]
+    assert headers == ["#", "range (m)", "texels/m", "px/m", "pixels", "map used"]
+    assert [headers, rows] == out["formatted"]
+    table, frame = out["table"], out["frame"]
+    assert len(table) == len(frame["stats"]) == 4
+    assert sum(s["pixel_share"] for s in table) == pytest.approx(1.0)
+    assert sum(float(r[4].rstrip(" %")) for r in rows) == pytest.approx(100, abs=2.0), "pixel shares sum to 100 %"
+    total = sum(c["pixels"] for c in frame["stats"])
+    assert total > 0
+    for s, c, near, far in zip(table, frame["stats"], frame["near"], frame["splits"], strict=True):
+        assert (s["near_m"], s["far_m"]) == (near, far), "depth ranges are the frame's cascades"
+        assert s["pixel_share"] == pytest.approx(c["pixels"] / total)
+        assert s["coverage"] == c["coverage"] and 0.0 <= s["coverage"] <= 1.0
+        assert s["texels_per_m"] == pytest.approx(1.0 / c["texel_world_size"])
+    # The same camera read back once more gives the same table: what is shown is the current view's.
+    for s, t in zip(table, out["viewer_table"], strict=True):
+        assert s["cascade"] == t["cascade"]
+        for key in ("near_m", "far_m", "texels_per_m", "pixel_share", "coverage"):
+            assert s[key] == pytest.approx(t[key], rel=1e-6, abs=1e-9), key
+    # Off again: no more statistics.
+    assert out["off_again"] and out["off_again_drag"]["gathered"] == 0 and out["off_again_with_stats"] == 0

@@ -8,6 +8,10 @@ Frames are drawn only when something changed: an input event (the panel needs th
 movement key, or the full-resolution frame that follows a moving one (``Viewer.adaptive``). An input event that
 changes nothing the scene depends on (hovering the panel) redraws the panel over the last image without
 rendering the scene again. Each frame waits for the GPU, so input is never more than a frame behind.
+
+With the panel's "shadow statistics" checkbox (``Viewer.shadow_statistics``) on, one scene render in
+``window_stats.STATS_INTERVAL_S`` is read back for ``Frame.shadow_stats``, and the cascade table shows that frame's
+``Viewer.cascade_statistics()`` (``window_stats.py``).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from .gpu.resources import create_buffer
 from .gpu.shaders import create_shader_module
 from .viewer import Viewer, _cursor_capture
 from .window_panel import PANEL_POS, PANEL_WIDTH, WINDOW_DEBUG_VIEWS, WindowPanel
+from .window_stats import ShadowStatsSampler
 
 __all__ = ["WindowViewer", "run_window", "PANEL_WIDTH", "WINDOW_DEBUG_VIEWS"]
 
@@ -81,6 +86,9 @@ class WindowViewer(WindowPanel):
         self.panel_collapsed = False
         self.label_width: float | None = None
         self.expand_sections = False  # open every section (screenshots, the fit test)
+        self.item_rects: dict[str, tuple[float, float, float, float]] = {}  # panel items by label: x0, y0, x1, y1
+        self.stats = ShadowStatsSampler()  # shadow statistics: which renders are read back, the table shown
+        self.table_shown: tuple[list[str], list[list[str]]] | None = None  # the cascade table last drawn, as text
         self.latencies: list[float] = []  # input event -> its frame finished on the GPU, seconds
         self._pending_input: float | None = None
         self._rendered_key = None
@@ -169,6 +177,7 @@ class WindowViewer(WindowPanel):
             self._extra -= 1
             self.canvas.request_draw(self._draw)
         v.after_draw()
+        self.stats.schedule(lambda: self.canvas.request_draw(self._draw))  # the read-back render the table waits for
 
     def _size(self) -> tuple[int, int]:
         return tuple(max(1, int(x)) for x in self.canvas.get_physical_size())
@@ -180,9 +189,13 @@ class WindowViewer(WindowPanel):
         v.controller.update()
         size = self._size()
         settle = v._reduced and not v._interacting()
-        rendered = self._scene_key(size) != self._rendered_key or settle or v.renderer is None
+        self.stats.sync(v.shadow_statistics)
+        gather = self.stats.due()  # statistics need a read-back render; one in STATS_INTERVAL_S at most
+        rendered = (self._scene_key(size) != self._rendered_key or settle or v.renderer is None
+                    or (gather and self.stats.stale))
         if rendered:
-            v.render_frame(size, readback=False, advance=False)
+            v.render_frame(size, readback=gather, advance=False)
+            self.stats.rendered(v, gather)
             self._rendered_key = self._scene_key(size)
             self.scene_renders += 1
         r = v.renderer

@@ -8,19 +8,23 @@ from __future__ import annotations
 
 import math
 
-from .controls import CONTROLS_HELP, DEBUG_VIEWS, EXPOSURE, LIGHT_CONTROLS, SECTIONS
+from .controls import CONTROLS_HELP, DEBUG_VIEWS, EXPOSURE, LIGHT_CONTROLS, SECTIONS, cascade_table
 from .light import DirectionalLight, sun_angles, sun_direction
 from .shadow import ShadowConfig
+from .window_stats import STATS_INTERVAL_S
 
-__all__ = ["WindowPanel", "WINDOW_DEBUG_VIEWS", "PANEL_POS", "PANEL_WIDTH"]
+__all__ = ["WindowPanel", "WINDOW_DEBUG_VIEWS", "PANEL_POS", "PANEL_WIDTH", "STATS_LABEL"]
 
 PANEL_POS = (8.0, 8.0)
 PANEL_WIDTH = 380.0
 WINDOW_DEBUG_VIEWS = [*DEBUG_VIEWS, "shadow layer"]
+STATS_LABEL = "shadow statistics (pixels served, map use)"
 
 
 class WindowPanel:
-    """The panel's widgets, mixed into WindowViewer (which holds ``imgui``, ``viewer`` and the panel state)."""
+    """The panel's widgets, mixed into WindowViewer (which holds ``imgui``, ``viewer``, ``stats`` (a
+    ``window_stats.ShadowStatsSampler``) and the panel state). ``item_rects`` keeps where the last frame drew the
+    items that tests click (a section header, the statistics checkbox), by label, in logical pixels."""
 
     # -- the panel
     def _panel(self) -> None:
@@ -67,7 +71,13 @@ class WindowPanel:
         imgui = self.imgui
         if self.expand_sections:
             imgui.set_next_item_open(True, imgui.Cond_.always)
-        return imgui.collapsing_header(title, imgui.TreeNodeFlags_.default_open if default_open else 0)
+        opened = imgui.collapsing_header(title, imgui.TreeNodeFlags_.default_open if default_open else 0)
+        self._remember(title)
+        return opened
+
+    def _remember(self, label: str) -> None:
+        lo, hi = self.imgui.get_item_rect_min(), self.imgui.get_item_rect_max()
+        self.item_rects[label] = (lo.x, lo.y, hi.x, hi.y)
 
     @staticmethod
     def _label(c) -> str:
@@ -145,19 +155,38 @@ class WindowPanel:
         imgui.pop_id()
 
     def _statistics(self) -> None:
-        imgui = self.imgui
-        stats = self.viewer.cascade_statistics()
+        """The cascade table (``controls.cascade_table``, as the Jupyter panel's). With the statistics checkbox on,
+        it shows the last read-back frame's ``Viewer.cascade_statistics()`` (pixels served, map use); off, the
+        current cascades' ranges and densities."""
+        imgui, v = self.imgui, self.viewer
+        changed, on = imgui.checkbox(STATS_LABEL, v.shadow_statistics)
+        self._remember(STATS_LABEL)
+        if changed:
+            v.shadow_statistics = on
+            self.stats.sync(on)
+            v.request_draw()
+        if imgui.is_item_hovered():
+            imgui.set_tooltip(f"reads a frame back every {STATS_INTERVAL_S:g} s, with a depth prepass and a "
+                              "compute pass over it")
+        stats = self.stats.table if self.stats.enabled and self.stats.table is not None else None
+        if self.stats.enabled and stats is None:
+            imgui.text_disabled("gathering...")
+        if stats is None:
+            stats = v.cascade_statistics()
         if not stats:
             imgui.text("no shadow-casting light")
+            self.table_shown = ([], [])
             return
-        if imgui.begin_table("cascades", 4, imgui.TableFlags_.borders_inner_h):
-            for head in ("#", "range (m)", "texels/m", "px/m"):
+        headers, rows = cascade_table(stats, frustum=True)
+        self.table_shown = (headers, rows)
+        flags = imgui.TableFlags_.borders_inner_h | imgui.TableFlags_.sizing_fixed_fit  # columns fit their text
+        if imgui.begin_table("cascades", len(headers), flags):
+            for head in headers:
                 imgui.table_setup_column(head)
             imgui.table_headers_row()
-            for s in stats:
+            for row in rows:
                 imgui.table_next_row()
-                for col, text in enumerate((str(s["cascade"]), f"{s['near_m']:.1f}-{s['far_m']:.1f}",
-                                            f"{s['texels_per_m']:.0f}", f"{s['frustum_px_per_m']:.0f}")):
+                for col, text in enumerate(row):
                     imgui.table_set_column_index(col)
                     imgui.text(text)
             imgui.end_table()

@@ -85,3 +85,24 @@ def test_ids_and_albedo_name_what_each_pixel_sees(renderers):
     assert empty.any() and np.all(f.instance_id[empty] == 0) and np.all(f.material_id[empty] == 0)
     ground = f.instance_id == 1
     assert ground.mean() > 0.3 and np.all(f.material_id[ground] == s.materials.index(ground_mat) + 1)
+
+
+def test_more_targets_than_one_pass_holds_match_each_target_alone(renderers):
+    # Without MSAA every output is one forward pass, but a pass takes at most 8 colour attachments
+    # (forward_pass.MAX_ATTACHMENTS) and all outputs need 9 targets: the rest go to a second pass. Every array
+    # must equal the one rendered with that output alone, bit for bit (the same surface at each pixel centre).
+    from wgpu_csm.passes.forward_pass import MAX_ATTACHMENTS
+
+    assert len(FORWARD_TARGETS) > MAX_ATTACHMENTS
+    r = renderers(W, H)
+    r.msaa = 1
+    try:
+        cam = wc.Camera(position=(0, 3, 6), pitch=-0.45, aspect=W / H)
+        sun = [wc.DirectionalLight(direction=(-0.4, -1, -0.3))]
+        scene = wc.demo_scene()
+        every = r.render(scene, cam, sun, shadows=wc.ShadowConfig(), outputs=tuple(OUTPUTS))
+        for name in OUTPUTS:
+            alone = r.render(scene, cam, sun, shadows=wc.ShadowConfig(), outputs=(name,))
+            np.testing.assert_array_equal(getattr(every, name), getattr(alone, name), err_msg=name)
+    finally:
+        r.msaa = 4

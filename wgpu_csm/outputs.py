@@ -77,16 +77,16 @@ class DecodeContext:
 
 
 def _visibility(raw: np.ndarray, ctx: DecodeContext) -> np.ndarray:
-    # One lane per shadow slot; lights without a slot (no shadows) are lit everywhere.
-    lanes = raw.astype(np.float32)
+    # One lane per shadow slot; lights without a slot (no shadows) are lit everywhere. Only the lanes in use are
+    # converted from float16.
     vis = np.ones((ctx.light_count, *raw.shape[:2]), np.float32)
     for slot, light in enumerate(ctx.shadow_slots):
-        vis[light] = lanes[..., slot]
+        vis[light] = raw[..., slot]
     return vis
 
 
 def _depth(raw: np.ndarray, _ctx) -> np.ndarray:
-    d = raw[..., 3].copy()
+    d = raw[..., 0].copy()
     d[d <= 0] = np.inf  # cleared to 0 where nothing was drawn
     return d
 
@@ -144,7 +144,8 @@ _PNG = FileFormat("png", "png", lambda value, _options: [value])
 TARGETS: dict[str, Target] = {t.name: t for t in (
     # Forward-pass colour attachments, in attachment order.
     Target("color", "rgba8unorm-srgb", 4, np.uint8, 4, "forward", "vec4f", None),
-    Target("normal_depth", "rgba32float", 16, np.float32, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    Target("normal", "rgba32float", 16, np.float32, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
+    Target("depth", "r32float", 4, np.float32, 1, "forward", "f32", (0.0, 0.0, 0.0, 0.0)),
     Target("visibility", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (1.0, 1.0, 1.0, 1.0)),
     Target("cascade", "r8sint", 1, np.int8, 1, "forward", "i32", (-1, 0, 0, 0)),
     Target("hdr", "rgba16float", 8, np.float16, 4, "forward", "vec4f", (0.0, 0.0, 0.0, 0.0)),
@@ -159,10 +160,10 @@ FORWARD_TARGETS = tuple(name for name, t in TARGETS.items() if t.written_by == "
 OUTPUTS: dict[str, Output] = {o.name: o for o in (
     Output("color", "color", lambda raw, _ctx: raw,
            "(H, W, 4) uint8 sRGB, tone-mapped", (_PNG,)),
-    Output("depth", "normal_depth", _depth,
+    Output("depth", "depth", _depth,
            "(H, W) float32 linear view depth in metres (planar), inf where empty",
            (_NPY, FileFormat("png16", "png", _depth_png16), _exr(lambda v: {"Z": v.astype(np.float32)}))),
-    Output("normal", "normal_depth", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3]),
+    Output("normal", "normal", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3]),
            "(H, W, 3) float32 world-space shading normals facing the camera, 0 where empty",
            (_NPY, _exr(lambda v: {f"N.{a}": v[..., i].astype(np.float32) for i, a in enumerate("XYZ")}))),
     Output("visibility", "visibility", _visibility,

@@ -41,7 +41,8 @@ fn vs_main(v: VsIn, @builtin(instance_index) draw: u32) -> VsOut {
 // set of render targets by passes/forward_pass.py (WGSL outputs need one attachment each).
 struct Shaded {
     color: vec4f,          // tone-mapped, written to an sRGB target
-    normal_depth: vec4f,   // xyz world shading normal, w linear view depth
+    normal: vec4f,         // xyz world shading normal (w 0)
+    depth: f32,            // linear (planar) view depth
     visibility: vec4f,     // one lane per shadow slot: 1 lit, 0 shadowed
     cascade: i32,          // cascade of shadow slot 0, -1 beyond max_distance
     hdr: vec4f,            // linear radiance before exposure and tone map
@@ -201,7 +202,8 @@ fn shade(in: VsOut) -> Shaded {
 
     var out: Shaded;
     out.color = vec4f(mapped, alpha);
-    out.normal_depth = vec4f(n, in.view_depth);
+    out.normal = vec4f(n, 0.0);
+    out.depth = in.view_depth;
     out.visibility = vis_out;
     out.cascade = cascade;
     out.hdr = vec4f(hdr, alpha);

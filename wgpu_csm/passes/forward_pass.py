@@ -31,6 +31,7 @@ __all__ = ["ForwardPass", "fragment_entry", "background_entry", "filter_constant
            "image_constants"]
 
 BLEND = ALPHA_MODE_CODES["BLEND"]
+MAX_ATTACHMENTS = 8  # colour attachments of one render pass (WebGPU's guaranteed maxColorAttachments)
 _BLEND_OVER = {
     "color": {"src_factor": "src-alpha", "dst_factor": "one-minus-src-alpha", "operation": "add"},
     "alpha": {"src_factor": "one", "dst_factor": "one-minus-src-alpha", "operation": "add"},
@@ -227,14 +228,16 @@ class ForwardPass:
         imaging = plan.imaging
         background = imaging.environment is not None and imaging.show_environment
         if not imaging.split_data_pass:
-            self._draw(encoder, plan, sg, names, 1, False, background, False)
-            return
-        colour = tuple(t for t in names if t in COLOUR_TARGETS)
-        data = tuple(t for t in names if t not in COLOUR_TARGETS)
-        if colour:
-            self._draw(encoder, plan, sg, colour, imaging.msaa, imaging.jitter != (0.0, 0.0), background, False)
-        if data:
-            self._draw(encoder, plan, sg, data, 1, False, False, True)
+            self._draw(encoder, plan, sg, names[:MAX_ATTACHMENTS], 1, False, background, False)
+            data = names[MAX_ATTACHMENTS:]
+        else:
+            colour = tuple(t for t in names if t in COLOUR_TARGETS)
+            data = tuple(t for t in names if t not in COLOUR_TARGETS)
+            if colour:
+                self._draw(encoder, plan, sg, colour, imaging.msaa, imaging.jitter != (0.0, 0.0), background, False)
+        # Data targets beyond one pass's attachments go to further single-sample passes.
+        for k in range(0, len(data), MAX_ATTACHMENTS):
+            self._draw(encoder, plan, sg, data[k:k + MAX_ATTACHMENTS], 1, False, False, True)
 
     def _draw(self, encoder, plan, sg, names, samples: int, jitter: bool, background: bool, data_only: bool):
         """One render pass over the camera's draws into ``names`` (multisampled and resolved when samples > 1)."""

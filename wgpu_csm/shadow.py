@@ -332,20 +332,21 @@ def light_basis(light_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return r, u, d
 
 
+# Corner signs of a slice, in _slice_corners' order: index = far * 4 + (sx > 0) * 2 + (sy > 0).
+_CORNER_FAR = np.repeat([0.0, 1.0], 4)
+_CORNER_SX = np.tile(np.repeat([-1.0, 1.0], 2), 2)
+_CORNER_SY = np.tile([-1.0, 1.0], 4)
+
+
 def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None) -> np.ndarray:
+    """(8, 3) world corners of the view frustum between planar depths c_near and c_far."""
     fwd, rgt, up = camera.forward(), camera.right(), camera.up()
     if tan_half is None:
         tan_half = math.tan(camera.fov / 2.0)
-    pos = camera.position
-    out = []
-    for dist in (c_near, c_far):
-        h = dist * tan_half
-        w = h * camera.aspect
-        c = pos + fwd * dist
-        for sx in (-1.0, 1.0):
-            for sy in (-1.0, 1.0):
-                out.append(c + rgt * (sx * w) + up * (sy * h))
-    return np.array(out)
+    dist = np.where(_CORNER_FAR > 0, c_far, c_near)[:, None]
+    h = dist * tan_half
+    return (camera.position + fwd * dist + rgt * (_CORNER_SX[:, None] * h * camera.aspect)
+            + up * (_CORNER_SY[:, None] * h))
 
 
 def compute_shadow_cascades(
@@ -671,23 +672,20 @@ def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: fl
     """
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
+    faces = np.array(_SLICE_FACES)
     out = []
     for c in range(cascades.count):
         near = cascades.near[c] * (1.0 - blend_width if c > 0 else 1.0)
         corners = _slice_corners(camera, near, cascades.splits[c])
         centre = corners.mean(axis=0)
         margin = margin_texels * float(cascades.texel_world_size[c])
-        planes = []
-        for face in _SLICE_FACES:
-            a, b, e = corners[face[0]], corners[face[1]], corners[face[2]]
-            n = np.cross(b - a, e - a)
-            length = np.linalg.norm(n)
-            if length < 1e-12:
-                continue
-            n = n / length
-            if np.dot(n, centre - a) < 0:
-                n = -n
-            if np.dot(n, to_scene) <= 0.0:
-                planes.append(np.append(n, margin - np.dot(n, a)))
-        out.append(np.array(planes).reshape(-1, 4))
+        a, b, e = corners[faces[:, 0]], corners[faces[:, 1]], corners[faces[:, 2]]  # (6, 3) each
+        n = np.cross(b - a, e - a)
+        length = np.linalg.norm(n, axis=1)
+        keep = length >= 1e-12
+        n, a = n[keep] / length[keep, None], a[keep]
+        n = np.where(np.einsum("ij,ij->i", n, centre - a)[:, None] < 0, -n, n)  # inward
+        leaving = n @ to_scene <= 0.0
+        n, a = n[leaving], a[leaving]
+        out.append(np.concatenate([n, (margin - np.einsum("ij,ij->i", n, a))[:, None]], axis=1))
     return out

@@ -55,6 +55,9 @@ struct Shaded {
 // on (FrameUniforms.flags & FRAME_FLAG_CONTACT) are pipeline constants: lavapipe runs both sides of every branch,
 // so the debug colours, the texel density and the contact mask's fetch would otherwise cost every frame.
 override DEBUG_MODE: u32 = 0u;
+// Whether the pipeline draws alpha-masked materials: only those pipelines contain the `discard`, since a shader
+// that may discard keeps lavapipe from testing depth before shading (hidden fragments would run the shading).
+override ALPHA_TESTED: bool = true;
 override CONTACT: bool = false;
 const DEBUG_CASCADES: u32 = 1u;
 const DEBUG_VISIBILITY: u32 = 2u;
@@ -106,7 +109,7 @@ fn shade(in: VsOut) -> Shaded {
 
     let mat = materials[in.material];
     let base = tex * mat.base_color;
-    if (mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff) {
+    if (ALPHA_TESTED && mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff) {
         discard;
     }
 

@@ -31,6 +31,7 @@ __all__ = ["ForwardPass", "fragment_entry", "background_entry", "filter_constant
            "image_constants"]
 
 BLEND = ALPHA_MODE_CODES["BLEND"]
+MASK = ALPHA_MODE_CODES["MASK"]
 MAX_ATTACHMENTS = 8  # colour attachments of one render pass (WebGPU's guaranteed maxColorAttachments)
 _BLEND_OVER = {
     "color": {"src_factor": "src-alpha", "dst_factor": "one-minus-src-alpha", "operation": "add"},
@@ -288,7 +289,9 @@ class ForwardPass:
                     self._draw_background(rp, plan, names, samples, material_bound)
                     background, current = False, None
                 cull = "none" if sg.group_double_sided[d.group] else "back"
-                pipe = self.pipeline(names, blend, cull, constants, samples, jitter, early_z)
+                masked = bool(sg.group_alpha[d.group] == MASK)
+                pipe = self.pipeline(names, blend, cull, (*constants, ("ALPHA_TESTED", int(masked))), samples,
+                                     jitter, early_z)
                 if pipe is not current:
                     rp.set_pipeline(pipe)
                     current = pipe

@@ -40,6 +40,7 @@ __all__ = [
     "CascadeStats",
     "plan_depth_fit",
     "margin_texels",
+    "caster_extents",
     "pack_fit_params",
     "decode_fit",
     "shadow_stats",
@@ -71,14 +72,15 @@ F4, U4, V4, MAT4 = "<f4", "<u4", ("<f4", 4), ("<f4", (4, 4))
 # struct FitSlot / FitParams / FitResult of wgsl/depth_fit.wgsl (tests/test_depth_fit.py checks the offsets).
 FIT_SLOT = _struct([("light_from_ndc", MAT4, 0), ("right", V4, 64), ("up", V4, 80), ("toward", V4, 96),
                     ("scene_z", V4, 112), ("scene_lo", (F4, 8), 128), ("scene_hi", (F4, 8), 160),
-                    ("blend_lo", (F4, 8), 192), ("blend_hi", (F4, 8), 224), ("phase", (F4, (8, 8)), 256)], 512)
-FIT_PARAMS = _struct([("slots", (FIT_SLOT, 4), 0), ("near", F4, 2048), ("shadow_far", F4, 2052),
-                      ("raw_far", F4, 2056), ("split_lambda", F4, 2060), ("cascade_count", U4, 2064),
-                      ("slot_count", U4, 2068), ("resolution", F4, 2072), ("margin_texels", F4, 2076),
-                      ("blend_width", F4, 2080), ("clamp_ndc", F4, 2084), ("bias_texels", F4, 2088),
-                      ("pcss_k", F4, 2092), ("blend_near", F4, 2096), ("blend_far", F4, 2100), ("tiles_x", U4, 2104),
-                      ("tiles_y", U4, 2108), ("min_width", F4, 2112), ("_pad0", F4, 2116), ("_pad1", F4, 2120),
-                      ("_pad2", F4, 2124)], 2128)
+                    ("blend_lo", (F4, 8), 192), ("blend_hi", (F4, 8), 224), ("phase", (F4, (8, 8)), 256),
+                    ("caster_lo", (F4, 8), 512), ("caster_hi", (F4, 8), 544)], 576)
+FIT_PARAMS = _struct([("slots", (FIT_SLOT, 4), 0), ("near", F4, 2304), ("shadow_far", F4, 2308),
+                      ("raw_far", F4, 2312), ("split_lambda", F4, 2316), ("cascade_count", U4, 2320),
+                      ("slot_count", U4, 2324), ("resolution", F4, 2328), ("margin_texels", F4, 2332),
+                      ("blend_width", F4, 2336), ("clamp_ndc", F4, 2340), ("bias_texels", F4, 2344),
+                      ("pcss_k", F4, 2348), ("blend_near", F4, 2352), ("blend_far", F4, 2356), ("tiles_x", U4, 2360),
+                      ("tiles_y", U4, 2364), ("min_width", F4, 2368), ("_pad0", F4, 2372), ("_pad1", F4, 2376),
+                      ("_pad2", F4, 2380)], 2384)
 FIT_RESULT = _struct([("range", V4, 0), ("splits", V4, 16), ("boxes", (F4, (48, 4)), 32), ("depth", (U4, 4), 800),
                       ("bounds", (U4, 320), 816), ("stat_count", (U4, 16), 2096), ("stat_depth", (U4, 32), 2160),
                       ("coverage", (U4, 8192), 2288)], 2288 + 4 * 8192)
@@ -207,12 +209,39 @@ def _extents(points_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return p.min(axis=0), p.max(axis=0)
 
 
+def caster_extents(lo: np.ndarray, hi: np.ndarray, rotation: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max along the 8 fit directions of world boxes (``lo``, ``hi``: (K, 3)) in the light plane of
+    ``rotation``, relative to the render ``origin``; lo > hi (+inf, -inf) when there is no box. Exact for each box:
+    a box of centre m and half size h spans m.u +- |h|.|u| along a direction u."""
+    if len(lo) == 0:
+        return np.full(8, _BIG), np.full(8, -_BIG)
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    axes = DIRECTIONS_2D @ rotation[:2]  # (8, 3) the directions e_k in world space
+    mid = (0.5 * (lo + hi) - np.asarray(origin, np.float64)) @ axes.T
+    half = (0.5 * (hi - lo)) @ np.abs(axes).T
+    return _outward((mid - half).min(axis=0), -1.0), _outward((mid + half).max(axis=0), 1.0)
+
+
+_BIG = 3.0e38  # depth_fit.wgsl's BIG: a finite "unbounded" (shaders may assume no infinities)
+
+
+def _outward(x: np.ndarray, sign: float) -> np.ndarray:
+    """float32 values no nearer the inside than ``x`` (rounded away by sign), within +-_BIG."""
+    x = np.clip(x, -_BIG, _BIG)
+    y = x.astype(np.float32)
+    past = (y.astype(np.float64) - x) * sign < 0
+    y[past] = np.nextafter(y[past], np.float32(sign * np.inf))
+    return y
+
+
 def pack_fit_params(out: np.ndarray, fit: DepthFitPlan | None, camera, origin, size, *,
-                    cascade_count: int = 1, slot_count: int = 0, translucent: AABB | None = None) -> None:
+                    cascade_count: int = 1, slot_count: int = 0, translucent: AABB | None = None,
+                    casters=None) -> None:
     """Fill one FIT_PARAMS record for this view of ``size`` (width, height) pixels, positions relative to the
     render ``origin`` (float64 before the cast). ``translucent``: world box of the translucent surfaces in view
-    (they are not in the prepass). Without a fit (the statistics of a tight or stable frame) only the view terms
-    are filled."""
+    (they are not in the prepass). ``casters``: per slot, the world boxes (lo, hi: (K, 3)) of the instances drawn
+    into that slot's maps; the fit leaves out the samples none of them can shadow (None: every sample counts).
+    Without a fit (the statistics of a tight or stable frame) only the view terms are filled."""
     out.view(np.uint8)[:] = 0
     rec = out[0]
     origin = np.asarray(origin, np.float64)
@@ -267,6 +296,10 @@ def pack_fit_params(out: np.ndarray, fit: DepthFitPlan | None, camera, origin, s
             slot["phase"][:, c] = along - np.floor(along / period) * period
         if blend is not None:
             slot["blend_lo"], slot["blend_hi"] = _extents((blend @ rot.T)[:, :2])
+        if casters is None:
+            slot["caster_lo"], slot["caster_hi"] = -_BIG, _BIG
+        else:
+            slot["caster_lo"], slot["caster_hi"] = caster_extents(*casters[s], rot, origin)
 
 
 def _from_key(keys: np.ndarray) -> np.ndarray:

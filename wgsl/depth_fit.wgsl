@@ -30,31 +30,33 @@ struct FitSlot {
     blend_hi: array<vec4f, 2>,      // 224
     phase: array<vec4f, 16>,        // 256  [2 k + class / 4][class % 4]: the render origin along e_k modulo the
                                     //      snap period of width class (q mod 8)
-}                                   // 512
+    caster_lo: array<vec4f, 2>,     // 512  extent of the casters drawn into this slot's maps along e_0..e_7
+    caster_hi: array<vec4f, 2>,     // 544  (their world boxes; lo > hi: no caster)
+}                                   // 576
 
 struct FitParams {
     slots: array<FitSlot, 4>,  //    0
-    near: f32,                 // 2048  camera near plane (planar view depth)
-    shadow_far: f32,           // 2052  end of the shadow range (max_distance)
-    raw_far: f32,              // 2056  reverse-Z depth at shadow_far: samples below it are out of range
-    split_lambda: f32,         // 2060
-    cascade_count: u32,        // 2064
-    slot_count: u32,           // 2068
-    resolution: f32,           // 2072
-    margin_texels: f32,        // 2076  filter reach beyond a sample, in texels (the kernel, bilinear taps)
-    blend_width: f32,          // 2080  ShadowConfig.blend_width
-    clamp_ndc: f32,            // 2084  the caster pipelines' depth-bias clamp (NDC depth) for fitted layers
-    bias_texels: f32,          // 2088  that clamp in texels of depth (SLOPE_BIAS_CLAMP_TEXELS)
-    pcss_k: f32,               // 2092  2 tan(angular diameter / 2)
-    blend_near: f32,           // 2096  view-depth interval of the translucent receivers (near > far: none)
-    blend_far: f32,            // 2100
-    tiles_x: u32,              // 2104  tiles (TILE x TILE pixels) per row
-    tiles_y: u32,              // 2108
-    min_width: f32,            // 2112  smallest box width: 1 mm, or 1e-3 of the scene when that is smaller
-    _pad0: f32,                // 2116
-    _pad1: f32,                // 2120
-    _pad2: f32,                // 2124
-}                              // 2128
+    near: f32,                 // 2304  camera near plane (planar view depth)
+    shadow_far: f32,           // 2308  end of the shadow range (max_distance)
+    raw_far: f32,              // 2312  reverse-Z depth at shadow_far: samples below it are out of range
+    split_lambda: f32,         // 2316
+    cascade_count: u32,        // 2320
+    slot_count: u32,           // 2324
+    resolution: f32,           // 2328
+    margin_texels: f32,        // 2332  filter reach beyond a sample, in texels (the kernel, bilinear taps)
+    blend_width: f32,          // 2336  ShadowConfig.blend_width
+    clamp_ndc: f32,            // 2340  the caster pipelines' depth-bias clamp (NDC depth) for fitted layers
+    bias_texels: f32,          // 2344  that clamp in texels of depth (SLOPE_BIAS_CLAMP_TEXELS)
+    pcss_k: f32,               // 2348  2 tan(angular diameter / 2)
+    blend_near: f32,           // 2352  view-depth interval of the translucent receivers (near > far: none)
+    blend_far: f32,            // 2356
+    tiles_x: u32,              // 2360  tiles (TILE x TILE pixels) per row
+    tiles_y: u32,              // 2364
+    min_width: f32,            // 2368  smallest box width: 1 mm, or 1e-3 of the scene when that is smaller
+    _pad0: f32,                // 2372
+    _pad1: f32,                // 2376
+    _pad2: f32,                // 2380
+}                              // 2384
 
 struct FitResult {
     range: vec4f,                          //    0  fitted view-depth range (quantised), blend width, 1 = fitted

@@ -91,6 +91,7 @@ class SceneGpu:
         self.material_alpha = np.zeros(0, np.int64)
         self.material_double_sided = np.zeros(0, bool)
         self.casts_shadow = np.zeros(0, bool)
+        self.instance_lo = self.instance_hi = np.zeros((0, 3))
         # Per draw group, computed once per scene version: alpha mode, double-sidedness, closed mesh.
         self.group_alpha = np.zeros(0, np.int64)
         self.group_double_sided = np.zeros(0, bool)
@@ -173,6 +174,7 @@ class SceneGpu:
             sort_key = self.material_alpha * 2 + self.material_double_sided
             self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key)
             self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
+            self.instance_lo, self.instance_hi = scene.instance_aabbs()  # world boxes (the depth fit's casters)
             # Planar instances (world plane point and normal), for shadow.planes_casting_nothing.
             planes = [m.plane for m in scene.meshes]
             ids = np.array([i for i, mi in enumerate(scene.mesh_ids) if planes[mi] is not None], np.int64)
@@ -187,6 +189,7 @@ class SceneGpu:
         else:
             self.groups = build_groups(np.zeros(0), np.zeros(0), np.zeros(0))
             self.casts_shadow = np.zeros(0, bool)
+            self.instance_lo = self.instance_hi = np.zeros((0, 3))
             self.plane_owners = np.zeros(0, np.int64)
             self.plane_points = self.plane_normals = np.zeros((0, 3))
         self.group_alpha = self.material_alpha[self.groups.material]

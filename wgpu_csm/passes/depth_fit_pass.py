@@ -82,7 +82,8 @@ class DepthFitPass:
             self._build()
         fit = shadow.depth_fit
         pack_fit_params(self._params, fit, plan.camera, plan.origin, plan.size, cascade_count=shadow.cascade_count,
-                        slot_count=len(shadow.slots), translucent=plan.translucent_box)
+                        slot_count=len(shadow.slots), translucent=plan.translucent_box,
+                        casters=None if fit is None else _slot_casters(plan, scene_gpu))
         fd = self.frame_data
         key = (scene_gpu, self.targets.prepass_depth, plan.scene_version, plan.origin.tobytes(), plan.size,
                fd.shadow_record.tobytes(), self._params.tobytes())
@@ -166,3 +167,16 @@ class DepthFitPass:
             cascades = fitted if fitted is not None else shadow.cascades
             stats = shadow_stats(result, cascades, shadow.slots, shadow.cascade_count)
         return fitted, stats
+
+
+def _slot_casters(plan, scene_gpu) -> list:
+    """Per shadow slot, the world boxes (lo, hi) of the instances the shadow pass draws into its maps (with the
+    depth fit every layer of a slot draws the same casters; its first layer's list)."""
+    n = plan.shadow.cascade_count
+    out = []
+    for s in range(len(plan.shadow.slots)):
+        draws = plan.draws.layers[s * n] if len(plan.draws.layers) > s * n else []
+        ids = [plan.draws.ids[d.first:d.first + d.count] for d in draws]
+        sel = np.concatenate(ids).astype(np.int64) if ids else np.zeros(0, np.int64)
+        out.append((scene_gpu.instance_lo[sel], scene_gpu.instance_hi[sel]))
+    return out

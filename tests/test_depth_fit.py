@@ -16,12 +16,13 @@ import pytest
 import wgpu
 from conftest import translate
 from reference import RayReference, compare
+from scipy.spatial import ConvexHull
 from test_layouts import MATS, SCALARS, VECS
 
 import wgpu_csm as wc
 from wgpu_csm import shadow_fit
 from wgpu_csm.gpu.shaders import shader_dir
-from wgpu_csm.shadow import compute_shadow_cascades, select_cascade
+from wgpu_csm.shadow import compute_shadow_cascades, light_basis, select_cascade
 
 W, H = 160, 120
 
@@ -146,16 +147,38 @@ def test_reduction_is_the_exact_min_and_max_of_the_prepass(renderers):
     assert dmin <= near and near / dmin < step and dmax >= far * (1 - 1e-6) and min(dmax, 12.0) / far < step
 
 
-def test_every_visible_sample_lies_inside_its_fitted_cascade(renderers):
+def under_casters(points, scene, light_dir, casters) -> np.ndarray:
+    """True for the points whose ray toward the light crosses the box of one of the ``casters`` (instance ids),
+    ignoring which side of it they are: in light space (x, y across the rays), within the convex outline of the
+    box's 8 corners. Only those points can those casters shadow."""
+    right, up, _ = light_basis(light_dir)
+    axes = np.stack([right, up])
+    lo, hi = scene.instance_aabbs()
+    p = np.c_[points @ axes.T, np.ones(len(points))]
+    out = np.zeros(len(points), bool)
+    for i in casters:
+        corners = np.array([[(lo[i], hi[i])[(k >> a) & 1][a] for a in range(3)] for k in range(8)]) @ axes.T
+        out |= np.all(p @ ConvexHull(corners).equations.T <= 1e-9, axis=1)
+    return out
+
+
+def test_every_visible_sample_a_caster_can_shadow_lies_inside_its_fitted_cascade(renderers):
+    """Every visible sample under a caster (in its light-space extent: the ground plane casts nothing here, the
+    other instances are the casters) projects inside its cascade's map, a filter's reach from the edge; a sample
+    outside its map reads lit, so the ray-cast reference must find it lit."""
     r = renderers(W, H)
     scene, cam = scene_and_camera()
     ref = RayReference(scene, cam, W, H)
+    light = sun()
+    vis_ref = ref.visibility(light.direction)[ref.hit_mask]
+    pts = ref.points.reshape(-1, 3)[ref.hit]
+    shadowable = under_casters(pts, scene, light.direction, range(1, scene.instance_count))
+    assert 0.05 < shadowable.mean() < 0.95
     for mode in ("pcf", "pcss"):
         cfg = CFG.replace(shadow_mode=mode, pcf_radius=2)
-        f = r.render(scene, cam, [sun()], shadows=cfg, outputs=("cascade",))
+        f = r.render(scene, cam, [light], shadows=cfg, outputs=("cascade",))
         sc = f.cascades[0]
         assert sc.view_proj.shape == (4, 4, 4) and np.all(np.diff(sc.splits) > 0)
-        pts = ref.points.reshape(-1, 3)[ref.hit]
         depth = ref.view_depth[ref.hit_mask]
         keep = depth < sc.max_distance
         idx, blend = select_cascade(depth[keep], sc.splits, 4, cfg.blend_width)
@@ -166,7 +189,9 @@ def test_every_visible_sample_lies_inside_its_fitted_cascade(renderers):
                 ndc = hom[sel] @ sc.view_proj[c].T
                 uv = np.c_[ndc[:, 0] * 0.5 + 0.5, 0.5 - ndc[:, 1] * 0.5]
                 inside = np.all((uv >= margin) & (uv <= 1 - margin), axis=1) & (ndc[:, 2] <= 1) & (ndc[:, 2] >= 0)
-                assert inside.all(), (mode, c, (~inside).sum())
+                under = shadowable[keep][sel]
+                assert inside[under].all(), (mode, c, (~inside[under]).sum())
+                assert np.all(vis_ref[keep][sel][~inside] == 1.0), (mode, c)
         # The GPU's splits reach the forward pass: the cascade output is select_cascade of the decoded splits.
         seen = ref.hit_mask & (ref.view_depth < sc.max_distance)
         want, _ = select_cascade(ref.view_depth, sc.splits, 4, cfg.blend_width)
@@ -226,6 +251,63 @@ def test_depth_fit_at_half_the_resolution_is_as_accurate_as_the_tight_fit(render
             totals[fit][1] += 1.0 - c["iou"]
     assert totals["depth"][0] <= 1.1 * totals["tight"][0], totals
     assert totals["depth"][1] <= 1.1 * totals["tight"][1], totals
+
+
+def van_on_ground():
+    """A van-sized body with thin ledges, wheels and a mirror arm on a 60 m ground, seen from ~8 m (the truck view of
+    benchmarks/shadow_accuracy.py): the ground fills the view around the van."""
+    s = wc.Scene()
+    grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
+    s.add(wc.plane(60.0), grey)
+    s.add(wc.box((4.8, 2.2, 2.4)), grey, translate(0, 1.4, 0))  # the body, 0.3 m above the ground
+    for i in range(4):
+        s.add(wc.box((0.7, 0.6, 0.3)), grey, translate(-1.6 + 3.2 * (i % 2), 0.3, -1.05 + 2.1 * (i // 2)))
+    for y in (1.2, 1.8, 2.3):  # ledges 3 cm thick and 3 cm proud of the sides: shadows centimetres wide
+        s.add(wc.box((4.0, 0.03, 2.46)), grey, translate(0, y, 0))
+    s.add(wc.box((0.04, 0.04, 0.5)), grey, translate(2.0, 2.0, 1.45))
+    s.add(wc.box((0.25, 0.3, 0.04)), grey, translate(2.0, 2.0, 1.7))
+    cam = wc.Camera(position=(6.0, 2.0, 6.0))
+    cam.look_at((0, 1.3, 0))
+    return s, cam
+
+
+def test_casters_on_a_large_ground_get_the_texels(renderers):
+    """Issue 14's worst case: a model on a large ground seen from a few metres. The ground casts nothing (it is not
+    drawn into the maps), and a caster shadows only what lies within its light-space extent, so a cascade serving
+    pixels under the van is no wider than the van's light-space outline (its diameter, quantised up by 2^(1/8),
+    plus the filter's reach; 10 texels a side allowed for the margins and the snap). Sized to the ground around
+    the van as well (the earlier fit: 10.4 m boxes for a 5.8 m van), the depth fit at 1024 lost the ledges'
+    contact shadows. It must be at least as accurate as the tight fit at 2048 (measured at 320 x 180 over these
+    suns: wrong 0.060 % against 0.095 % in sum; 0.33 % before the cut to the casters)."""
+    w, h = 320, 180
+    r = renderers(w, h)
+    scene, cam = van_on_ground()
+    cam.aspect = w / h
+    ref = RayReference(scene, cam, w, h)
+    pts = ref.points.reshape(-1, 3)[ref.hit]
+    lo, hi = scene.instance_aabbs()
+    casters = range(1, scene.instance_count)
+    totals = {"tight": 0.0, "depth": 0.0}
+    for azimuth, elevation in ((30, 60), (100, 20), (200, 6)):
+        light = sun(azimuth, elevation)
+        right, up, _ = light_basis(light.direction)
+        corners = np.array([[(lo[i], hi[i])[(k >> a) & 1][a] for a in range(3)] for i in casters
+                            for k in range(8)]) @ np.stack([right, up]).T
+        diameter = np.max(np.linalg.norm(corners[:, None] - corners[None], axis=-1))
+        under = under_casters(pts, scene, light.direction, casters)
+        vis_ref = ref.visibility(light.direction)
+        for fit, res in (("tight", 2048), ("depth", 1024)):
+            f = r.render(scene, cam, [light], shadows=CFG.replace(fit=fit, resolution=res, max_distance=None),
+                         outputs=("visibility",))
+            totals[fit] += compare(f.visibility[0], vis_ref)["wrong_rate"]
+            if fit == "depth":
+                sc = f.cascades[0]
+                idx, _ = select_cascade(ref.view_depth[ref.hit_mask], sc.splits, 4, CFG.blend_width)
+                side = np.maximum(sc.width_x, sc.width_y)
+                for c in np.unique(idx[under]):
+                    assert side[c] <= 2 ** (1 / 8) * (diameter + 2 * 10 * side[c] / res), (azimuth, elevation, c,
+                                                                                             side[c], diameter)
+    assert totals["depth"] <= totals["tight"], totals
 
 
 def test_two_lights_and_accumulated_pcss(renderers):

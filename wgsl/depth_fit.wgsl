@@ -336,6 +336,26 @@ fn build(@builtin(local_invocation_index) layer: u32) {
         lo_z = select(slot.scene_z.x, min(lo_z, slot.scene_z.x), had);
         had = true;
     }
+    // Only samples that a caster can shadow need the map. Light-space x, y is the plane across the light's rays, so
+    // a caster shadows only samples within its own extent there: beyond the extent of the casters drawn into this
+    // slot's maps (a ground that casts nothing is not drawn, shadow.planes_casting_nothing) the maps hold nothing
+    // and read lit, as a sample outside the box does. So the samples' extent is cut to the casters' along each
+    // direction; the filter's reach is added below, so the box still holds every texel a filter reads within a
+    // reach of a caster. Where no caster meets the samples, they keep their box (they read only empty texels).
+    if (had) {
+        var cut_lo = lo;
+        var cut_hi = hi;
+        var meets = true;
+        for (var k = 0u; k < 8u; k++) {
+            cut_lo[k] = max(lo[k], lane8(slot.caster_lo, k));
+            cut_hi[k] = min(hi[k], lane8(slot.caster_hi, k));
+            meets = meets && cut_lo[k] <= cut_hi[k];
+        }
+        if (meets) {
+            lo = cut_lo;
+            hi = cut_hi;
+        }
+    }
     if (!had) {
         // No sample: a minimal box at the scene's centre (nothing reads it; the casters are still drawn).
         for (var k = 0u; k < 8u; k++) {

@@ -110,6 +110,24 @@ def test_fit_dtypes_match_the_wgsl_structs(name, dtype):
         assert dtype.fields[field][1] == off, (name, field, dtype.fields[field][1], off)
 
 
+def test_caster_extents_hold_every_corner_exactly():
+    """The casters' extent along the 8 fit directions is that of their boxes' corners (to float32, rounded
+    outward), relative to the render origin; no caster: lo > hi."""
+    rng = np.random.default_rng(7)
+    lo = rng.normal(0, 50, (40, 3)) + [1e4, 0.0, 1e4]  # far from the world origin, near the render origin
+    hi = lo + rng.uniform(0, 3, (40, 3))
+    origin = np.array([1e4, 0.0, 1e4])
+    rot = np.stack(light_basis(wc.sun_direction(1.0, 0.4)))
+    got_lo, got_hi = shadow_fit.caster_extents(lo, hi, rot, origin)
+    corners = np.array([[(lo[i], hi[i])[(k >> a) & 1][a] for a in range(3)] for i in range(40) for k in range(8)])
+    along = ((corners - origin) @ rot[:2].T) @ shadow_fit.DIRECTIONS_2D.T
+    assert got_lo.dtype == np.float32 and np.all(got_lo <= along.min(axis=0)) and np.all(got_hi >= along.max(axis=0))
+    np.testing.assert_allclose(got_lo, along.min(axis=0), rtol=0, atol=1e-4)  # float32 of ~100 m: ~4e-6 m
+    np.testing.assert_allclose(got_hi, along.max(axis=0), rtol=0, atol=1e-4)
+    none_lo, none_hi = shadow_fit.caster_extents(np.zeros((0, 3)), np.zeros((0, 3)), rot, origin)
+    assert np.all(none_lo > none_hi)
+
+
 # ---- the reduction ---------------------------------------------------------------------------------------------
 
 

@@ -331,7 +331,8 @@ class Renderer(RenderSettings):
 
     def shadow_map_layer(self, layer: int = 0) -> np.ndarray:
         """The last rendered shadow-map layer (slot * cascade_count + cascade) as (res, res) float32 depth
-        (reverse-Z: 1 nearest the light, 0 = nothing drawn)."""
+        (reverse-Z: 1 nearest the light, 0 = nothing drawn). A layer the last frame left idle (its slice held no
+        drawn surface, ``frame.timings["shadow_maps_drawn"]`` counts the others) still holds an earlier map."""
         with self._lock:
             self._check_alive()
             return self.shadow_pass.read_layer(layer)

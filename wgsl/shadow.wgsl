@@ -204,6 +204,37 @@ fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResul
     return r;
 }
 
+// The coarse max-depth bounds (passes/coarse_max.py): level L of layer l is array layer l * COARSE_LEVELS + L of
+// `shadow_max`, its blocks COARSE_BLOCK << L texels wide, in the top-left (n >> L)^2 texels (n: the width of the
+// texture). Levels are layers rather than mips: lavapipe's textureLoad read mip 0 whatever level it was given.
+const COARSE_BLOCK: f32 = 16.0;
+const COARSE_LEVELS: i32 = 4;
+
+// Whether no texel the blocker search can read is a blocker, from the coarse bounds: the 2 x 2 blocks of the finest
+// level whose blocks are at least as wide as the search region (the taps' reach plus the 2 x 2 texels each
+// gathers) hold every texel it reads; if their bound lies below the lowest point of the receiver's plane over the
+// region, `stored > receiver` holds nowhere and the search would find no blocker. Conservative: false when the
+// region is wider than the coarsest blocks, by a margin of 1e-6 of depth for rounding, and always with the 1 x 1
+// placeholder bound when the frame has none.
+fn pcss_region_unblocked(p: ShadowProj, radius_uv: vec2f) -> bool {
+    let n = i32(textureDimensions(shadow_max).x);
+    let res = f32(shadow.resolution);
+    let half = radius_uv * res + 1.5;  // texels around p.uv that the search reads
+    let lo = p.uv * res - half;
+    let hi = p.uv * res + half;
+    let width = max(hi.x - lo.x, hi.y - lo.y);
+    let level = clamp(i32(ceil(log2(max(width / COARSE_BLOCK, 1.0)))), 0, COARSE_LEVELS - 1);
+    let block = COARSE_BLOCK * exp2(f32(level));
+    let last = vec2i(max((n >> u32(level)) - 1, 0));
+    let b0 = clamp(vec2i(floor(lo / block)), vec2i(0), last);
+    let b1 = clamp(vec2i(floor(hi / block)), vec2i(0), last);
+    let layer = p.layer * COARSE_LEVELS + level;
+    let m = max(max(textureLoad(shadow_max, b0, layer, 0).r, textureLoad(shadow_max, vec2i(b1.x, b0.y), layer, 0).r),
+                max(textureLoad(shadow_max, vec2i(b0.x, b1.y), layer, 0).r, textureLoad(shadow_max, b1, layer, 0).r));
+    let lowest = p.depth - dot(abs(p.dz_duv), half / res) - 1e-6;
+    return n > 1 && width <= block && m <= lowest;
+}
+
 // PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
 fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     let texel = shadow.texel_size;
@@ -211,6 +242,10 @@ fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     let aniso = vec2f(1.0, cascade_lane(shadow.uv_scale_y[slot], c));
     // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
     let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
+    // lavapipe skips the search for a block of pixels that all pass this test (an `if` all its pixels skip).
+    if (pcss_region_unblocked(p, search * aniso)) {
+        return 1.0;
+    }
     let blockers = pcss_blocker_search(p, search * aniso, rot);
     if (blockers.count < 0.5) {
         return 1.0;

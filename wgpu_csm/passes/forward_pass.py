@@ -120,6 +120,8 @@ class ForwardPass:
                 storage_entry(8, SS.FRAGMENT),
                 {"binding": 9, "visibility": SS.FRAGMENT,
                  "texture": {"sample_type": wgpu.TextureSampleType.unfilterable_float, "view_dimension": "2d"}},
+                {"binding": 10, "visibility": SS.FRAGMENT,
+                 "texture": {"sample_type": wgpu.TextureSampleType.unfilterable_float, "view_dimension": "2d-array"}},
             ],
         )
         self.pipeline_layout = device.create_pipeline_layout(
@@ -206,8 +208,9 @@ class ForwardPass:
         fd = self.frame_data
         shadow_view = self.shadow_pass.array_view if plan.shadow is not None else fd.no_shadow_view
         contact_view = self.targets.view("contact")
+        coarse_view = self.shadow_pass.coarse.bound_view(plan)
         key = (sg, sg.instance_buffer, sg.draw_ids_buffer, sg.material_buffer, fd.light_buffer, shadow_view,
-               contact_view)
+               contact_view, coarse_view)
         return self._bind_groups.get(key, lambda: self.device.create_bind_group(
             layout=self.layout0,
             entries=[
@@ -221,6 +224,7 @@ class ForwardPass:
                 {"binding": 7, "resource": fd.gather_sampler},
                 {"binding": 8, "resource": {"buffer": fd.poisson_buffer}},
                 {"binding": 9, "resource": contact_view},
+                {"binding": 10, "resource": coarse_view},
             ],
         ))
 

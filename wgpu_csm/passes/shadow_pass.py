@@ -10,6 +10,7 @@ import wgpu
 
 from ..gpu.targets import DEPTH_FORMAT
 from .casters import CasterPipelines
+from .coarse_max import CoarseMax
 from .common import same_key
 
 __all__ = ["ShadowPass"]
@@ -26,6 +27,7 @@ class ShadowPass:
         self.layers = 0
         self.maps_drawn = 0  # shadow-map layers drawn by the last record() (0: the kept maps were still right)
         self._drawn_key: tuple | None = None
+        self.coarse = CoarseMax(device)  # PCSS's max-depth mips of the layers (coarse_max.py)
 
     def _ensure_map(self, resolution: int, layers: int) -> None:
         """(Re)create the shadow map only when its resolution or layer count changes."""
@@ -43,6 +45,7 @@ class ShadowPass:
             self.texture.create_view(dimension="2d", base_array_layer=i, array_layer_count=1) for i in range(layers)
         ]
         self.resolution, self.layers = resolution, layers
+        self.coarse.ensure(resolution, layers)
 
     def record(self, encoder, plan, scene_gpu) -> None:
         self.maps_drawn = 0
@@ -55,18 +58,21 @@ class ShadowPass:
         # settings: when none changed since they were drawn (a still camera and sun, sub-frames of an
         # accumulation without light jitter), the maps on the GPU are still right and are not drawn again.
         # With the depth fit the GPU makes the matrices; its key holds what they depend on (docs/design.md).
+        coarse = self.coarse.enabled and shadow.shadow_mode == "pcss"  # PCSS reads the maps' bounds too
         key = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), shadow.layer_view_proj.tobytes(),
                config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
                None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes(),
-               plan.idle_layers)
+               plan.idle_layers, coarse)
         if same_key(key, self._drawn_key):
             return
         self._drawn_key = key
         cull_of = _cull_policy(config.caster_cull.value, scene_gpu)
+        drawn = []
         for layer, draws in enumerate(plan.draws.layers):
             if layer in plan.idle_layers:
                 continue  # no visible surface reads this layer (plan.idle_shadow_layers): left as it was
             self.maps_drawn += 1
+            drawn.append(layer)
             rp = encoder.begin_render_pass(
                 label=f"shadow layer {layer}",
                 color_attachments=[],
@@ -80,6 +86,7 @@ class ShadowPass:
             self.casters.draw(rp, scene_gpu, draws, layer, cull_of,
                               (config.slope_bias, shadow.bias_clamp_exponents[layer]))
             rp.end()
+        self.coarse.update(plan, scene_gpu, drawn)
 
     def read_layer(self, layer: int) -> np.ndarray:
         """Read one shadow-map layer back as (res, res) float32 reverse-Z depth (a debug view, not per frame)."""
@@ -95,6 +102,7 @@ class ShadowPass:
         return np.frombuffer(data, np.float32).reshape(res, res).copy()
 
     def release(self) -> None:
+        self.coarse.release()
         if self.texture is not None:
             self.texture.destroy()
         self.texture, self.array_view, self.layer_views = None, None, []

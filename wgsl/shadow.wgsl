@@ -60,22 +60,35 @@ fn cascade_lane(v: vec4f, c: u32) -> f32 {
     return select(select(v.x, v.y, c == 1u), select(v.z, v.w, c == 3u), c >= 2u);
 }
 
-fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f) -> ShadowProj {
-    let m = shadow.view_proj[cascade_layer(slot, c)];
-    let texel_world = cascade_lane(shadow.texel_world_size[slot], c);
-    // Receiver offset (the reference's normal offset, in cascade texels), applied along the light direction:
-    // lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing
-    // receivers free of acne; the lateral part of a normal offset would only move the shadow edge, by
-    // d / (N.L) on the receiver (centimetres on a grazing wall). So we keep the depth part alone.
+// Receiver offset (the reference's normal offset, in cascade texels), applied along the light direction:
+// lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing receivers
+// free of acne; the lateral part of a normal offset would only move the shadow edge, by d / (N.L) on the
+// receiver (centimetres on a grazing wall). So we keep the depth part alone. This is the lift per metre of a
+// cascade's texel size.
+fn receiver_lift(slot: u32, n: vec3f) -> vec3f {
     let to_light = -shadow.light_dir[slot].xyz;
     let n_dot_l = max(dot(n, to_light), MIN_OFFSET_N_DOT_L);
-    let p = world_pos + to_light * (shadow.normal_offset * texel_world / n_dot_l);
-    let ndc = (m * vec4f(p, 1.0)).xyz;  // orthographic: w == 1
+    return to_light * (shadow.normal_offset / n_dot_l);
+}
+
+// The lifted receiver in cascade c's shadow NDC (orthographic: w == 1).
+fn cascade_ndc(slot: u32, c: u32, world_pos: vec3f, lift: vec3f) -> vec3f {
+    let p = world_pos + lift * cascade_lane(shadow.texel_world_size[slot], c);
+    return (shadow.view_proj[cascade_layer(slot, c)] * vec4f(p, 1.0)).xyz;
+}
+
+fn ndc_inside(ndc: vec3f) -> bool {
+    return all(abs(ndc.xy) <= vec2f(1.0)) && ndc.z <= 1.0;
+}
+
+fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f, lift: vec3f) -> ShadowProj {
+    let m = shadow.view_proj[cascade_layer(slot, c)];
+    let ndc = cascade_ndc(slot, c, world_pos, lift);
     var out: ShadowProj;
     out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     out.depth = ndc.z;
     out.layer = cascade_layer(slot, c);
-    out.inside = all(out.uv >= vec2f(0.0)) && all(out.uv <= vec2f(1.0)) && ndc.z <= 1.0;
+    out.inside = ndc_inside(ndc);
     // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal).
     let r0 = vec3f(m[0][0], m[1][0], m[2][0]);
     let r1 = vec3f(m[0][1], m[1][1], m[2][1]);
@@ -320,18 +333,16 @@ fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, 
         return 1.0;
     }
     let sel = select_cascade(view_depth);
+    let lift = receiver_lift(slot, n);
     var c = sel.index;
-    var p = project_to_cascade(slot, c, world_pos, n);
+    // Tight fits need not cover the previous slice's blend band: take the next map only where it does. The test
+    // needs only the point's NDC; the receiver plane is solved once, for the cascade chosen.
+    if (sel.blend > dither && c + 1u < shadow.cascade_count && ndc_inside(cascade_ndc(slot, c + 1u, world_pos, lift))) {
+        c = c + 1u;
+    }
+    let p = project_to_cascade(slot, c, world_pos, n, lift);
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
-    }
-    if (sel.blend > dither && c + 1u < shadow.cascade_count) {
-        // Tight fits need not cover the previous slice's blend band: use the next map only where it does.
-        let q = project_to_cascade(slot, c + 1u, world_pos, n);
-        if (q.inside) {
-            p = q;
-            c = c + 1u;
-        }
     }
     return mix(1.0, sample_projected(p, slot, c, rot), fade);
 }

@@ -1,7 +1,8 @@
 """ForwardPass: reverse-Z depth (clear 0, compare greater), Cook-Torrance lighting with cascaded shadows,
 tone-mapped sRGB colour plus the data targets the frame reads back (``outputs.TARGETS`` written by "forward").
 
-One pipeline per (target set, alpha class, cull mode, shadow filter, sample count, jitter), built on first use
+One pipeline per (target set, alpha class, cull mode, shading constants (``shading_constants``: filter,
+ambient, tone map, dither, debug view, contact, alpha test), sample count, jitter), built on first use
 and cached; the fragment entry point is generated per target set. The pass builds its own group 0 from the frame
 data, the scene's buffers, the shadow map and the contact mask; group 2 is the EnvironmentPass's (imaging
 parameters, environment).

@@ -27,7 +27,7 @@ class ShadowPass:
         self.layers = 0
         self.maps_drawn = 0  # shadow-map layers drawn by the last record() (0: the kept maps were still right)
         self._drawn_key: tuple | None = None
-        self.coarse = CoarseMax(device)  # PCSS's max-depth mips of the layers (coarse_max.py)
+        self.coarse = CoarseMax(device)  # PCSS's coarse depth bounds of the layers (coarse_max.py)
 
     def _ensure_map(self, resolution: int, layers: int) -> None:
         """(Re)create the shadow map only when its resolution or layer count changes."""

@@ -272,6 +272,9 @@ def test_window_shadow_statistics_table_reads_back_a_frame_now_and_then(xvfb):
     # On: read-back renders at a modest rate while the camera moves, one more once it is still, none while idle.
     assert out["on"] is True
     drag = out["on_drag"]
+    # The sampler's rate (window_stats.STATS_INTERVAL_S = 0.5 s): at least one read-back in the drag, at most one per
+    # 0.5 s of it plus the one at switch-on and the one after the last render. Fails if every frame were read back
+    # (the drag renders far more often) or none.
     assert 1 <= drag["gathered"] <= drag["s"] / 0.5 + 2, drag
     assert drag["gathered"] < drag["renders"], "not every frame is read back"
     assert out["idle_frames"] == 0, "statistics on, nothing changing: nothing is drawn"

@@ -8,9 +8,9 @@ import subprocess
 import sys
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "wgpu_csm"
-PURE = ["camera", "light", "shadow", "shadow_fit", "bounds", "drawlist", "layouts", "outputs", "plan", "frame",
-        "conventions", "framing", "imaging", "render_settings", "_validate", "poisson", "cameras", "controller",
-        "key_timeline", "adaptive", "ground", "scene"]
+PURE = ["camera", "light", "shadow", "shadow_fit", "shadow_epochs", "bounds", "drawlist", "layouts", "outputs", "plan",
+        "frame", "conventions", "framing", "imaging", "render_settings", "_validate", "poisson", "cameras",
+        "controller", "key_timeline", "adaptive", "ground", "scene"]
 
 
 def test_no_class_over_300_lines_and_the_renderer_file_well_under_400():

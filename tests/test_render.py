@@ -13,6 +13,7 @@ import wgpu
 from conftest import top_down_camera, translate
 
 import wgpu_csm as wc
+from wgpu_csm.shadow_epochs import EPOCHS
 
 W = H = 64
 
@@ -241,7 +242,11 @@ def test_many_frames_keep_gpu_objects_and_memory_flat(renderers):
     cam.look_at((0, 0.6, -0.5))
     sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
     outs = ("color", "depth", "visibility")
-    for _ in range(10):  # warm-up: pipelines, bind groups and buffers are created here
+    # Warm-up: pipelines, bind groups and buffers are created here, the caster pipelines of every shadow-map depth
+    # epoch among them (their bias clamp scales with the epoch, shadow_epochs.stored_clamp_exponent), so the camera
+    # moves for a full cycle of epochs.
+    for _ in range(EPOCHS + 2):
+        cam.yaw += 0.001
         r.render(s, cam, [sun], outputs=outs)
     gc.collect()
     counts = wgpu.diagnostics.object_counts.get_dict()

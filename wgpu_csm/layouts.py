@@ -47,6 +47,7 @@ FRAME_UNIFORMS = _struct(
         ("near", F4, 336),
         ("far", F4, 340),
         ("flags", U4, 344),
+        ("shadow_depth_scale", F4, 348),
     ],
     352,
 )
@@ -161,9 +162,11 @@ def translation(offset) -> np.ndarray:
 
 def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure: float, ambient_sky,
                         ambient_ground, size: tuple[int, int], light_count: int, shadow_light_count: int,
-                        debug_view: str | None, frame_index: int, contact: bool) -> None:
+                        debug_view: str | None, frame_index: int, contact: bool,
+                        shadow_depth_scale: float = 1.0) -> None:
     """Fill one FRAME_UNIFORMS record. Matrices map positions relative to ``origin`` (the render origin the
-    instance transforms were shifted by), computed in float64 before the cast to float32."""
+    instance transforms were shifted by), computed in float64 before the cast to float32. ``shadow_depth_scale``:
+    the shadow maps' depth epoch factor (``shadow_epochs.depth_scale``)."""
     fr = out[0]
     to_world = translation(origin)
     view = camera.view @ to_world
@@ -184,6 +187,7 @@ def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure
     fr["shadow_light_count"] = shadow_light_count
     fr["near"], fr["far"] = camera.near, camera.far
     fr["flags"] = FRAME_FLAG_CONTACT if contact else 0
+    fr["shadow_depth_scale"] = shadow_depth_scale
 
 
 def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:

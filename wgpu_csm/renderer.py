@@ -259,13 +259,12 @@ class Renderer(RenderSettings):
             cam = camera.copy()
             cam.aspect = aspect
         sg = self._scene_gpu(scene)
-        maps_drawn = 0
+        maps_before = self.shadow_pass.totals
         imaging = self.imaging(lights)  # from the unjittered lights: a following sky keeps one sun
         if accumulate == 1:
             plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback,
                               imaging, shadow_stats)
             self.device.queue.submit([self._record(plan, sg).finish()])
-            maps_drawn = self.shadow_pass.maps_drawn
         else:
             diameter = config.light_angular_diameter if config is not None else 0.0
             offsets = disc_samples(accumulate, seed)
@@ -280,8 +279,8 @@ class Renderer(RenderSettings):
                 plan = self._plan(scene, sg, cam, sub_lights, config, outputs, None, seed * accumulate + i,
                                   (i, accumulate), True, sub_imaging, shadow_stats)
                 self.device.queue.submit([self._record(plan, sg).finish()])
-                maps_drawn += self.shadow_pass.maps_drawn
         t_submit = time.perf_counter()
+        maps_drawn, maps_cleared = (n - n0 for n, n0 in zip(self.shadow_pass.totals, maps_before, strict=True))
         raw = {}
         for name in plan.readback:
             accumulated = plan.subframe is not None and name in ACCUMULATED
@@ -298,6 +297,7 @@ class Renderer(RenderSettings):
             "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
             "convert_s": time.perf_counter() - t_read,
             "shadow_maps_drawn": maps_drawn,  # shadow-map layers drawn (0: the kept maps were still right)
+            "shadow_maps_cleared": maps_cleared,  # of those, cleared first (once per shadow_epochs.EPOCHS redraws)
             "depth_fit_run": self.depth_fit_pass.ran,  # the depth fit ran (False: none, or the last one was kept)
             "camera_draws": len(plan.draws.camera),  # instanced draw calls of the forward pass
         }
@@ -319,7 +319,7 @@ class Renderer(RenderSettings):
 
     def _record(self, plan: ViewPlan, sg: SceneGpu):
         """Upload the plan's frame data and record its passes and read-back copies into a new encoder."""
-        self.frame_data.upload(plan, sg)
+        self.frame_data.upload(plan, sg, shadow_depth_scale=self.shadow_pass.prepare(plan, sg))
         encoder = self.device.create_command_encoder(label="frame")
         for render_pass in self.passes:
             render_pass.record(encoder, plan, sg)

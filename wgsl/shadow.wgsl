@@ -105,6 +105,13 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f, lift: vec3f
     return out;
 }
 
+// Stored shadow-map values as reverse-Z light depth. The maps of epoch e hold 2^(e - EPOCHS) * (1 + d)
+// (shadow_epochs.py): what a texel holds from an earlier epoch, or a clear, comes out below 0 and reads 0, nothing
+// drawn, as in a cleared map.
+fn map_depth(stored: vec4f) -> vec4f {
+    return max(stored * frame.shadow_depth_scale - 1.0, vec4f(0.0));
+}
+
 // The four texels around a UV (textureGather) and the receiver plane's depth at each texel's centre.
 // Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).
 struct TexelQuad {
@@ -119,7 +126,7 @@ fn texel_quad(p: ShadowProj, uv: vec2f) -> TexelQuad {
     let base = floor(st);
     var q: TexelQuad;
     q.frac = st - base;
-    q.stored = textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer);
+    q.stored = map_depth(textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer));
     let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);
     let du = p.dz_duv.x * shadow.texel_size;
     let dv = p.dz_duv.y * shadow.texel_size;
@@ -141,7 +148,7 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
     let res = f32(shadow.resolution);
     let texel = floor(p.uv * res);
     let centre = (texel + 0.5) / res;
-    let d = textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer).w;
+    let d = map_depth(textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer)).w;
     return select(0.0, 1.0, p.depth + dot(p.dz_duv, centre - p.uv) >= d);
 }
 
@@ -164,7 +171,8 @@ fn sample_shadow_pcf(p: ShadowProj) -> f32 {
             // Texels base + (k, l) + {0, 1}^2; gather order x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0).
             let k = f32(2 * bx - r);
             let l = f32(2 * by - r);
-            let stored = textureGather(shadow_map, shadow_gather, (base + vec2f(k, l) + 1.0) / res, p.layer);
+            let uv = (base + vec2f(k, l) + 1.0) / res;
+            let stored = map_depth(textureGather(shadow_map, shadow_gather, uv, p.layer));
             let rk = r00 + du * k + dv * l;
             let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
             let wx0 = select(1.0, 1.0 - f.x, bx == 0);

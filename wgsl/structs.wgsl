@@ -20,6 +20,7 @@ struct FrameUniforms {
     near: f32,                     // 336
     far: f32,                      // 340
     flags: u32,                    // 344  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
+    shadow_depth_scale: f32,       // 348  shadow maps' depth epoch: d = stored * scale - 1 (shadow_epochs.py)
 }
 
 const FRAME_FLAG_CONTACT: u32 = 1u;

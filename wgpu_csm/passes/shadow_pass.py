@@ -1,7 +1,8 @@
 """ShadowPass (spec "Shadow Map Rendering"): one render pass per cascade layer into a reverse-Z depth32float
 2D-array texture. Opaque casters use a pipeline with no fragment stage; MASK casters an alpha-tested one; BLEND
 casters are not drawn. Slope-scaled depth bias is negative under reverse-Z, clamped per cascade
-(``shadow.bias_clamp_exponent``)."""
+(``shadow.bias_clamp_exponent``). Each redraw stores its depths in the next depth epoch (``shadow_epochs.py``), over
+the last maps without a clear; the layers are cleared once per ``EPOCHS`` redraws."""
 
 from __future__ import annotations
 
@@ -9,6 +10,15 @@ import numpy as np
 import wgpu
 
 from ..gpu.targets import DEPTH_FORMAT
+from ..shadow_epochs import (
+    depth_of_stored,
+    depth_scale,
+    first_epoch,
+    needs_clear,
+    next_epoch,
+    stored_clamp_exponent,
+    viewport_depth_range,
+)
 from .casters import CasterPipelines
 from .coarse_max import CoarseMax
 from .common import same_key
@@ -25,8 +35,13 @@ class ShadowPass:
         self.layer_views: list = []
         self.resolution = 0
         self.layers = 0
-        self.maps_drawn = 0  # shadow-map layers drawn by the last record() (0: the kept maps were still right)
+        # Layers drawn, and of those cleared first (once per EPOCHS redraws, or a first draw), since the pass was
+        # made: a render's counts are the differences.
+        self.totals = (0, 0)
+        self.epoch = first_epoch()  # the depth epoch of the maps the forward pass reads (shadow_epochs.py)
+        self.layer_epochs: list[int | None] = []  # the epoch each layer was last drawn in (None: never)
         self._drawn_key: tuple | None = None
+        self._pending: tuple | None = None  # (key, epoch) of the redraw prepare() decided on
         self.coarse = CoarseMax(device)  # PCSS's coarse depth bounds of the layers (coarse_max.py)
 
     def _ensure_map(self, resolution: int, layers: int) -> None:
@@ -45,13 +60,16 @@ class ShadowPass:
             self.texture.create_view(dimension="2d", base_array_layer=i, array_layer_count=1) for i in range(layers)
         ]
         self.resolution, self.layers = resolution, layers
+        self.layer_epochs = [None] * layers
         self.coarse.ensure(resolution, layers)
 
-    def record(self, encoder, plan, scene_gpu) -> None:
-        self.maps_drawn = 0
+    def prepare(self, plan, scene_gpu) -> float:
+        """Decide before the frame's uniforms are written whether the maps are redrawn, and in which epoch; returns
+        the factor the forward pass takes the maps' stored depths back with (``shadow_epochs.depth_scale``)."""
+        self._pending = None
         shadow = plan.shadow
         if shadow is None:
-            return
+            return depth_scale(self.epoch)
         config = shadow.config
         self._ensure_map(config.resolution, shadow.layers)
         # The maps depend only on the scene, the layer matrices (relative to the render origin) and the caster
@@ -63,33 +81,49 @@ class ShadowPass:
                config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
                None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes(),
                plan.idle_layers, coarse)
-        if same_key(key, self._drawn_key):
+        if not same_key(key, self._drawn_key):
+            self._pending = (key, next_epoch(self.epoch))
+            self.epoch = self._pending[1]
+        return depth_scale(self.epoch)
+
+    def record(self, encoder, plan, scene_gpu) -> None:
+        shadow = plan.shadow
+        if shadow is None or self._pending is None:
             return
-        self._drawn_key = key
+        self._drawn_key, epoch = self._pending
+        self._pending = None
+        config = shadow.config
         cull_of = _cull_policy(config.caster_cull.value, scene_gpu)
-        drawn = []
+        lo, hi = viewport_depth_range(epoch)
+        drawn, cleared = [], 0
         for layer, draws in enumerate(plan.draws.layers):
             if layer in plan.idle_layers:
                 continue  # no visible surface reads this layer (plan.idle_shadow_layers): left as it was
-            self.maps_drawn += 1
             drawn.append(layer)
+            # What the layer holds from an earlier epoch loses every depth test and reads as empty: no clear.
+            clear = needs_clear(self.layer_epochs[layer], epoch)
+            cleared += clear
+            self.layer_epochs[layer] = epoch
             rp = encoder.begin_render_pass(
                 label=f"shadow layer {layer}",
                 color_attachments=[],
                 depth_stencil_attachment={
                     "view": self.layer_views[layer],
                     "depth_clear_value": 0.0,
-                    "depth_load_op": wgpu.LoadOp.clear,
+                    "depth_load_op": wgpu.LoadOp.clear if clear else wgpu.LoadOp.load,
                     "depth_store_op": wgpu.StoreOp.store,
                 },
             )
-            self.casters.draw(rp, scene_gpu, draws, layer, cull_of,
-                              (config.slope_bias, shadow.bias_clamp_exponents[layer]))
+            rp.set_viewport(0, 0, self.resolution, self.resolution, lo, hi)
+            clamp = stored_clamp_exponent(shadow.bias_clamp_exponents[layer], epoch)
+            self.casters.draw(rp, scene_gpu, draws, layer, cull_of, (config.slope_bias, clamp))
             rp.end()
         self.coarse.update(plan, scene_gpu, drawn)
+        self.totals = (self.totals[0] + len(drawn), self.totals[1] + cleared)
 
     def read_layer(self, layer: int) -> np.ndarray:
-        """Read one shadow-map layer back as (res, res) float32 reverse-Z depth (a debug view, not per frame)."""
+        """Read one shadow-map layer back as (res, res) float32 reverse-Z depth, 0 where nothing is drawn (a debug
+        view, not per frame): the stored values taken back from the layer's depth epoch."""
         if self.texture is None or not 0 <= layer < self.layers:
             raise ValueError(f"layer must be in [0, {max(self.layers - 1, 0)}], got {layer}"
                              + ("" if self.texture is not None else " (no shadowed frame was rendered yet)"))
@@ -99,7 +133,9 @@ class ShadowPass:
             {"bytes_per_row": res * 4, "rows_per_image": res},
             (res, res, 1),
         )
-        return np.frombuffer(data, np.float32).reshape(res, res).copy()
+        stored = np.frombuffer(data, np.float32).reshape(res, res)
+        epoch = self.layer_epochs[layer]
+        return np.zeros((res, res), np.float32) if epoch is None else depth_of_stored(stored, epoch)
 
     def release(self) -> None:
         self.coarse.release()
@@ -107,7 +143,8 @@ class ShadowPass:
             self.texture.destroy()
         self.texture, self.array_view, self.layer_views = None, None, []
         self.resolution = self.layers = 0
-        self._drawn_key = None
+        self.layer_epochs = []
+        self._drawn_key = self._pending = None
 
 
 def _cull_policy(policy: str, scene_gpu):

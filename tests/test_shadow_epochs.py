@@ -1,0 +1,111 @@
+"""Depth epochs of the shadow maps (shadow_epochs.py): redraws over the last maps without a clear.
+
+Judges: the closed form of the epochs' depth ranges, and on the GPU a fresh renderer, whose maps were cleared just
+before they were drawn: a renderer that drew other views first (other cameras and suns, so its layers hold other
+casters in earlier epochs) must render the same bytes and read back the same maps, in every epoch and across the
+clear that ends a cycle of epochs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import translate
+
+import wgpu_csm as wc
+from wgpu_csm.shadow_epochs import (
+    EPOCHS,
+    depth_of_stored,
+    depth_scale,
+    first_epoch,
+    needs_clear,
+    next_epoch,
+    stored_clamp_exponent,
+    viewport_depth_range,
+)
+
+W, H = 96, 64
+
+
+def test_epoch_ranges_are_disjoint_and_each_takes_depth_back_exactly():
+    ranges = [viewport_depth_range(e) for e in range(EPOCHS)]
+    for (lo, hi), (lo_next, _) in zip(ranges, ranges[1:], strict=False):
+        assert 0.0 < lo < hi <= lo_next <= 1.0  # a later epoch stores only values above every earlier one
+    assert ranges[-1][1] == 1.0
+    rng = np.random.default_rng(0)
+    # Depths on the grid (1 + d) keeps in float32: 2**-23 steps. The caster pass stores lo * (1 + d).
+    d = np.round(rng.uniform(0.0, 1.0, 1000) * 2**23) / 2**23
+    for e, (lo, _) in enumerate(ranges):
+        stored = (np.float32(lo) * (np.float32(1.0) + d.astype(np.float32))).astype(np.float32)
+        assert np.array_equal(depth_of_stored(stored, e), d.astype(np.float32)), e
+        assert depth_scale(e) * lo == 1.0
+        # What earlier epochs stored (up to this epoch's lowest value) and a cleared texel read as nothing drawn.
+        below = np.array([0.0, lo * 0.75, np.nextafter(np.float32(lo), np.float32(0.0))], np.float32)
+        assert np.all(depth_of_stored(below, e) == 0.0)
+    assert next_epoch(first_epoch()) == 0 and next_epoch(EPOCHS - 1) == 0 and next_epoch(3) == 4
+    assert needs_clear(None, 0) and needs_clear(5, 5) and needs_clear(7, 2) and not needs_clear(4, 5)
+    assert stored_clamp_exponent(-9, 0) == -9 - EPOCHS and stored_clamp_exponent(-9, EPOCHS - 1) == -10
+    with pytest.raises(ValueError, match="epoch must be in"):
+        viewport_depth_range(EPOCHS)
+
+
+def _views(n: int):
+    """n different (camera, sun) pairs: the cameras orbit and the sun turns, so every layer's casters move."""
+    out = []
+    for i in range(n):
+        a = 0.7 * i
+        cam = wc.Camera(position=(9.0 * math.cos(a), 4.0 + 0.3 * i, 9.0 * math.sin(a)), aspect=W / H)
+        cam.look_at((0.0, 0.5, 0.0))
+        sun = wc.DirectionalLight(direction=wc.sun_direction(0.9 * i, math.radians(25 + 2 * i)))
+        out.append((cam, sun))
+    return out
+
+
+OUTPUTS = ("color", "visibility", "depth", "cascade")
+
+
+@pytest.mark.parametrize("mode", ["pcf", "pcss"])
+def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
+    scene = wc.Scene()
+    grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
+    scene.add(wc.plane(30.0), grey)
+    scene.add(wc.box(1.0), grey, translate(0.0, 0.5, 0.0))
+    scene.add(wc.box((0.2, 2.5, 0.2)), grey, translate(2.0, 1.25, -1.0))
+    scene.add(wc.sphere(0.6), grey, translate(-2.0, 0.6, 1.5))
+    cfg = wc.ShadowConfig(shadow_mode=mode, resolution=512)
+    views = _views(EPOCHS + 3)
+    used = wc.Renderer(W, H)
+    drawn, cleared = [], []
+    for i, (cam, sun) in enumerate(views):
+        f = used.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        drawn.append(f.timings["shadow_maps_drawn"])
+        cleared.append(f.timings["shadow_maps_cleared"])
+        if i % 4 == 3 or i >= EPOCHS - 1:  # spot checks, and every frame around the end of the cycle
+            fresh = wc.Renderer(W, H)
+            want = fresh.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+            for name in OUTPUTS:
+                a, b = getattr(f, name), getattr(want, name)
+                assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, used.shadow_pass.epoch, name)
+            for layer, epoch in enumerate(used.shadow_pass.layer_epochs):
+                if epoch == used.shadow_pass.epoch:  # drawn for this view (the others are idle in it)
+                    assert np.array_equal(used.shadow_map_layer(layer), fresh.shadow_map_layer(layer)), (i, layer)
+            fresh.release()
+    # Clears: each layer's first draw, then once per cycle of epochs; a layer a view leaves idle may need one more
+    # when it is drawn again in an epoch not above its last.
+    assert cleared[0] == drawn[0] > 0, cleared
+    assert cleared[EPOCHS] == drawn[EPOCHS], (cleared, drawn)
+    assert sum(cleared) < sum(drawn) / 4, (cleared, drawn)
+
+
+def test_a_still_view_keeps_its_maps_in_their_epoch():
+    scene = wc.Scene()
+    scene.add(wc.plane(20.0), wc.Material())
+    scene.add(wc.box(1.0), wc.Material(), translate(0.0, 0.5, 0.0))
+    cam, sun = _views(1)[0]
+    r = wc.Renderer(W, H)
+    first = r.render(scene, cam, [sun], outputs=("visibility",))
+    epoch = r.shadow_pass.epoch
+    again = r.render(scene, cam, [sun], outputs=("visibility",))
+    assert again.timings["shadow_maps_drawn"] == 0 and r.shadow_pass.epoch == epoch
+    assert np.array_equal(first.visibility, again.visibility)

@@ -338,9 +338,16 @@ _CORNER_SX = np.tile(np.repeat([-1.0, 1.0], 2), 2)
 _CORNER_SY = np.tile([-1.0, 1.0], 4)
 
 
-def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None) -> np.ndarray:
-    """(8, 3) world corners of the view frustum between planar depths c_near and c_far."""
-    fwd, rgt, up = camera.forward(), camera.right(), camera.up()
+def _view_basis(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(forward, right, up) of the camera, for the _slice_corners of one plan (each direction is a few numpy calls)."""
+    return camera.forward(), camera.right(), camera.up()
+
+
+def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None,
+                   basis: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(8, 3) world corners of the view frustum between planar depths c_near and c_far (``basis``: the camera's
+    _view_basis, when the caller has it)."""
+    fwd, rgt, up = _view_basis(camera) if basis is None else basis
     if tan_half is None:
         tan_half = math.tan(camera.fov / 2.0)
     dist = np.where(_CORNER_FAR > 0, c_far, c_near)[:, None]
@@ -375,8 +382,9 @@ def compute_shadow_cascades(
 
     views, projs, vps = [], [], []
     wx_l, wy_l, dr_l = [], [], []
+    basis = _view_basis(camera)
     for c in range(n):
-        corners = _slice_corners(camera, nears[c], splits[c])
+        corners = _slice_corners(camera, nears[c], splits[c], basis=basis)
         center = corners.mean(axis=0)
         view = np.eye(4)
         view[:3, :3] = rot
@@ -524,14 +532,15 @@ def slices_with_receivers(camera, depth_ranges: np.ndarray, lo: np.ndarray, hi: 
         return out
     lo = np.asarray(lo, np.float64)
     hi = np.asarray(hi, np.float64)
-    pos, fwd = camera.position, camera.forward()
-    axes = np.stack([camera.right(), camera.up()])  # frustum side planes through the eye
+    pos = camera.position
+    basis = fwd, rgt, up = _view_basis(camera)
+    axes = np.stack([rgt, up])  # frustum side planes through the eye
     tan_half = math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN)
     half = np.array([tan_half * camera.aspect, tan_half])
     side = [np.concatenate([fwd * half[i] - sign * axes[i], [0.0]]) for i in range(2) for sign in (-1.0, 1.0)]
     side = np.array([[*n[:3], -np.dot(n[:3], pos)] for n in side])  # n.p + d >= 0 inside, d through the eye
     for c, (start, end) in enumerate(depth_ranges):
-        corners = _slice_corners(camera, float(start), float(end), tan_half)
+        corners = _slice_corners(camera, float(start), float(end), tan_half, basis)
         apart = np.any((lo > corners.max(axis=0)) | (hi < corners.min(axis=0)), axis=1)
         depth = np.array([[*fwd, -np.dot(fwd, pos) - start], [*-fwd, np.dot(fwd, pos) + end]])
         apart |= aabbs_outside_planes(np.concatenate([side, depth]), lo, hi)
@@ -673,10 +682,11 @@ def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: fl
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
     faces = np.array(_SLICE_FACES)
+    basis = _view_basis(camera)
     out = []
     for c in range(cascades.count):
         near = cascades.near[c] * (1.0 - blend_width if c > 0 else 1.0)
-        corners = _slice_corners(camera, near, cascades.splits[c])
+        corners = _slice_corners(camera, near, cascades.splits[c], basis=basis)
         centre = corners.mean(axis=0)
         margin = margin_texels * float(cascades.texel_world_size[c])
         a, b, e = corners[faces[:, 0]], corners[faces[:, 1]], corners[faces[:, 2]]  # (6, 3) each

@@ -82,8 +82,8 @@ def main(argv=None) -> int:
                     cfg, moving = cfgs[CONFIGS[k]]
                     runners.append((k, label, bm.ours_runner(scene, r, cfg, moving, w, h, lib)))
             runners.sort(key=lambda t: keys.index(t[0]))  # base A, new A, base B, new B, ...
-            for _k, _l, fn in runners:
-                for _ in range(3):
+            for _k, _l, fn in runners:  # a full cycle of the new version's depth epochs (their caster pipelines)
+                for _ in range(18):
                     fn()
             wall = {(k, lab): [] for k, lab, _ in runners}
             cpu = {(k, lab): [] for k, lab, _ in runners}

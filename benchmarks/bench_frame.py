@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 import wgpu_csm as wc
+from wgpu_csm.shadow_epochs import EPOCHS
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -53,7 +54,7 @@ def instances_scene(n: int) -> wc.Scene:
 
 
 def timed(fn, frames: int) -> float:
-    for _ in range(3):
+    for _ in range(EPOCHS + 2):  # warm-up over a cycle of shadow-map depth epochs (one caster pipeline each)
         fn()
     samples = []
     for _ in range(frames):

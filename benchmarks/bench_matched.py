@@ -48,6 +48,7 @@ if ROOT not in sys.path:  # this checkout's package, not whichever one is instal
     sys.path.insert(0, ROOT)
 
 import wgpu_csm as wc  # noqa: E402
+from wgpu_csm.shadow_epochs import EPOCHS  # noqa: E402
 
 SUN = np.array([-0.4, -1.0, -0.3]) / np.linalg.norm([-0.4, -1.0, -0.3])
 EYE = np.array([0.0, 8.0, 20.0])
@@ -325,8 +326,10 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) 
             runners.append((name, ours_runner(scene, renderer, cfg, moving, w, h)))
     times: dict[str, list[float]] = {name: [] for name, _ in runners}
     cpu: dict[str, list[float]] = {name: [] for name, _ in runners}
-    for _name, fn in runners:  # pipelines and the driver's per-state shader variants are built here
-        for _ in range(3):
+    # Pipelines and the driver's per-state shader variants are built here; ours over a full cycle of shadow-map depth
+    # epochs, whose caster pipelines differ in their bias clamp (shadow_epochs.stored_clamp_exponent).
+    for name, fn in runners:
+        for _ in range(3 if name.startswith("pygfx") else EPOCHS + 2):
             fn()
     for r in range(rounds):
         for name, fn in runners:

@@ -109,3 +109,67 @@ def test_a_still_view_keeps_its_maps_in_their_epoch():
     again = r.render(scene, cam, [sun], outputs=("visibility",))
     assert again.timings["shadow_maps_drawn"] == 0 and r.shadow_pass.epoch == epoch
     assert np.array_equal(first.visibility, again.visibility)
+
+
+def _caster_scene() -> wc.Scene:
+    scene = wc.Scene()
+    grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
+    scene.add(wc.plane(30.0), grey)
+    scene.add(wc.box(1.0), grey, translate(0.0, 0.5, 0.0))
+    scene.add(wc.box((0.2, 2.5, 0.2)), grey, translate(2.0, 1.25, -1.0))
+    return scene
+
+
+def test_layers_left_idle_and_drawn_again_render_what_cleared_maps_render():
+    # A camera at the box (every cascade serves pixels) and one high above (the nearest cascades lie in the air
+    # and are left idle), alternating irregularly for more than a cycle of epochs: a layer drawn again after idle
+    # frames holds an older epoch, or after the wrap a later one, and must be cleared exactly when needed.
+    scene = _caster_scene()
+    cfg = wc.ShadowConfig(resolution=512)
+    sun = wc.DirectionalLight(direction=wc.sun_direction(0.6, math.radians(35)))
+    low = wc.Camera(position=(2.5, 1.2, 3.5), aspect=W / H)
+    low.look_at((0.0, 0.5, 0.0))
+    high = wc.Camera(position=(0.0, 14.0, 6.0), aspect=W / H)
+    high.look_at((0.0, 0.0, 0.0))
+    used = wc.Renderer(W, H)
+    idle_seen = False
+    for i, use_low in enumerate([1, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1, 0, 1, 0, 0, 1, 1, 0, 1, 0, 0, 1, 0]):
+        cam = (low if use_low else high).copy()
+        cam.position = cam.position + (0.001 * i, 0.0, 0.0)  # a new view every frame: the maps are redrawn
+        f = used.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        idle_seen |= f.timings["shadow_maps_drawn"] < used.shadow_pass.layers
+        fresh = wc.Renderer(W, H)
+        want = fresh.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        for name in OUTPUTS:
+            a, b = getattr(f, name), getattr(want, name)
+            assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, name)
+        fresh.release()
+    assert idle_seen  # the high views did leave layers idle
+
+
+def test_a_frame_that_fails_midway_leaves_maps_that_the_next_frame_redraws(monkeypatch):
+    # A pass failing after the shadow pass decided to redraw (here the depth prepass, which records before it):
+    # nothing of that frame reaches the GPU, so the next frame must not trust the maps' epochs it planned.
+    scene = _caster_scene()
+    cam, sun = _views(1)[0]
+    contact = wc.ShadowConfig(contact_shadows=True)  # contact shadows run the depth prepass
+    r = wc.Renderer(W, H)
+    before = r.render(scene, cam, [sun], shadows=contact, outputs=("visibility",))
+    moved = cam.copy()
+    moved.yaw += 0.05
+    prepass = r.passes[0]
+    assert type(prepass).__name__ == "DepthPrepass"
+    calls = {"n": 0}
+
+    def failing(*args, **kwargs):
+        calls["n"] += 1
+        raise RuntimeError("injected failure")
+
+    with monkeypatch.context() as m:
+        m.setattr(prepass, "record", failing)
+        with pytest.raises(RuntimeError, match="injected failure"):
+            r.render(scene, moved, [sun], shadows=contact, outputs=("visibility",))
+    assert calls["n"] == 1
+    again = r.render(scene, cam, [sun], shadows=contact, outputs=("visibility",))
+    assert again.timings["shadow_maps_drawn"] > 0  # redrawn: the failed frame may have left them half-recorded
+    assert np.array_equal(again.visibility, before.visibility)

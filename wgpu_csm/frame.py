@@ -26,7 +26,8 @@ class Frame:
         shadow_stats: with ``render(shadow_stats=True)``, per light a list of ``shadow_fit.CascadeStats`` (pixels
             served, their depth range, texel size, map coverage per cascade; None for lights without shadows).
         timings: seconds spent recording on the CPU, waiting for the GPU and readback, converting; and
-            ``shadow_maps_drawn`` (0 when the maps of the previous frame were still right and were kept).
+            ``shadow_maps_drawn`` (0 when the maps of the previous frame were still right and were kept) and
+            ``shadow_maps_cleared`` (those of them cleared first: once per ``shadow_epochs.EPOCHS`` redraws).
     """
 
     def __init__(self, width: int, height: int, arrays: dict[str, np.ndarray] | None = None,

@@ -149,7 +149,8 @@ class Renderer(RenderSettings):
 
     @property
     def shadow_map_view(self):
-        """The shadow-map array view of the last shadowed frame (a 1x1 placeholder before any)."""
+        """The shadow-map array view of the last shadowed frame (a 1x1 placeholder before any), its texels in their
+        depth epochs (``shadow_pass.layer_depth_scale``; ``shadow_map_layer`` returns depths)."""
         view = self.shadow_pass.array_view
         return view if view is not None else self.frame_data.no_shadow_view
 
@@ -264,7 +265,7 @@ class Renderer(RenderSettings):
         if accumulate == 1:
             plan = self._plan(scene, sg, cam, lights, config, outputs, debug_view, int(frame_index), None, readback,
                               imaging, shadow_stats)
-            self.device.queue.submit([self._record(plan, sg).finish()])
+            self._submit(plan, sg)
         else:
             diameter = config.light_angular_diameter if config is not None else 0.0
             offsets = disc_samples(accumulate, seed)
@@ -278,7 +279,7 @@ class Renderer(RenderSettings):
                     sub_imaging = dataclasses.replace(imaging, jitter=tuple(float(v) for v in pixel_offsets[i]))
                 plan = self._plan(scene, sg, cam, sub_lights, config, outputs, None, seed * accumulate + i,
                                   (i, accumulate), True, sub_imaging, shadow_stats)
-                self.device.queue.submit([self._record(plan, sg).finish()])
+                self._submit(plan, sg)
         t_submit = time.perf_counter()
         maps_drawn, maps_cleared = (n - n0 for n, n0 in zip(self.shadow_pass.totals, maps_before, strict=True))
         raw = {}
@@ -292,15 +293,8 @@ class Renderer(RenderSettings):
         frame = Frame.decode(raw, outputs if readback else (), context,
                              cascades=[_cascades_of(plan, i, fitted) for i in range(len(lights))],
                              shadow_stats=None if stats is None else [stats.get(i) for i in range(len(lights))])
-        self.last_timings = {
-            "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
-            "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
-            "convert_s": time.perf_counter() - t_read,
-            "shadow_maps_drawn": maps_drawn,  # shadow-map layers drawn (0: the kept maps were still right)
-            "shadow_maps_cleared": maps_cleared,  # of those, cleared first (once per shadow_epochs.EPOCHS redraws)
-            "depth_fit_run": self.depth_fit_pass.ran,  # the depth fit ran (False: none, or the last one was kept)
-            "camera_draws": len(plan.draws.camera),  # instanced draw calls of the forward pass
-        }
+        self.last_timings = _timings((t_start, t_submit, t_read, time.perf_counter()), maps_drawn, maps_cleared,
+                                     self.depth_fit_pass.ran, len(plan.draws.camera))
         frame.timings = dict(self.last_timings)
         if readback and {"instance_id", "material_id"} & set(outputs):
             frame._id_scene = scene
@@ -317,15 +311,19 @@ class Renderer(RenderSettings):
         sg.update(scene, plan.origin)  # instance transforms relative to this view's render origin
         return plan
 
-    def _record(self, plan: ViewPlan, sg: SceneGpu):
-        """Upload the plan's frame data and record its passes and read-back copies into a new encoder."""
-        self.frame_data.upload(plan, sg, shadow_depth_scale=self.shadow_pass.prepare(plan, sg))
-        encoder = self.device.create_command_encoder(label="frame")
-        for render_pass in self.passes:
-            render_pass.record(encoder, plan, sg)
-        copies = plan.readback - ACCUMULATED.keys() if plan.subframe is not None else plan.readback
-        self.targets.copy_out(encoder, sorted(copies))
-        return encoder
+    def _submit(self, plan: ViewPlan, sg: SceneGpu) -> None:
+        """Upload the plan's frame data, record its passes and read-back copies, and submit them."""
+        try:
+            self.frame_data.upload(plan, sg, shadow_depth_scale=self.shadow_pass.prepare(plan, sg))
+            encoder = self.device.create_command_encoder(label="frame")
+            for render_pass in self.passes:
+                render_pass.record(encoder, plan, sg)
+            copies = plan.readback - ACCUMULATED.keys() if plan.subframe is not None else plan.readback
+            self.targets.copy_out(encoder, sorted(copies))
+            self.device.queue.submit([encoder.finish()])
+        except BaseException:
+            self.shadow_pass.invalidate()  # its layers may not hold what it recorded
+            raise
 
     # ---- debug and lifetime -------------------------------------------------------------------------------
 
@@ -347,6 +345,21 @@ class Renderer(RenderSettings):
             self.forward_pass.msaa.destroy()
             self.shadow_pass.release()
             self._scenes = weakref.WeakKeyDictionary()
+
+
+def _timings(times: tuple[float, float, float, float], maps_drawn: int, maps_cleared: int, depth_fit_run: bool,
+             camera_draws: int) -> dict:
+    """Frame.timings from the render's clock readings (start, submitted, read back, decoded) and counts."""
+    t_start, t_submit, t_read, t_done = times
+    return {
+        "cpu_record_s": t_submit - t_start,  # validation, culling, packing, encoding (Python + driver)
+        "gpu_and_readback_s": t_read - t_submit,  # waiting for the GPU and copying the images out
+        "convert_s": t_done - t_read,
+        "shadow_maps_drawn": maps_drawn,  # shadow-map layers drawn (0: the kept maps were still right)
+        "shadow_maps_cleared": maps_cleared,  # of those, cleared first (once per shadow_epochs.EPOCHS redraws)
+        "depth_fit_run": depth_fit_run,  # the depth fit ran (False: none, or the last one was kept)
+        "camera_draws": camera_draws,  # instanced draw calls of the forward pass
+    }
 
 
 def _cascades_of(plan: ViewPlan, light: int, fitted=None):

@@ -205,7 +205,8 @@ class WindowViewer(WindowPanel):
         lo, hi = self._layer_depth_range(layer) if mode else (0.0, 1.0)
         params = np.zeros(8, np.uint32)
         params[:3] = (mode, layer, self.encode_srgb)
-        params[4:6] = np.array([lo, hi], np.float32).view(np.uint32)
+        scale = r.shadow_pass.layer_depth_scale(layer) if mode else 0.0
+        params[4:7] = np.array([lo, hi, scale], np.float32).view(np.uint32)
         self.device.queue.write_buffer(self.params, 0, params)
         encoder = self.device.create_command_encoder(label="present")
         rp = encoder.begin_render_pass(color_attachments=[{

@@ -9,7 +9,8 @@ struct PresentParams {
     _pad: u32,
     depth_lo: f32,      // shadow layer: the depth shown black (farthest from the light)...
     depth_hi: f32,      // ...and the one shown white (nearest)
-    _pad2: vec2f,
+    depth_scale: f32,   // the layer's stored values * depth_scale - 1 are its depths (shadow_epochs.py; 0: none)
+    _pad2: f32,
 }
 
 @group(0) @binding(0) var<uniform> params: PresentParams;
@@ -43,8 +44,9 @@ fn fs_main(in: VsOut) -> @location(0) vec4f {
     if (params.mode == 1u) {
         let size = vec2f(textureDimensions(shadow_layers));
         let texel = min(vec2i(in.uv * size), vec2i(size) - vec2i(1));
-        let d = textureLoad(shadow_layers, texel, i32(params.layer), 0);
-        // Reverse-Z: 0 is the cleared far plane (nothing drawn there: black); nearer the light is brighter.
+        // Stored in the layer's depth epoch; what earlier epochs left, or a clear, comes out below 0.
+        let d = max(textureLoad(shadow_layers, texel, i32(params.layer), 0) * params.depth_scale - 1.0, 0.0);
+        // Reverse-Z: 0 is the far end (nothing drawn there: black); nearer the light is brighter.
         let t = clamp((d - params.depth_lo) / max(params.depth_hi - params.depth_lo, 1e-6), 0.0, 1.0);
         let g = select(0.05 + 0.95 * t, 0.0, d <= 0.0);
         rgb = vec3f(g * g);  // linear, so the sRGB encoding spreads it evenly

@@ -65,7 +65,8 @@ class ShadowPass:
 
     def prepare(self, plan, scene_gpu) -> float:
         """Decide before the frame's uniforms are written whether the maps are redrawn, and in which epoch; returns
-        the factor the forward pass takes the maps' stored depths back with (``shadow_epochs.depth_scale``)."""
+        the factor the forward pass takes the maps' stored depths back with (``shadow_epochs.depth_scale``).
+        Changes nothing the next frame relies on: ``record`` takes the decision over."""
         self._pending = None
         shadow = plan.shadow
         if shadow is None:
@@ -81,16 +82,17 @@ class ShadowPass:
                config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
                None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes(),
                plan.idle_layers, coarse)
-        if not same_key(key, self._drawn_key):
-            self._pending = (key, next_epoch(self.epoch))
-            self.epoch = self._pending[1]
-        return depth_scale(self.epoch)
+        if same_key(key, self._drawn_key):
+            return depth_scale(self.epoch)
+        self._pending = (key, next_epoch(self.epoch))
+        return depth_scale(self._pending[1])
 
     def record(self, encoder, plan, scene_gpu) -> None:
         shadow = plan.shadow
         if shadow is None or self._pending is None:
             return
         self._drawn_key, epoch = self._pending
+        self.epoch = epoch
         self._pending = None
         config = shadow.config
         cull_of = _cull_policy(config.caster_cull.value, scene_gpu)
@@ -120,6 +122,17 @@ class ShadowPass:
             rp.end()
         self.coarse.update(plan, scene_gpu, drawn)
         self.totals = (self.totals[0] + len(drawn), self.totals[1] + cleared)
+
+    def invalidate(self) -> None:
+        """Forget what the layers hold (a frame failed between record and submit): the next frame clears and
+        redraws them all."""
+        self._drawn_key = self._pending = None
+        self.layer_epochs = [None] * self.layers
+
+    def layer_depth_scale(self, layer: int) -> float:
+        """The factor taking layer ``layer``'s stored values back to 1 + depth (0 while it was never drawn)."""
+        epoch = self.layer_epochs[layer] if 0 <= layer < self.layers else None
+        return 0.0 if epoch is None else depth_scale(epoch)
 
     def read_layer(self, layer: int) -> np.ndarray:
         """Read one shadow-map layer back as (res, res) float32 reverse-Z depth, 0 where nothing is drawn (a debug

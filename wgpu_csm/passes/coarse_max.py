@@ -47,9 +47,12 @@ def coarse_max_levels(view_proj: np.ndarray, lo: np.ndarray, hi: np.ndarray, res
         c1 = np.clip(np.floor(np.stack([u.max(1), v.max(1)], 1) / COARSE_BLOCK), 0, n - 1).astype(np.int64)
         top = ndc[..., 2].max(1).astype(np.float32)
         seen = (u.max(1) >= 0) & (u.min(1) <= resolution) & (v.max(1) >= 0) & (v.min(1) <= resolution)
-        for k in np.flatnonzero(seen):
-            block = grid[c0[k, 1]:c1[k, 1] + 1, c0[k, 0]:c1[k, 0] + 1]
-            np.maximum(block, top[k], out=block)
+        c0, c1, top = c0[seen], c1[seen], top[seen]
+        # Every block of every caster's rectangle at once: caster k covers w_k x h_k blocks from c0[k].
+        w, h = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+        owner = np.repeat(np.arange(len(top)), w * h)
+        cell = np.arange(len(owner)) - np.repeat(np.cumsum(w * h) - w * h, w * h)  # index inside the rectangle
+        np.maximum.at(grid, (c0[owner, 1] + cell // w[owner], c0[owner, 0] + cell % w[owner]), top[owner])
     levels = [grid]
     while len(levels) < COARSE_LEVELS:
         g = levels[-1]

@@ -65,7 +65,7 @@ def _views(n: int):
 OUTPUTS = ("color", "visibility", "depth", "cascade")
 
 
-@pytest.mark.parametrize("mode", ["pcf", "pcss"])
+@pytest.mark.parametrize("mode", ["hard", "pcf", "pcss"])
 def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
     scene = wc.Scene()
     grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
@@ -173,3 +173,49 @@ def test_a_frame_that_fails_midway_leaves_maps_that_the_next_frame_redraws(monke
     again = r.render(scene, cam, [sun], shadows=contact, outputs=("visibility",))
     assert again.timings["shadow_maps_drawn"] > 0  # redrawn: the failed frame may have left them half-recorded
     assert np.array_equal(again.visibility, before.visibility)
+
+
+def _mixed_scene() -> wc.Scene:
+    """Opaque and alpha-masked casters (the masked pipeline has a fragment stage and discards)."""
+    scene = _caster_scene()
+    tex = np.full((8, 8, 4), 255, np.uint8)
+    tex[:, :4, 3] = 40  # half the quad below the cutoff: holes in its shadow
+    leaf = wc.Material(base_color_texture=tex, alpha_mode="MASK", alpha_cutoff=0.5, double_sided=True)
+    scene.add(wc.plane(2.0), leaf, translate(-1.5, 1.2, 1.0))
+    return scene
+
+
+@pytest.mark.parametrize("fit", ["tight", "depth"])
+def test_two_lights_masked_casters_and_the_depth_fit_across_a_cycle_of_epochs(fit):
+    # Two shadow-casting lights (8 layers), an alpha-masked caster, and with fit="depth" the matrices the GPU fits:
+    # every view after others equals a fresh renderer's, past the wrap.
+    scene = _mixed_scene()
+    cfg = wc.ShadowConfig(resolution=512, fit=fit)
+    used = wc.Renderer(W, H)
+    for i, (cam, sun) in enumerate(_views(EPOCHS + 2)):
+        second = wc.DirectionalLight(direction=wc.sun_direction(2.5 - 0.3 * i, math.radians(50)), intensity=1.5)
+        f = used.render(scene, cam, [sun, second], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        if i % 5 == 4 or i >= EPOCHS - 1:
+            fresh = wc.Renderer(W, H)
+            want = fresh.render(scene, cam, [sun, second], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+            for name in OUTPUTS:
+                a, b = getattr(f, name), getattr(want, name)
+                assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (fit, i, name)
+            fresh.release()
+
+
+def test_an_accumulation_with_a_jittered_light_wraps_the_epochs_within_one_render():
+    # A jittered light redraws the maps every sub-frame: 20 sub-frames pass the end of a cycle inside one render,
+    # after a render that left its own maps in the layers.
+    scene = _mixed_scene()
+    cam, sun = _views(3)[2]
+    other_cam, other_sun = _views(2)[1]
+    kw = dict(shadows=wc.ShadowConfig(resolution=512, light_angular_diameter=math.radians(3.0)),
+              outputs=("color", "visibility"), accumulate=EPOCHS + 4, jitter_light=True, seed=3)
+    used = wc.Renderer(W, H)
+    used.render(scene, other_cam, [other_sun], shadows=kw["shadows"])
+    f = used.render(scene, cam, [sun], **kw)
+    assert f.timings["shadow_maps_drawn"] > EPOCHS and f.timings["shadow_maps_cleared"] > 0
+    want = wc.Renderer(W, H).render(scene, cam, [sun], **kw)
+    assert np.array_equal(f.color, want.color)
+    assert np.array_equal(f.visibility.view(np.uint8), want.visibility.view(np.uint8))

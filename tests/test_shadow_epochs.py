@@ -65,14 +65,19 @@ def _views(n: int):
 OUTPUTS = ("color", "visibility", "depth", "cascade")
 
 
-@pytest.mark.parametrize("mode", ["hard", "pcf", "pcss"])
-def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
+def _caster_scene() -> wc.Scene:
     scene = wc.Scene()
     grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
     scene.add(wc.plane(30.0), grey)
     scene.add(wc.box(1.0), grey, translate(0.0, 0.5, 0.0))
     scene.add(wc.box((0.2, 2.5, 0.2)), grey, translate(2.0, 1.25, -1.0))
-    scene.add(wc.sphere(0.6), grey, translate(-2.0, 0.6, 1.5))
+    return scene
+
+
+@pytest.mark.parametrize("mode", ["hard", "pcf", "pcss"])
+def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
+    scene = _caster_scene()
+    scene.add(wc.sphere(0.6), wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8), translate(-2.0, 0.6, 1.5))
     cfg = wc.ShadowConfig(shadow_mode=mode, resolution=512)
     views = _views(EPOCHS + 3)
     used = wc.Renderer(W, H)
@@ -109,15 +114,6 @@ def test_a_still_view_keeps_its_maps_in_their_epoch():
     again = r.render(scene, cam, [sun], outputs=("visibility",))
     assert again.timings["shadow_maps_drawn"] == 0 and r.shadow_pass.epoch == epoch
     assert np.array_equal(first.visibility, again.visibility)
-
-
-def _caster_scene() -> wc.Scene:
-    scene = wc.Scene()
-    grey = wc.Material(base_color=(0.6, 0.6, 0.6, 1.0), roughness=0.8)
-    scene.add(wc.plane(30.0), grey)
-    scene.add(wc.box(1.0), grey, translate(0.0, 0.5, 0.0))
-    scene.add(wc.box((0.2, 2.5, 0.2)), grey, translate(2.0, 1.25, -1.0))
-    return scene
 
 
 def test_layers_left_idle_and_drawn_again_render_what_cleared_maps_render():

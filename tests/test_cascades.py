@@ -60,7 +60,10 @@ def test_slice_corners_inside_their_cascade_and_scene_inside_depth_range(fit, ca
     assert np.all(np.isfinite(sc.view_proj))
     eps = 1e-9
     for c in range(sc.count):
-        p = ndc(sc.view_proj[c], _slice_corners(cam, sc.near[c], sc.splits[c]))
+        # Cascade c > 0 also serves the blend band before its slice, where blend_cascade_shadow takes its map
+        # without testing the point against the box: the band's corners must be inside as well.
+        start = sc.near[c] * (1.0 - cfg.blend_width) if c > 0 else sc.near[c]
+        p = ndc(sc.view_proj[c], _slice_corners(cam, start, sc.splits[c]))
         # Snapping moves the box by at most half a texel (1/res in NDC); the fit keeps corners inside that.
         slack = 1.0 / cfg.resolution + eps
         assert np.all(np.abs(p[:, :2]) <= 1.0 + slack), (c, np.abs(p[:, :2]).max())
@@ -78,14 +81,16 @@ def test_clip_to_scene_keeps_every_scene_point_of_the_slice_inside():
     clip = wc.compute_shadow_cascades(cam, (0.4, -1, -0.3), wc.ShadowConfig(), scene)
     assert np.all(clip.width_x <= tight.width_x + 1e-9) and np.all(clip.width_y <= tight.width_y + 1e-9)
     assert clip.texel_world_size[-1] < 0.5 * tight.texel_world_size[-1], "the far cascade should shrink a lot"
+    blend = wc.ShadowConfig().blend_width
     for c in range(clip.count):
-        corners = _slice_corners(cam, clip.near[c], clip.splits[c])
+        start = clip.near[c] * (1.0 - blend) if c > 0 else clip.near[c]  # the slice and the blend band before it
+        corners = _slice_corners(cam, start, clip.splits[c])
         lo, hi = corners.min(0), corners.max(0)
         pts = rng.uniform(lo, hi, size=(4000, 3))
         inside_scene = np.all((pts >= scene.min) & (pts <= scene.max), axis=1)
         view = ((pts - cam.position) @ cam.forward())
         in_view = np.all(np.abs(ndc(cam.view_projection, pts)[:, :2]) <= 1.0, axis=1)
-        in_slice = (view >= clip.near[c]) & (view <= clip.splits[c]) & in_view
+        in_slice = (view >= start) & (view <= clip.splits[c]) & in_view
         q = ndc(clip.view_proj[c], pts[inside_scene & in_slice])
         assert np.all(np.abs(q[:, :2]) <= 1.0 + 1.0 / 2048 + 1e-9)
 

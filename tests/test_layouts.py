@@ -164,3 +164,28 @@ def test_gpu_reads_every_field_where_numpy_wrote_it(name):
     device.queue.submit([enc.finish()])
     got = np.frombuffer(device.queue.read_buffer(out), np.uint32)
     np.testing.assert_array_equal(got, _expected(record, fields))
+
+
+def test_cascade_params_are_packed_per_layer_like_the_matrices():
+    """ShadowData.cascade_params[layer] (layer = slot * cascade_count + cascade, as view_proj) holds that cascade's
+    numbers in the lanes layouts.CASCADE_PARAM_* name, for every slot; the layers past the last stay zero."""
+    import wgpu_csm as wc
+    from wgpu_csm.shadow import plan_shadows
+
+    cam = wc.Camera(position=(0, 3, 8), pitch=-0.3)
+    lights = [wc.DirectionalLight(direction=(0.3, -1, 0.2)), wc.DirectionalLight(direction=(-0.6, -0.5, 0.4))]
+    box = wc.AABB(np.array([-10.0, 0.0, -10.0]), np.array([10.0, 3.0, 10.0]))
+    shadow = plan_shadows(cam, lights, wc.ShadowConfig(cascade_count=3, max_distance=30.0), box)
+    record = np.zeros(1, layouts.SHADOW_UNIFORMS)
+    layouts.pack_shadow_data(record, shadow, np.zeros(3))
+    params = record[0]["cascade_params"]
+    for slot, sc in enumerate(shadow.cascades):
+        rows = params[slot * 3:(slot + 1) * 3]
+        np.testing.assert_array_equal(rows[:, layouts.CASCADE_PARAM_TEXEL_WORLD_SIZE],
+                                      sc.texel_world_size.astype(np.float32))
+        np.testing.assert_array_equal(rows[:, layouts.CASCADE_PARAM_PCSS_SCALE], sc.pcss_scale.astype(np.float32))
+        np.testing.assert_array_equal(rows[:, layouts.CASCADE_PARAM_UV_SCALE_Y], sc.uv_scale_y.astype(np.float32))
+        np.testing.assert_array_equal(rows[:, layouts.CASCADE_PARAM_SLOPE_SCALE],
+                                      (sc.width_x / sc.depth_range).astype(np.float32))
+    assert not params[6:].any()
+    assert len({sc.texel_world_size[0] for sc in shadow.cascades}) == 2, "the two slots must differ to test the order"

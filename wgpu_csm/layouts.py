@@ -52,15 +52,18 @@ FRAME_UNIFORMS = _struct(
     352,
 )
 
-# struct ShadowData (uniform). view_proj is indexed by shadow-map layer (slot * cascade_count + cascade); the
-# per-slot arrays hold one vec4 per shadow-casting light whose lanes are its cascades.
+# struct ShadowData (uniform). view_proj and cascade_params are indexed by shadow-map layer (slot * cascade_count +
+# cascade); light_dir holds one vec4 per shadow-casting light. A layer's numbers sit in one vec4 (lanes
+# CASCADE_PARAM_*) because lavapipe loads every uniform component a shader reads lane by lane: the shadow lookup
+# then reads the one or two lanes it needs for its pixel's cascade, not a vec4 per quantity to select from.
+CASCADE_PARAM_TEXEL_WORLD_SIZE = 0  # metres per shadow texel: max(width_x, width_y) / resolution
+CASCADE_PARAM_PCSS_SCALE = 1        # PCSS: depth_range * 2 tan(theta/2) / width_x
+CASCADE_PARAM_UV_SCALE_Y = 2        # width_x / width_y
+CASCADE_PARAM_SLOPE_SCALE = 3       # width_x / depth_range (metres of u per metre of depth)
 SHADOW_UNIFORMS = _struct(
     [
         ("view_proj", (F4, (MAX_LAYERS, 4, 4)), 0),
-        ("texel_world_size", (F4, (MAX_SHADOW_LIGHTS, 4)), 1024),
-        ("pcss_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1088),
-        ("uv_scale_y", (F4, (MAX_SHADOW_LIGHTS, 4)), 1152),
-        ("slope_scale", (F4, (MAX_SHADOW_LIGHTS, 4)), 1216),
+        ("cascade_params", (F4, (MAX_LAYERS, 4)), 1024),
         ("light_dir", (F4, (MAX_SHADOW_LIGHTS, 4)), 1280),
         ("splits", (F4, 4), 1344),
         ("cascade_count", U4, 1360),
@@ -202,10 +205,11 @@ def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
     n = config.cascade_count
     sd["view_proj"][: shadow.layers] = column_major(shadow.layer_view_proj @ translation(origin))
     for slot, (sc, direction) in enumerate(zip(shadow.cascades, shadow.directions, strict=True)):
-        sd["texel_world_size"][slot, :n] = sc.texel_world_size
-        sd["pcss_scale"][slot, :n] = sc.pcss_scale
-        sd["uv_scale_y"][slot, :n] = sc.uv_scale_y
-        sd["slope_scale"][slot, :n] = sc.width_x / sc.depth_range
+        params = sd["cascade_params"][slot * n:(slot + 1) * n]
+        params[:, CASCADE_PARAM_TEXEL_WORLD_SIZE] = sc.texel_world_size
+        params[:, CASCADE_PARAM_PCSS_SCALE] = sc.pcss_scale
+        params[:, CASCADE_PARAM_UV_SCALE_Y] = sc.uv_scale_y
+        params[:, CASCADE_PARAM_SLOPE_SCALE] = sc.width_x / sc.depth_range
         sd["light_dir"][slot, :3] = direction
     first = shadow.cascades[0]
     sd["splits"][:] = 0

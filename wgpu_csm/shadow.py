@@ -384,7 +384,11 @@ def compute_shadow_cascades(
     wx_l, wy_l, dr_l = [], [], []
     basis = _view_basis(camera)
     for c in range(n):
-        corners = _slice_corners(camera, nears[c], splits[c], basis=basis)
+        # Cascade c > 0 also serves the blend band before its slice (select_cascade), so it is fitted from the
+        # band's start: blend_cascade_shadow may then take the next map in the band without testing that it
+        # covers the point.
+        fit_near = nears[c] * (1.0 - config.blend_width) if c > 0 else nears[c]
+        corners = _slice_corners(camera, fit_near, splits[c], basis=basis)
         center = corners.mean(axis=0)
         view = np.eye(4)
         view[:3, :3] = rot

@@ -51,6 +51,10 @@ struct CascadeSelection {
     blend: f32,         // 0 -> this cascade only, 1 -> fully the next one
 }
 
+// ShadowData.cascade_params[layer], lanes as layouts.CASCADE_PARAM_*: x metres per shadow texel, y the PCSS scale
+// (depth_range * 2 tan(theta/2) / width_x), z width_x / width_y, w width_x / depth_range (metres of u per metre of
+// depth). One vec4 per layer: lavapipe loads each uniform component a shader reads lane by lane, so a lookup reads
+// only the lanes it uses, for its own cascade.
 fn cascade_layer(slot: u32, c: u32) -> i32 {
     return i32(slot * shadow.cascade_count + c);
 }
@@ -73,8 +77,9 @@ fn receiver_lift(slot: u32, n: vec3f) -> vec3f {
 
 // The lifted receiver in cascade c's shadow NDC (orthographic: w == 1).
 fn cascade_ndc(slot: u32, c: u32, world_pos: vec3f, lift: vec3f) -> vec3f {
-    let p = world_pos + lift * cascade_lane(shadow.texel_world_size[slot], c);
-    return (shadow.view_proj[cascade_layer(slot, c)] * vec4f(p, 1.0)).xyz;
+    let layer = cascade_layer(slot, c);
+    let p = world_pos + lift * shadow.cascade_params[layer].x;
+    return (shadow.view_proj[layer] * vec4f(p, 1.0)).xyz;
 }
 
 fn ndc_inside(ndc: vec3f) -> bool {
@@ -96,8 +101,9 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f, lift: vec3f
     let nq = vec3f(dot(r0, n) / dot(r0, r0), dot(r1, n) / dot(r1, r1), dot(r2, n) / dot(r2, r2));
     let nz = select(nq.z, select(-1e-7, 1e-7, nq.z >= 0.0), abs(nq.z) < 1e-7);
     // u = x/2 + 1/2 and v = 1/2 - y/2, so dz/du = -2 nq.x / nq.z and dz/dv = 2 nq.y / nq.z.
-    let limit_u = MAX_RECEIVER_SLOPE * cascade_lane(shadow.slope_scale[slot], c);
-    let limit_v = limit_u / cascade_lane(shadow.uv_scale_y[slot], c);
+    let params = shadow.cascade_params[out.layer];
+    let limit_u = MAX_RECEIVER_SLOPE * params.w;
+    let limit_v = limit_u / params.z;
     out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
     if ((shadow.flags & SHADOW_FLAG_RECEIVER_PLANE_OFF) != 0u) {
         out.dz_duv = vec2f(0.0);
@@ -259,8 +265,9 @@ fn pcss_region_unblocked(p: ShadowProj, radius_uv: vec2f) -> bool {
 // PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
 fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     let texel = shadow.texel_size;
-    let scale = cascade_lane(shadow.pcss_scale[slot], c);
-    let aniso = vec2f(1.0, cascade_lane(shadow.uv_scale_y[slot], c));
+    let params = shadow.cascade_params[p.layer];
+    let scale = params.y;
+    let aniso = vec2f(1.0, params.z);
     // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
     let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
     // lavapipe skips the search for a block of pixels that all pass this test (an `if` all its pixels skip).
@@ -343,9 +350,9 @@ fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, 
     let sel = select_cascade(view_depth);
     let lift = receiver_lift(slot, n);
     var c = sel.index;
-    // Tight fits need not cover the previous slice's blend band: take the next map only where it does. The test
-    // needs only the point's NDC; the receiver plane is solved once, for the cascade chosen.
-    if (sel.blend > dither && c + 1u < shadow.cascade_count && ndc_inside(cascade_ndc(slot, c + 1u, world_pos, lift))) {
+    // Every fit covers the blend band before a slice with the next cascade (compute_shadow_cascades, the depth
+    // fit), so a pixel of the band takes the next map without testing it (select_cascade never blends the last).
+    if (sel.blend > dither) {
         c = c + 1u;
     }
     let p = project_to_cascade(slot, c, world_pos, n, lift);

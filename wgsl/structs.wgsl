@@ -35,10 +35,7 @@ struct DirectionalLight {
 // layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl); per-slot vec4 lanes = cascades.
 struct ShadowData {
     view_proj: array<mat4x4f, 16>,          //    0  [layer], texel-snapped, reverse-Z
-    texel_world_size: array<vec4f, 4>,      // 1024  metres per shadow texel
-    pcss_scale: array<vec4f, 4>,            // 1088  PCSS: depth_range * 2 tan(theta/2) / width_x
-    uv_scale_y: array<vec4f, 4>,            // 1152  width_x / width_y
-    slope_scale: array<vec4f, 4>,           // 1216  width_x / depth_range (metres of u per metre of depth)
+    cascade_params: array<vec4f, 16>,       // 1024  [layer] CascadeParams lanes (shadow.wgsl)
     light_dir: array<vec4f, 4>,             // 1280  xyz = direction of travel of the slot's light
     splits: vec4f,                          // 1344  far boundary of each cascade (planar view depth)
     cascade_count: u32,                     // 1360

@@ -237,3 +237,61 @@ def test_caster_planes_keep_every_caster_that_can_shadow_the_slice():
     p2 = caster_planes(cam, sc2, toward, 3.0, cfg.blend_width)[1]
     behind = np.array([[-0.5, 0.0, 5.0]]), np.array([[0.5, 1.0, 6.0]])  # behind the camera, the light going there
     assert aabbs_outside_planes(p2, *behind).tolist() == [True]
+
+
+def test_shadow_volume_boxes_hold_every_point_the_casters_shadow():
+    """Each caster box swept along the light up to its rays' exit from the scene box: ray points from random
+    points of the box, at random distances, that are still inside the scene box lie inside the volume box."""
+    from wgpu_csm.shadow import shadow_volume_boxes
+
+    rng = np.random.default_rng(11)
+    scene_lo, scene_hi = np.array([-20.0, 0.0, -30.0]), np.array([25.0, 12.0, 10.0])
+    for light in [(0.3, -1.0, 0.2), (-1.0, -0.05, 0.1), (0.0, -1.0, 0.0), (0.2, 1.0, -0.4), (1.0, 0.0, 0.0)]:
+        d = np.asarray(light, float) / np.linalg.norm(light)
+        a = rng.uniform(scene_lo, scene_hi, size=(40, 3))
+        b = rng.uniform(scene_lo, scene_hi, size=(40, 3))
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        vlo, vhi = shadow_volume_boxes(lo, hi, light, scene_lo, scene_hi)
+        assert np.all(vlo <= lo) and np.all(vhi >= hi)
+        x = rng.uniform(lo[:, None, :], hi[:, None, :], size=(40, 200, 3))
+        t = rng.uniform(0.0, 200.0, size=(40, 200, 1))
+        y = x + t * d
+        in_scene = np.all((y >= scene_lo) & (y <= scene_hi), axis=2)
+        inside = np.all((y >= vlo[:, None, :] - 1e-9) & (y <= vhi[:, None, :] + 1e-9), axis=2)
+        assert np.all(inside[in_scene]), light
+        # Not the whole scene: a box low in the scene under a falling light ends at the floor.
+        assert np.any(vhi - vlo < scene_hi - scene_lo - 1e-6)
+
+
+def test_casters_dropped_by_the_slice_tests_shadow_nothing_in_the_slice():
+    """The layer caster tests of a view (box inside the faces the light leaves through, shadow volume inside the
+    faces it enters through): no ray from a dropped caster box meets the slice inside the scene box, checked
+    with points marched along the light; and the volume test drops casters the box test keeps."""
+    from wgpu_csm.plan import slice_caster_tests
+    from wgpu_csm.shadow import aabbs_outside_planes, plan_shadows
+
+    rng = np.random.default_rng(5)
+    scene = wc.AABB(np.array([-20.0, 0.0, -40.0]), np.array([20.0, 3.0, 20.0]))
+    centres = rng.uniform([-20, 0, -40], [20, 2, 20], size=(300, 3))
+    lo, hi = centres - 0.5, np.minimum(centres + 0.5, scene.max)
+    cam = wc.Camera(position=(0, 8, 20), yaw=0.0, pitch=-0.38, aspect=16 / 9)
+    sun = wc.DirectionalLight(direction=(-0.4, -1.0, -0.3))
+    shadow = plan_shadows(cam, [sun], wc.ShadowConfig(max_distance=60.0, pcf_radius=1), scene)
+    box_planes, volume_tests = slice_caster_tests(cam, shadow, lo, hi, scene)
+    d = np.asarray(sun.direction) / np.linalg.norm(sun.direction)
+    sc = shadow.cascades[0]
+    dropped_by_volume = 0
+    for c in range(sc.count):
+        kept_box = ~aabbs_outside_planes(box_planes[c], lo, hi)
+        kept = kept_box & ~aabbs_outside_planes(*volume_tests[c])
+        dropped_by_volume += int(np.sum(kept_box & ~kept))
+        start = sc.near[c] * (1.0 - shadow.config.blend_width) if c else sc.near[c]
+        for k in np.flatnonzero(~kept):
+            x = rng.uniform(lo[k], hi[k], size=(60, 3))
+            y = (x[:, None, :] + np.linspace(0.0, 80.0, 321)[None, :, None] * d).reshape(-1, 3)  # 25 cm steps
+            y = y[np.all((y >= scene.min) & (y <= scene.max), axis=1)]
+            depth = (y - cam.position) @ cam.forward()
+            clip = np.hstack([y, np.ones((len(y), 1))]) @ cam.view_projection.T
+            in_view = np.all(np.abs(clip[:, :2] / clip[:, 3:4]) <= 1.0, axis=1) & (clip[:, 3] > 0)
+            assert not np.any(in_view & (depth >= start) & (depth <= sc.splits[c])), (c, k)
+    assert dropped_by_volume > 20, "the volume test should drop the casters whose shadows end before the slice"

@@ -76,11 +76,13 @@ EMPTY_DRAWS = ViewDraws([], [], np.zeros(0, np.uint32))
 
 
 def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: np.ndarray,
-              camera_view_proj: np.ndarray, layer_view_projs, layer_planes=None) -> ViewDraws:
+              camera_view_proj: np.ndarray, layer_view_projs, layer_planes=None, layer_volumes=None) -> ViewDraws:
     """Frustum-cull instance boxes (``lo``, ``hi``: (K, 3) world) against the camera and each shadow layer.
 
     Layers keep only shadow casters (``casts_shadow``: (K,) bool, or one such mask per layer), inside the layer's
-    box and inside its extra planes (``layer_planes``: per layer, (P, 4) planes n.p + d >= 0, or None). An
+    box and inside its extra planes (``layer_planes``: per layer, (P, 4) planes n.p + d >= 0, or None), and whose
+    second box (``layer_volumes``: per layer, (planes, vlo, vhi) with (K, 3) boxes, e.g. the casters' shadow
+    volumes, or None) is inside those planes. An
     instance may appear in several lists; ``ids`` holds them all, camera first.
     """
     if len(lo) == 0:
@@ -91,7 +93,10 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
         planes = frustum_planes(vp)
         if layer_planes is not None and len(layer_planes[k]):
             planes = np.concatenate([planes, layer_planes[k]])
-        masks.append(casters[k] & ~aabbs_outside_planes(planes, lo, hi))
+        mask = casters[k] & ~aabbs_outside_planes(planes, lo, hi)
+        if layer_volumes is not None and layer_volumes[k] is not None and len(layer_volumes[k][0]):
+            mask &= ~aabbs_outside_planes(*layer_volumes[k])
+        masks.append(mask)
     ids = np.zeros(int(sum(int(m.sum()) for m in masks)), np.uint32)
     lists, end = [], 0
     for mask in masks:

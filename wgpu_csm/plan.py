@@ -22,9 +22,10 @@ from .shadow import (
     ShadowConfig,
     ShadowFrame,
     cascade_depth_ranges,
-    caster_planes,
     plan_shadows,
     planes_casting_nothing,
+    shadow_volume_boxes,
+    slice_planes,
     slices_with_receivers,
 )
 from .shadow_fit import translucent_bounds
@@ -101,17 +102,24 @@ def layer_casters(scene, scene_gpu, shadow, lo, hi) -> np.ndarray:
 MAX_PENUMBRA_TEXELS = 64.0
 
 
-def slice_caster_planes(camera, shadow):
-    """Per shadow layer, the planes a caster must be inside of to shadow its cascade's slice
-    (``shadow.caster_planes``: the slice faces the light leaves through, pushed out by the filter's footprint),
-    or None. Only for fits whose cascade c serves the receivers of slice c (tight, stable): the depth fit moves
-    the slices on the GPU."""
+def slice_caster_tests(camera, shadow, lo, hi, scene_box):
+    """Per shadow layer, what a caster (instance boxes ``lo``/``hi``) must pass to shadow its cascade's slice, as
+    (box planes, (volume planes, volume lo, volume hi)), or (None, None): its box inside the slice faces the light
+    leaves through (``shadow.caster_planes``), and the box of its shadow volume inside the faces the light enters
+    through (``shadow.shadow_volume_boxes`` within ``scene_box``), all pushed out by the filter's footprint. Only
+    for fits whose cascade c serves the receivers of slice c (tight, stable): the depth fit moves the slices on
+    the GPU."""
     if shadow is None or shadow.depth_fit is not None:
-        return None
+        return None, None
     config = shadow.config
     margin = 2.0 + (MAX_PENUMBRA_TEXELS if config.shadow_mode.value == "pcss" else config.pcf_radius)
-    return [planes for sc, direction in zip(shadow.cascades, shadow.directions, strict=True)
-            for planes in caster_planes(camera, sc, direction, margin, config.blend_width)]
+    box_planes, volume_tests = [], []
+    for sc, direction in zip(shadow.cascades, shadow.directions, strict=True):
+        vlo, vhi = shadow_volume_boxes(lo, hi, direction, scene_box.min, scene_box.max)
+        for leaving, entering in slice_planes(camera, sc, direction, margin, config.blend_width):
+            box_planes.append(leaving)
+            volume_tests.append((entering, vlo, vhi))
+    return box_planes, volume_tests
 
 
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
@@ -129,7 +137,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         if shadow is not None and 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
             casters = np.repeat(layer_casters(scene, scene_gpu, shadow, lo, hi), shadow.cascade_count, axis=0)
         draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers,
-                          slice_caster_planes(camera, shadow))
+                          *slice_caster_tests(camera, shadow, lo, hi, scene.aabb))
     else:
         draws = EMPTY_DRAWS
     translucent = None

@@ -41,6 +41,8 @@ __all__ = [
     "bias_clamp_exponent",
     "planes_casting_nothing",
     "caster_planes",
+    "slice_planes",
+    "shadow_volume_boxes",
     "cascade_depth_ranges",
     "slices_with_receivers",
     "MAX_CASCADES",
@@ -671,18 +673,12 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
 _SLICE_FACES = ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 4, 5), (2, 3, 6, 7), (0, 2, 4, 6), (1, 3, 5, 7))
 
 
-def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: float,
-                  blend_width: float) -> list[np.ndarray]:
-    """Per cascade, planes (P, 4) that every caster able to shadow the cascade's slice is inside of
-    (n.p + d >= 0): the slice faces that the light leaves through (n.L <= 0 for the inward normal n).
-
-    A caster point x shadows a receiver y = x + t L (t > 0) of the slice; for a face with n.L <= 0 moving along
-    L never re-enters it, so x must already be inside it. The cascade box (frustum_planes of its view_proj)
-    keeps casters in the map's rectangle; these planes also drop the casters beyond the slice on the far side
-    of the light's travel (with the sun behind the camera: everything farther than the slice). Each face is
-    pushed out by ``margin_texels`` of the cascade's texels (filter footprint) and the near face of cascade
-    c > 0 down to the start of the blend band that samples it.
-    """
+def slice_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: float,
+                 blend_width: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per cascade, the inward planes (P, 4) of its slice's faces (n.p + d >= 0 inside) as (leaving, entering):
+    the faces the light leaves the slice through (n.L <= 0 for the inward normal n) and those it enters through.
+    Each face is pushed out by ``margin_texels`` of the cascade's texels (filter footprint), and the near face of
+    cascade c > 0 lies at the start of the blend band that samples it."""
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
     faces = np.array(_SLICE_FACES)
@@ -699,7 +695,43 @@ def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: fl
         keep = length >= 1e-12
         n, a = n[keep] / length[keep, None], a[keep]
         n = np.where(np.einsum("ij,ij->i", n, centre - a)[:, None] < 0, -n, n)  # inward
+        planes = np.concatenate([n, (margin - np.einsum("ij,ij->i", n, a))[:, None]], axis=1)
         leaving = n @ to_scene <= 0.0
-        n, a = n[leaving], a[leaving]
-        out.append(np.concatenate([n, (margin - np.einsum("ij,ij->i", n, a))[:, None]], axis=1))
+        out.append((planes[leaving], planes[~leaving]))
     return out
+
+
+def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: float,
+                  blend_width: float) -> list[np.ndarray]:
+    """Per cascade, planes (P, 4) that every caster able to shadow the cascade's slice is inside of
+    (n.p + d >= 0): the slice faces that the light leaves through (``slice_planes``).
+
+    A caster point x shadows a receiver y = x + t L (t > 0) of the slice; for a face with n.L <= 0 moving along
+    L never re-enters it, so x must already be inside it. The cascade box (frustum_planes of its view_proj)
+    keeps casters in the map's rectangle; these planes also drop the casters beyond the slice on the far side
+    of the light's travel (with the sun behind the camera: everything farther than the slice). The faces the
+    light enters through bound the caster's shadow volume instead (``shadow_volume_boxes``).
+    """
+    return [leaving for leaving, _ in slice_planes(camera, cascades, light_dir, margin_texels, blend_width)]
+
+
+def shadow_volume_boxes(lo: np.ndarray, hi: np.ndarray, light_dir, scene_lo, scene_hi) -> tuple[np.ndarray, np.ndarray]:
+    """World boxes (K, 3) holding every receiver that the caster boxes ``lo``/``hi`` (K, 3) can shadow under a
+    light travelling along ``light_dir``: each box swept along the light until its rays have all left the scene
+    box (``scene_lo``/``scene_hi``), where no receiver is.
+
+    A receiver y = x + t L of a caster point x lies in the scene box, so t is at most the ray's exit distance, and
+    along each axis i with L_i != 0 that distance is at most (bound_i - lo_i) / L_i (L_i > 0; hi_i and the lower
+    bound for L_i < 0) for every x of the box; T is the least of these. The box and its copy moved by T L bound
+    the swept volume (convex). A caster whose volume box lies outside a face the light enters its slice through
+    cannot shadow the slice: with the caster planes (leaving faces) this drops casters whose shadows end before
+    the slice, e.g. near the camera when the light travels away from it."""
+    d = np.asarray(light_dir, np.float64)
+    d = d / np.linalg.norm(d)
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    slo, shi = np.asarray(scene_lo, np.float64), np.asarray(scene_hi, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_axis = np.where(d > 0, (shi - lo) / d, np.where(d < 0, (slo - hi) / d, np.inf))  # (K, 3)
+    t = np.clip(per_axis.min(axis=1), 0.0, None)[:, None]
+    moved_lo, moved_hi = lo + t * d, hi + t * d
+    return np.minimum(lo, moved_lo), np.maximum(hi, moved_hi)

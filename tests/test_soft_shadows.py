@@ -29,6 +29,24 @@ def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
         assert len({(x > 0, y > 0) for x, y in prefix}) == 4
 
 
+def test_blocker_search_literals_are_the_poisson_points():
+    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals: in order, and
+    each literal parses to the float32 that the `poisson` buffer holds (bit for bit), so unrolling changed no
+    number."""
+    import re
+
+    from wgpu_csm.gpu.shaders import shader_dir
+
+    text = (shader_dir() / "shadow.wgsl").read_text()
+    body = text[text.index("fn pcss_blocker_search"):]
+    body = body[:body.index("\n}\n")]
+    taps = re.findall(r"blocker_tap\(acc, p, rotate_sample\(vec2f\(([-0-9.e]+), ([-0-9.e]+)\), rot\)", body)
+    got = np.array([[np.float32(x), np.float32(y)] for x, y in taps], dtype=np.float32)
+    want = BLOCKER_SAMPLES.astype(np.float32)
+    assert got.shape == want.shape == (32, 2)
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
 def plates_scene(heights) -> wc.Scene:
     """Thin plates 3 m long (x in [-1.5, 1.5]) at several heights, 1.2 m apart along z, over a ground plane."""
     s = wc.Scene()

@@ -16,8 +16,8 @@ const SHADOW_MODE_NONE: u32 = 3u;  // pipelines of frames without shadows: no sh
 // compile is a large part of the time to the first image on lavapipe). The renderer keeps one pipeline per
 // filter, made on first use.
 override SHADOW_FILTER: u32 = SHADOW_MODE_PCF;
-// Loop counts of the filters, also pipeline constants (forward_pass.filter_constants): lavapipe unrolls a loop of
-// constant count, and a loop of uniform count runs ~1.5x slower. The ShadowData fields they mirror
+// Loop counts of the filters, also pipeline constants (forward_pass.filter_constants): lavapipe unrolls a small loop
+// of constant count (PCF's), and a loop of uniform count runs ~1.5x slower. The ShadowData fields they mirror
 // (pcf_radius, blocker_samples, pcf_samples) stay filled for other readers.
 override PCF_RADIUS: i32 = 1;
 override PCSS_BLOCKER_SAMPLES: u32 = 16u;
@@ -214,20 +214,59 @@ struct BlockerResult {
 
 // Step 1: blockers are texels closer to the light (larger reverse-Z depth) than the receiver plane there,
 // searched over an ellipse that covers the widest penumbra this receiver can have.
+// One tap: (sum of the blockers' depths, count of blockers) accumulated over the 2x2 texels around uv.
+fn blocker_tap(acc: vec2f, p: ShadowProj, offset: vec2f) -> vec2f {
+    let q = texel_quad(p, p.uv + offset);
+    let is_blocker = q.stored > q.receiver;
+    return acc + vec2f(dot(select(vec4f(0.0), q.stored, is_blocker), vec4f(1.0)),
+                       dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0)));
+}
+
+// The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, the same
+// numbers as the first 32 of the `poisson` buffer; tests/test_soft_shadows.py compares them bit for bit):
+// lavapipe loads a buffer element lane by lane even at a constant index, and runs a loop of 16 taps slower than
+// the same taps unrolled (PCSS frame 0.91-0.96x measured on the matched benchmark). PCSS_BLOCKER_SAMPLES is 16
+// (low, medium) or 32 (high), a pipeline constant, so the second half is compiled only where it is used.
 fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
-    var sum = 0.0;
-    var count = 0.0;
-    let n = min(PCSS_BLOCKER_SAMPLES, 32u);
-    for (var i = 0u; i < n; i++) {
-        let q = texel_quad(p, p.uv + rotate_sample(poisson[i], rot) * radius);
-        let is_blocker = q.stored > q.receiver;
-        sum += dot(select(vec4f(0.0), q.stored, is_blocker), vec4f(1.0));
-        count += dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0));
+    var acc = vec2f(0.0);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.10124547, -0.121491194), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.0739937127, 0.466621548), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.0698414892, -0.819647253), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.229741335, -0.184818164), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.15226005, 0.0813271105), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.139177203, 0.69712621), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.439728528, 0.0740031376), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.434337497, -0.59690237), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0294079036, -0.0750595406), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.287074536, -0.784683108), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.211805046, 0.332593024), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.559328139, -0.154099241), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.259665817, 0.171143323), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.446755469, -0.635716558), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.961019874, -0.222613052), rot) * radius);
+    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.536912978, 0.51358068), rot) * radius);
+    if (PCSS_BLOCKER_SAMPLES > 16u) {
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0744645372, 0.532769203), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.423107475, 0.231885657), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.397489071, -0.454790741), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.103045158, 0.962307811), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.406000406, 0.751192689), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.318875402, 0.527042627), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.798267186, -0.0526233502), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.775006235, -0.289792359), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0235181358, 0.177615151), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.206849903, 0.474293143), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.235673979, 0.942001879), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.400053561, -0.393236607), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.582072139, -0.346473545), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.474948227, -0.192784324), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.816835284, -0.480211437), rot) * radius);
+        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.377836823, 0.276694953), rot) * radius);
     }
     var r: BlockerResult;
-    r.count = count;
-    r.total = 4.0 * f32(n);
-    r.avg_depth = sum / max(count, 1.0);
+    r.count = acc.y;
+    r.total = 4.0 * select(16.0, 32.0, PCSS_BLOCKER_SAMPLES > 16u);
+    r.avg_depth = acc.x / max(acc.y, 1.0);
     return r;
 }
 

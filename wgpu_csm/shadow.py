@@ -545,12 +545,20 @@ def slices_with_receivers(camera, depth_ranges: np.ndarray, lo: np.ndarray, hi: 
     half = np.array([tan_half * camera.aspect, tan_half])
     side = [np.concatenate([fwd * half[i] - sign * axes[i], [0.0]]) for i in range(2) for sign in (-1.0, 1.0)]
     side = np.array([[*n[:3], -np.dot(n[:3], pos)] for n in side])  # n.p + d >= 0 inside, d through the eye
-    for c, (start, end) in enumerate(depth_ranges):
+    apart_side = aabbs_outside_planes(side, lo, hi)  # (K,), the same for every slice
+    # The depth planes of all slices at once: a box lies before slice c when the farthest point of it along fwd
+    # is nearer than the slice's start, beyond it when its nearest point is farther than its end.
+    ranges = np.asarray(depth_ranges, np.float64)
+    eye = float(np.dot(fwd, pos))
+    farthest = np.where(fwd >= 0, hi, lo) @ fwd - eye  # (K,) planar depths
+    nearest = np.where(fwd >= 0, lo, hi) @ fwd - eye
+    apart = apart_side[None, :] | (farthest[None, :] < ranges[:, :1]) | (nearest[None, :] > ranges[:, 1:])
+    for c, (start, end) in enumerate(ranges):
+        if np.all(apart[c]):
+            continue
         corners = _slice_corners(camera, float(start), float(end), tan_half, basis)
-        apart = np.any((lo > corners.max(axis=0)) | (hi < corners.min(axis=0)), axis=1)
-        depth = np.array([[*fwd, -np.dot(fwd, pos) - start], [*-fwd, np.dot(fwd, pos) + end]])
-        apart |= aabbs_outside_planes(np.concatenate([side, depth]), lo, hi)
-        out[c] = not bool(np.all(apart))
+        boxed = np.any((lo > corners.max(axis=0)) | (hi < corners.min(axis=0)), axis=1)
+        out[c] = not bool(np.all(apart[c] | boxed))
     return out
 
 
@@ -678,27 +686,30 @@ def slice_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: flo
     """Per cascade, the inward planes (P, 4) of its slice's faces (n.p + d >= 0 inside) as (leaving, entering):
     the faces the light leaves the slice through (n.L <= 0 for the inward normal n) and those it enters through.
     Each face is pushed out by ``margin_texels`` of the cascade's texels (filter footprint), and the near face of
-    cascade c > 0 lies at the start of the blend band that samples it."""
+    cascade c > 0 lies at the start of the blend band that samples it. (All cascades at once: this runs every
+    frame of a moving camera.)"""
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
+    fwd, rgt, up = _view_basis(camera)
+    n_c = cascades.count
+    near = np.asarray(cascades.near[:n_c], np.float64) * np.where(np.arange(n_c) > 0, 1.0 - blend_width, 1.0)
+    dist = np.where(_CORNER_FAR[None, :] > 0, np.asarray(cascades.splits[:n_c], np.float64)[:, None],
+                    near[:, None])[..., None]  # (C, 8, 1)
+    h = dist * math.tan(camera.fov / 2.0)
+    corners = (camera.position + fwd * dist + rgt * (_CORNER_SX[None, :, None] * h * camera.aspect)
+               + up * (_CORNER_SY[None, :, None] * h))  # (C, 8, 3), as _slice_corners
+    centre = corners.mean(axis=1, keepdims=True)
     faces = np.array(_SLICE_FACES)
-    basis = _view_basis(camera)
-    out = []
-    for c in range(cascades.count):
-        near = cascades.near[c] * (1.0 - blend_width if c > 0 else 1.0)
-        corners = _slice_corners(camera, near, cascades.splits[c], basis=basis)
-        centre = corners.mean(axis=0)
-        margin = margin_texels * float(cascades.texel_world_size[c])
-        a, b, e = corners[faces[:, 0]], corners[faces[:, 1]], corners[faces[:, 2]]  # (6, 3) each
-        n = np.cross(b - a, e - a)
-        length = np.linalg.norm(n, axis=1)
-        keep = length >= 1e-12
-        n, a = n[keep] / length[keep, None], a[keep]
-        n = np.where(np.einsum("ij,ij->i", n, centre - a)[:, None] < 0, -n, n)  # inward
-        planes = np.concatenate([n, (margin - np.einsum("ij,ij->i", n, a))[:, None]], axis=1)
-        leaving = n @ to_scene <= 0.0
-        out.append((planes[leaving], planes[~leaving]))
-    return out
+    a, b, e = corners[:, faces[:, 0]], corners[:, faces[:, 1]], corners[:, faces[:, 2]]  # (C, 6, 3) each
+    n = np.cross(b - a, e - a)
+    length = np.linalg.norm(n, axis=2)
+    keep = length >= 1e-12
+    n = n / np.where(keep, length, 1.0)[..., None]
+    n = np.where(((n * (centre - a)).sum(axis=2) < 0)[..., None], -n, n)  # inward
+    margin = margin_texels * np.asarray(cascades.texel_world_size[:n_c], np.float64)[:, None]
+    planes = np.concatenate([n, (margin - (n * a).sum(axis=2))[..., None]], axis=2)  # (C, 6, 4)
+    leaving = n @ to_scene <= 0.0
+    return [(planes[c][keep[c] & leaving[c]], planes[c][keep[c] & ~leaving[c]]) for c in range(n_c)]
 
 
 def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: float,

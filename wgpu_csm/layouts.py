@@ -54,8 +54,9 @@ FRAME_UNIFORMS = _struct(
 
 # struct ShadowData (uniform). view_proj and cascade_params are indexed by shadow-map layer (slot * cascade_count +
 # cascade); light_dir holds one vec4 per shadow-casting light. A layer's numbers sit in one vec4 (lanes
-# CASCADE_PARAM_*) because lavapipe loads every uniform component a shader reads lane by lane: the shadow lookup
-# then reads the one or two lanes it needs for its pixel's cascade, not a vec4 per quantity to select from.
+# CASCADE_PARAM_*) because every uniform component a shader reads costs on lavapipe (a dynamically indexed one is
+# loaded lane by lane): the shadow lookup then reads the lanes it needs for its pixel's cascade, not a vec4 per
+# quantity to select from.
 CASCADE_PARAM_TEXEL_WORLD_SIZE = 0  # metres per shadow texel: max(width_x, width_y) / resolution
 CASCADE_PARAM_PCSS_SCALE = 1        # PCSS: depth_range * 2 tan(theta/2) / width_x
 CASCADE_PARAM_UV_SCALE_Y = 2        # width_x / width_y

@@ -53,8 +53,8 @@ struct CascadeSelection {
 
 // ShadowData.cascade_params[layer], lanes as layouts.CASCADE_PARAM_*: x metres per shadow texel, y the PCSS scale
 // (depth_range * 2 tan(theta/2) / width_x), z width_x / width_y, w width_x / depth_range (metres of u per metre of
-// depth). One vec4 per layer: lavapipe loads each uniform component a shader reads lane by lane, so a lookup reads
-// only the lanes it uses, for its own cascade.
+// depth). One vec4 per layer: each uniform component a shader reads costs on lavapipe (a dynamically indexed one
+// is loaded lane by lane), so a lookup reads only the lanes it uses, for its own cascade.
 fn cascade_layer(slot: u32, c: u32) -> i32 {
     return i32(slot * shadow.cascade_count + c);
 }
@@ -224,8 +224,9 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, offset: vec2f) -> vec2f {
 
 // The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, the same
 // numbers as the first 32 of the `poisson` buffer; tests/test_soft_shadows.py compares them bit for bit):
-// lavapipe loads a buffer element lane by lane even at a constant index, and runs a loop of 16 taps slower than
-// the same taps unrolled (PCSS frame 0.91-0.96x measured on the matched benchmark). PCSS_BLOCKER_SAMPLES is 16
+// on lavapipe the loop of 16 taps reading poisson[i] ran slower than these literal taps (PCSS frame 0.88-0.97x on
+// the matched benchmark), and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost
+// even at a constant index, literals do not. PCSS_BLOCKER_SAMPLES is 16
 // (low, medium) or 32 (high), a pipeline constant, so the second half is compiled only where it is used.
 fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
     var acc = vec2f(0.0);

@@ -50,12 +50,13 @@ CAMERAS = [
 LIGHTS = [(0.3, -1.0, 0.2), (-1.0, -0.2, 0.1), (0.0, -1.0, 0.0), (0.0, 1.0, 0.0), (0.7, -0.05, -0.7)]
 
 
+@pytest.mark.parametrize("blend", [0.0, 0.1, 0.5])
 @pytest.mark.parametrize("fit", ["tight", "stable"])
 @pytest.mark.parametrize("cam_i", range(len(CAMERAS)))
 @pytest.mark.parametrize("light", LIGHTS)
-def test_slice_corners_inside_their_cascade_and_scene_inside_depth_range(fit, cam_i, light):
+def test_slice_corners_inside_their_cascade_and_scene_inside_depth_range(fit, cam_i, light, blend):
     cam = CAMERAS[cam_i]
-    cfg = wc.ShadowConfig(max_distance=80.0, fit=fit, clip_to_scene=False)
+    cfg = wc.ShadowConfig(max_distance=80.0, fit=fit, clip_to_scene=False, blend_width=blend)
     sc = wc.compute_shadow_cascades(cam, light, cfg, BIG)
     assert np.all(np.isfinite(sc.view_proj))
     eps = 1e-9
@@ -263,10 +264,27 @@ def test_shadow_volume_boxes_hold_every_point_the_casters_shadow():
         assert np.any(vhi - vlo < scene_hi - scene_lo - 1e-6)
 
 
-def test_casters_dropped_by_the_slice_tests_shadow_nothing_in_the_slice():
+def _near_slice(cam, y, start, end, reach):
+    """Which points y (M, 3) lie within ``reach`` metres of the camera's view slice [start, end] (planar depth),
+    from the camera's own projection: depth within reach of the range, NDC within reach of the image at that depth
+    (plus SLICE_TEST_MARGIN for jittered sub-frames)."""
+    from wgpu_csm.shadow import SLICE_TEST_MARGIN
+
+    depth = (y - cam.position) @ cam.forward()
+    clip = np.hstack([y, np.ones((len(y), 1))]) @ cam.view_projection.T
+    w = np.maximum(clip[:, 3], 1e-9)
+    half_y = np.maximum(depth, 1e-9) * math.tan(cam.fov / 2.0)
+    slack = np.stack([reach / (half_y * cam.aspect), reach / half_y], axis=1) + SLICE_TEST_MARGIN
+    in_view = np.all(np.abs(clip[:, :2] / w[:, None]) <= 1.0 + slack, axis=1) & (clip[:, 3] > 0)
+    return in_view & (depth >= start - reach) & (depth <= end + reach)
+
+
+@pytest.mark.parametrize("sun", [(-0.4, -1.0, -0.3), (0.0, -0.1, -1.0), (0.8, -0.25, 0.5)])
+def test_casters_dropped_by_the_slice_tests_shadow_nothing_in_the_slice(sun):
     """The layer caster tests of a view (box inside the faces the light leaves through, shadow volume inside the
-    faces it enters through): no ray from a dropped caster box meets the slice inside the scene box, checked
-    with points marched along the light; and the volume test drops casters the box test keeps."""
+    faces it enters through): no ray from a dropped caster box comes within the filter's reach of the slice while
+    inside the scene box grown by that reach (a tap beside a receiver on the floor reads below it), checked with
+    points marched along the light against the camera's projection; and the volume test drops casters."""
     from wgpu_csm.plan import slice_caster_tests
     from wgpu_csm.shadow import aabbs_outside_planes, plan_shadows
 
@@ -274,24 +292,69 @@ def test_casters_dropped_by_the_slice_tests_shadow_nothing_in_the_slice():
     scene = wc.AABB(np.array([-20.0, 0.0, -40.0]), np.array([20.0, 3.0, 20.0]))
     centres = rng.uniform([-20, 0, -40], [20, 2, 20], size=(300, 3))
     lo, hi = centres - 0.5, np.minimum(centres + 0.5, scene.max)
+    lo[:, 1] = np.maximum(lo[:, 1], 0.0)  # standing on the floor of the scene box, as on a ground
     cam = wc.Camera(position=(0, 8, 20), yaw=0.0, pitch=-0.38, aspect=16 / 9)
-    sun = wc.DirectionalLight(direction=(-0.4, -1.0, -0.3))
-    shadow = plan_shadows(cam, [sun], wc.ShadowConfig(max_distance=60.0, pcf_radius=1), scene)
+    light = wc.DirectionalLight(direction=sun)
+    config = wc.ShadowConfig(max_distance=60.0, pcf_radius=1)
+    shadow = plan_shadows(cam, [light], config, scene)
     box_planes, volume_tests = slice_caster_tests(cam, shadow, lo, hi, scene)
-    d = np.asarray(sun.direction) / np.linalg.norm(sun.direction)
+    d = np.asarray(sun) / np.linalg.norm(sun)
     sc = shadow.cascades[0]
     dropped_by_volume = 0
     for c in range(sc.count):
         kept_box = ~aabbs_outside_planes(box_planes[c], lo, hi)
         kept = kept_box & ~aabbs_outside_planes(*volume_tests[c])
         dropped_by_volume += int(np.sum(kept_box & ~kept))
-        start = sc.near[c] * (1.0 - shadow.config.blend_width) if c else sc.near[c]
+        start = sc.near[c] * (1.0 - config.blend_width) if c else sc.near[c]
+        reach = (2.0 + config.pcf_radius) * float(sc.texel_world_size[c])  # plan.slice_caster_tests' margin
         for k in np.flatnonzero(~kept):
             x = rng.uniform(lo[k], hi[k], size=(60, 3))
             y = (x[:, None, :] + np.linspace(0.0, 80.0, 321)[None, :, None] * d).reshape(-1, 3)  # 25 cm steps
-            y = y[np.all((y >= scene.min) & (y <= scene.max), axis=1)]
-            depth = (y - cam.position) @ cam.forward()
-            clip = np.hstack([y, np.ones((len(y), 1))]) @ cam.view_projection.T
-            in_view = np.all(np.abs(clip[:, :2] / clip[:, 3:4]) <= 1.0, axis=1) & (clip[:, 3] > 0)
-            assert not np.any(in_view & (depth >= start) & (depth <= sc.splits[c])), (c, k)
-    assert dropped_by_volume > 20, "the volume test should drop the casters whose shadows end before the slice"
+            y = y[np.all((y >= scene.min - reach) & (y <= scene.max + reach), axis=1)]
+            assert not np.any(_near_slice(cam, y, start, sc.splits[c], reach)), (c, k)
+    assert dropped_by_volume > 10, "the volume test should drop the casters whose shadows end before the slice"
+
+
+def test_a_caster_shadowing_the_band_through_the_filter_reach_is_kept():
+    """A low box on the floor of the scene box under a grazing sun whose shadow volume, cut at the floor, ends
+    three texels before the blend band of cascade 1: a PCF tap of a ground receiver at the band's start reads the
+    texels beside it, where the caster's rays pass just below the floor, so the caster must stay in layer 1 (it was
+    dropped while the volumes stopped at the scene box itself)."""
+    from wgpu_csm.plan import slice_caster_tests
+    from wgpu_csm.shadow import aabbs_outside_planes, plan_shadows
+
+    cam = wc.Camera(position=(0, 2, 0), yaw=0.0, pitch=0.0, aspect=16 / 9)
+    scene = wc.AABB(np.array([-50.0, 0.0, -100.0]), np.array([50.0, 3.0, 10.0]))
+    sun = np.array([0.0, -0.1, -1.0])
+    d = sun / np.linalg.norm(sun)
+    config = wc.ShadowConfig(max_distance=60.0, pcf_radius=1)
+    shadow = plan_shadows(cam, [wc.DirectionalLight(direction=tuple(sun))], config, scene)
+    sc, c = shadow.cascades[0], 1
+    start = sc.near[c] * (1.0 - config.blend_width)
+    z_end = -(start - 3.01 * sc.texel_world_size[c])  # where the volume cut at the floor ends
+    z_lo = z_end + 0.3 / -d[1] * -d[2]
+    lo, hi = np.array([[-0.5, 0.0, z_lo]]), np.array([[0.5, 0.3, z_lo + 0.2]])
+    box_planes, volume_tests = slice_caster_tests(cam, shadow, lo, hi, scene)
+    assert not aabbs_outside_planes(box_planes[c], lo, hi)[0]
+    assert not aabbs_outside_planes(*volume_tests[c])[0]
+
+
+@pytest.mark.parametrize("cam_i", range(len(CAMERAS)))
+def test_slice_planes_hold_the_jittered_slice(cam_i):
+    """A jittered sub-frame sees a sliver beyond the unjittered frustum, so the caster tests' slice faces hold the
+    slice widened by SLICE_TEST_MARGIN (as the receiver test does): its corners are inside every face, leaving
+    and entering, and the margin's push-out only adds to that."""
+    from wgpu_csm.shadow import SLICE_TEST_MARGIN, slice_planes
+
+    cam = CAMERAS[cam_i]
+    cfg = wc.ShadowConfig(max_distance=80.0, clip_to_scene=False)
+    for light in LIGHTS:
+        sc = wc.compute_shadow_cascades(cam, light, cfg, BIG)
+        tan_half = math.tan(cam.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN)
+        for c, (leaving, entering) in enumerate(slice_planes(cam, sc, light, 0.0, cfg.blend_width)):
+            start = sc.near[c] * (1.0 - cfg.blend_width) if c else sc.near[c]
+            corners = _slice_corners(cam, start, sc.splits[c], tan_half)
+            planes = np.concatenate([leaving, entering])
+            assert len(planes) == 6
+            dist = corners @ planes[:, :3].T + planes[:, 3]
+            assert np.all(dist >= -1e-9 * max(1.0, sc.splits[c])), (c, dist.min())

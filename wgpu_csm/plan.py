@@ -106,19 +106,22 @@ def slice_caster_tests(camera, shadow, lo, hi, scene_box):
     """Per shadow layer, what a caster (instance boxes ``lo``/``hi``) must pass to shadow its cascade's slice, as
     (box planes, (volume planes, volume lo, volume hi)), or (None, None): its box inside the slice faces the light
     leaves through (``shadow.caster_planes``), and the box of its shadow volume inside the faces the light enters
-    through (``shadow.shadow_volume_boxes`` within ``scene_box``), all pushed out by the filter's footprint. Only
-    for fits whose cascade c serves the receivers of slice c (tight, stable): the depth fit moves the slices on
-    the GPU."""
+    through (``shadow.shadow_volume_boxes``). The filter reads texels up to ``margin`` texels from a receiver, so the
+    faces are pushed out by that footprint and the volumes run to the edge of ``scene_box`` grown by it (a tap next
+    to a receiver on the box's floor reads where the caster's rays pass below the floor). Only for fits whose
+    cascade c serves the receivers of slice c (tight, stable): the depth fit moves the slices on the GPU."""
     if shadow is None or shadow.depth_fit is not None:
         return None, None
     config = shadow.config
     margin = 2.0 + (MAX_PENUMBRA_TEXELS if config.shadow_mode.value == "pcss" else config.pcf_radius)
     box_planes, volume_tests = [], []
     for sc, direction in zip(shadow.cascades, shadow.directions, strict=True):
-        vlo, vhi = shadow_volume_boxes(lo, hi, direction, scene_box.min, scene_box.max)
-        for leaving, entering in slice_planes(camera, sc, direction, margin, config.blend_width):
+        planes = slice_planes(camera, sc, direction, margin, config.blend_width)
+        vlo, vhi = shadow_volume_boxes(lo, hi, direction, scene_box.min, scene_box.max,
+                                       margin * np.asarray(sc.texel_world_size, np.float64))
+        for c, (leaving, entering) in enumerate(planes):
             box_planes.append(leaving)
-            volume_tests.append((entering, vlo, vhi))
+            volume_tests.append((entering, vlo[c], vhi[c]))
     return box_planes, volume_tests
 
 

@@ -686,8 +686,9 @@ def slice_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: flo
     """Per cascade, the inward planes (P, 4) of its slice's faces (n.p + d >= 0 inside) as (leaving, entering):
     the faces the light leaves the slice through (n.L <= 0 for the inward normal n) and those it enters through.
     Each face is pushed out by ``margin_texels`` of the cascade's texels (filter footprint), and the near face of
-    cascade c > 0 lies at the start of the blend band that samples it. (All cascades at once: this runs every
-    frame of a moving camera.)"""
+    cascade c > 0 lies at the start of the blend band that samples it; the side faces are widened by
+    SLICE_TEST_MARGIN as in ``slices_with_receivers`` (a jittered sub-frame sees a sliver beyond them). (All
+    cascades at once: this runs every frame of a moving camera.)"""
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
     fwd, rgt, up = _view_basis(camera)
@@ -695,7 +696,7 @@ def slice_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: flo
     near = np.asarray(cascades.near[:n_c], np.float64) * np.where(np.arange(n_c) > 0, 1.0 - blend_width, 1.0)
     dist = np.where(_CORNER_FAR[None, :] > 0, np.asarray(cascades.splits[:n_c], np.float64)[:, None],
                     near[:, None])[..., None]  # (C, 8, 1)
-    h = dist * math.tan(camera.fov / 2.0)
+    h = dist * (math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN))
     corners = (camera.position + fwd * dist + rgt * (_CORNER_SX[None, :, None] * h * camera.aspect)
                + up * (_CORNER_SY[None, :, None] * h))  # (C, 8, 3), as _slice_corners
     centre = corners.mean(axis=1, keepdims=True)
@@ -726,12 +727,14 @@ def caster_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: fl
     return [leaving for leaving, _ in slice_planes(camera, cascades, light_dir, margin_texels, blend_width)]
 
 
-def shadow_volume_boxes(lo: np.ndarray, hi: np.ndarray, light_dir, scene_lo, scene_hi) -> tuple[np.ndarray, np.ndarray]:
+def shadow_volume_boxes(lo: np.ndarray, hi: np.ndarray, light_dir, scene_lo, scene_hi,
+                        reach=0.0) -> tuple[np.ndarray, np.ndarray]:
     """World boxes (K, 3) holding every receiver that the caster boxes ``lo``/``hi`` (K, 3) can shadow under a
     light travelling along ``light_dir``: each box swept along the light until its rays have all left the scene
-    box (``scene_lo``/``scene_hi``), where no receiver is.
+    box (``scene_lo``/``scene_hi``) grown by ``reach`` on every side, where no receiver (or filter tap) is.
+    ``reach`` may be an array (C,): then the boxes are (C, K, 3), one set per reach.
 
-    A receiver y = x + t L of a caster point x lies in the scene box, so t is at most the ray's exit distance, and
+    A receiver y = x + t L of a caster point x lies in the box, so t is at most the ray's exit distance, and
     along each axis i with L_i != 0 that distance is at most (bound_i - lo_i) / L_i (L_i > 0; hi_i and the lower
     bound for L_i < 0) for every x of the box; T is the least of these. The box and its copy moved by T L bound
     the swept volume (convex). A caster whose volume box lies outside a face the light enters its slice through
@@ -741,8 +744,14 @@ def shadow_volume_boxes(lo: np.ndarray, hi: np.ndarray, light_dir, scene_lo, sce
     d = d / np.linalg.norm(d)
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     slo, shi = np.asarray(scene_lo, np.float64), np.asarray(scene_hi, np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per_axis = np.where(d > 0, (shi - lo) / d, np.where(d < 0, (slo - hi) / d, np.inf))  # (K, 3)
-    t = np.clip(per_axis.min(axis=1), 0.0, None)[:, None]
+    r = np.asarray(reach, np.float64)
+    moving = d != 0.0
+    inv = 1.0 / np.abs(np.where(moving, d, 1.0))
+    # Exit distance bound per axis from the ungrown box, plus reach / |L_i| for the growth; no bound where L_i = 0.
+    base = np.where(d > 0, shi - lo, lo * 0.0 + (hi - slo)) * inv  # (K, 3); for L_i < 0: (hi_i - lo_scene) / |L_i|
+    base = np.where(moving, base, np.inf)
+    t = np.min(base[None, :, :] + (r.reshape(-1, 1, 1) * np.where(moving, inv, 0.0)), axis=2)  # (C, K)
+    t = np.clip(t, 0.0, None)[..., None]
     moved_lo, moved_hi = lo + t * d, hi + t * d
-    return np.minimum(lo, moved_lo), np.maximum(hi, moved_hi)
+    vlo, vhi = np.minimum(lo, moved_lo), np.maximum(hi, moved_hi)
+    return (vlo, vhi) if r.ndim else (vlo[0], vhi[0])

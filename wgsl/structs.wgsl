@@ -32,10 +32,11 @@ struct DirectionalLight {
 }
 
 // Cascade data for up to 4 shadow-casting lights ("slots") x 4 cascades. view_proj is indexed by shadow-map
-// layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl); per-slot vec4 lanes = cascades.
+// layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl), and so is cascade_params.
 struct ShadowData {
     view_proj: array<mat4x4f, 16>,          //    0  [layer], texel-snapped, reverse-Z
-    cascade_params: array<vec4f, 16>,       // 1024  [layer] CascadeParams lanes (shadow.wgsl)
+    cascade_params: array<vec4f, 16>,       // 1024  [layer] x texel world size, y PCSS scale, z uv aspect, w slope
+                                            //       scale (layouts.CASCADE_PARAM_*, shadow.wgsl)
     light_dir: array<vec4f, 4>,             // 1280  xyz = direction of travel of the slot's light
     splits: vec4f,                          // 1344  far boundary of each cascade (planar view depth)
     cascade_count: u32,                     // 1360

@@ -262,6 +262,16 @@ def test_shadow_volume_boxes_hold_every_point_the_casters_shadow():
         assert np.all(inside[in_scene]), light
         # Not the whole scene: a box low in the scene under a falling light ends at the floor.
         assert np.any(vhi - vlo < scene_hi - scene_lo - 1e-6)
+        # Grown by a filter's reach (one set of boxes per reach): the ray points inside the grown scene box.
+        reach = np.array([0.05, 0.5])
+        glo, ghi = shadow_volume_boxes(lo, hi, light, scene_lo, scene_hi, reach)
+        assert glo.shape == (2, 40, 3)
+        np.testing.assert_allclose(shadow_volume_boxes(lo, hi, light, scene_lo - 0.5, scene_hi + 0.5)[0], glo[1],
+                                   rtol=0, atol=1e-12)
+        for k, r in enumerate(reach):
+            in_grown = np.all((y >= scene_lo - r) & (y <= scene_hi + r), axis=2)
+            inside = np.all((y >= glo[k][:, None, :] - 1e-9) & (y <= ghi[k][:, None, :] + 1e-9), axis=2)
+            assert np.all(inside[in_grown]), (light, r)
 
 
 def _near_slice(cam, y, start, end, reach):

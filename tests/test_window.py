@@ -137,7 +137,9 @@ async def drag(steps):
     ev("pointer_up", x=900 + 8 * steps, y=400, button=1, buttons=())
     t1 = time.perf_counter()
     await settle(1.0)
-    return {"s": t1 - t0, "renders": win.scene_renders - r0, "gathered": win.stats.gathered - g0}
+    t2 = time.perf_counter()  # the counts below run to here: the renders after the drag read back too
+    return {"s": t1 - t0, "window_s": t2 - t0, "renders": win.scene_renders - r0,
+            "gathered": win.stats.gathered - g0}
 
 def table(stats):
     return [{k: s[k] for k in ("cascade", "near_m", "far_m", "texels_per_m", "pixel_share", "coverage") if k in s}
@@ -272,10 +274,12 @@ def test_window_shadow_statistics_table_reads_back_a_frame_now_and_then(xvfb):
     # On: read-back renders at a modest rate while the camera moves, one more once it is still, none while idle.
     assert out["on"] is True
     drag = out["on_drag"]
-    # The sampler's rate (window_stats.STATS_INTERVAL_S = 0.5 s): at least one read-back in the drag, at most one per
-    # 0.5 s of it plus the one at switch-on and the one after the last render. Fails if every frame were read back
-    # (the drag renders far more often) or none.
-    assert 1 <= drag["gathered"] <= drag["s"] / 0.5 + 2, drag
+    # The sampler's rate (window_stats.STATS_INTERVAL_S = 0.5 s): a read-back render ends at least 0.5 s after the
+    # previous one ended, so the window counted (the drag and the settling after it, where the still view renders
+    # and the table is refreshed) holds at most window_s / 0.5 + 1 of them; at least one. Fails if every frame were
+    # read back (the drag renders far more often) or none. (The bound used the drag's time alone before, and a run
+    # whose settling read back twice failed it: 5 read-backs against 1.47 s / 0.5 + 2.)
+    assert 1 <= drag["gathered"] <= drag["window_s"] / 0.5 + 1, drag
     assert drag["gathered"] < drag["renders"], "not every frame is read back"
     assert out["idle_frames"] == 0, "statistics on, nothing changing: nothing is drawn"
     assert out["last_render_gathered"], "the table ends on the view shown"

@@ -748,7 +748,7 @@ def shadow_volume_boxes(lo: np.ndarray, hi: np.ndarray, light_dir, scene_lo, sce
     moving = d != 0.0
     inv = 1.0 / np.abs(np.where(moving, d, 1.0))
     # Exit distance bound per axis from the ungrown box, plus reach / |L_i| for the growth; no bound where L_i = 0.
-    base = np.where(d > 0, shi - lo, lo * 0.0 + (hi - slo)) * inv  # (K, 3); for L_i < 0: (hi_i - lo_scene) / |L_i|
+    base = np.where(d > 0, shi - lo, hi - slo) * inv  # (K, 3); for L_i < 0: (hi_i - lo_scene) / |L_i|
     base = np.where(moving, base, np.inf)
     t = np.min(base[None, :, :] + (r.reshape(-1, 1, 1) * np.where(moving, inv, 0.0)), axis=2)  # (C, K)
     t = np.clip(t, 0.0, None)[..., None]

@@ -226,8 +226,8 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, offset: vec2f) -> vec2f {
 // numbers as the first 32 of the `poisson` buffer; tests/test_soft_shadows.py compares them bit for bit):
 // on lavapipe the loop of 16 taps reading poisson[i] ran slower than these literal taps (PCSS frame 0.88-0.97x on
 // the matched benchmark), and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost
-// even at a constant index, literals do not. PCSS_BLOCKER_SAMPLES is 16
-// (low, medium) or 32 (high), a pipeline constant, so the second half is compiled only where it is used.
+// even at a constant index, literals do not. PCSS_BLOCKER_SAMPLES is 16 (low, medium) or 32 (high), a pipeline
+// constant, so the second half is compiled only where it is used.
 fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
     var acc = vec2f(0.0);
     acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.10124547, -0.121491194), rot) * radius);

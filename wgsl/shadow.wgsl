@@ -303,7 +303,7 @@ fn pcss_region_unblocked(p: ShadowProj, radius_uv: vec2f) -> bool {
 }
 
 // PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
-fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
+fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
     let texel = shadow.texel_size;
     let params = shadow.cascade_params[p.layer];
     let scale = params.y;
@@ -334,12 +334,12 @@ fn sample_shadow_pcss(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
     return sum / f32(n);
 }
 
-fn sample_projected(p: ShadowProj, slot: u32, c: u32, rot: vec2f) -> f32 {
+fn sample_projected(p: ShadowProj, rot: vec2f) -> f32 {
     if (SHADOW_FILTER == SHADOW_MODE_HARD) {
         return sample_shadow_hard(p);
     }
     if (SHADOW_FILTER == SHADOW_MODE_PCSS) {
-        return sample_shadow_pcss(p, slot, c, rot);
+        return sample_shadow_pcss(p, rot);
     }
     return sample_shadow_pcf(p);
 }
@@ -399,7 +399,7 @@ fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, 
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
     }
-    return mix(1.0, sample_projected(p, slot, c, rot), fade);
+    return mix(1.0, sample_projected(p, rot), fade);
 }
 
 // Per-pixel threshold for the cascade blend: interleaved gradient noise, the same every frame (hard and PCF

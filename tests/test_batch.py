@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -152,6 +153,36 @@ def test_interrupted_batch_keeps_finished_frames_and_resumes(tmp_path, monkeypat
     with pytest.raises(batch.BatchError, match="another output folder"):
         small_job(tmp_path, resume=True, size=(32, 24))
 
+
+
+class _StopAfter(threading.Event):
+    """A stop event that reads as set from its (n + 1)-th check on: render_batch checks it before each frame."""
+
+    def __init__(self, n):
+        super().__init__()
+        self.left = n
+
+    def is_set(self):
+        self.left -= 1
+        return self.left < 0
+
+
+def test_a_stop_event_ends_the_job_between_frames_and_resume_finishes_it(tmp_path):
+    """``stop`` (what the CLI's signal handler sets) stops the job before its next frame as Ctrl-C does: a
+    BatchInterrupted, the frames before it complete and listed, and resume renders the same bytes as a run that
+    was never stopped (tests/test_batch_signals.py drives the same through a real SIGINT)."""
+    with pytest.raises(batch.BatchInterrupted) as stopped:
+        small_job(tmp_path, stop=_StopAfter(2), writers=1)
+    assert stopped.value.completed == 2
+    folder = tmp_path / "out"
+    partial = json.loads((folder / "manifest.json").read_text())
+    assert not partial["complete"] and sorted(r["index"] for r in partial["frame_records"]) == [0, 1]
+    assert small_job(tmp_path, resume=True)["complete"]
+    resumed = {n: (folder / n).read_bytes() for n in sorted(os.listdir(folder)) if n[:5].isdigit()}
+    small_job(tmp_path, name="whole")
+    assert resumed == {n: (tmp_path / "whole" / n).read_bytes() for n in resumed}
+    with pytest.raises(batch.BatchError, match="stop must be a threading.Event"):
+        small_job(tmp_path / "bad", stop=True)
 
 def test_batch_argument_errors(tmp_path):
     scene, cam = wc.demo_scene(), wc.Camera()

@@ -659,8 +659,16 @@ def _renderer_for(size: tuple[int, int], image: dict | None = None):
     return r
 
 
-def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, writers: int) -> None:
-    """Render ``indices`` in order; writer threads encode and save while the next frame renders."""
+def _stop_requested(stop: threading.Event | None) -> None:
+    """Raise KeyboardInterrupt (handled as Ctrl-C) when the job's stop event is set: between frames only."""
+    if stop is not None and stop.is_set():
+        raise KeyboardInterrupt
+
+
+def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, writers: int,
+                   stop: threading.Event | None = None) -> None:
+    """Render ``indices`` in order; writer threads encode and save while the next frame renders. ``stop``: checked
+    before each frame (render_batch)."""
     pending = threading.BoundedSemaphore(max(2, writers * 2))  # frames in flight: bounded memory
     errors: list[BaseException] = []
 
@@ -682,6 +690,7 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
         for i in indices:
             if errors:
                 break
+            _stop_requested(stop)
             cam, lights = frames[i]
             t0 = time.perf_counter()
             frame = renderer.render(scene, cam, lights, shadows=job.shadows, outputs=job.outputs,
@@ -770,6 +779,7 @@ def render_batch(
     exr_multichannel: bool = False,
     transforms_json: bool = False,
     image: dict | None = None,
+    stop: threading.Event | None = None,
     config=_UNSET,
 ) -> dict:
     """Render every (camera, light set) to files in ``out_dir`` and return the manifest (also saved there).
@@ -800,6 +810,9 @@ def render_batch(
         image: Renderer image settings for every frame, e.g. ``{"msaa": 1, "environment": "hemisphere"}``
             (``IMAGE_SETTINGS``: msaa, environment by name, tonemap, exposure or exposure_ev, dither, background,
             ambient_sky, ambient_ground); the others keep the Renderer's defaults. Recorded in the manifest.
+        stop: an event that, once set, stops the job before its next frame as Ctrl-C does (BatchInterrupted,
+            the frames in flight finished and listed): a caller's signal handler or a GUI's cancel button sets it,
+            so the stop never lands inside a GPU call.
         config: deprecated spelling of ``shadows`` with another meaning (``None`` = default shadows,
             ``False`` = none); warns with a DeprecationWarning.
 
@@ -829,6 +842,8 @@ def render_batch(
         raise BatchError(f"depth_png_scale must be a finite number > 0 (metres), got {depth_png_scale!r}")
     if isinstance(writers, bool) or not isinstance(writers, int) or not 0 <= writers <= 64:
         raise BatchError(f"writers must be an integer in [0, 64], got {writers!r}")
+    if stop is not None and not callable(getattr(stop, "is_set", None)):
+        raise BatchError(f"stop must be a threading.Event or None, got {type(stop).__name__}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int)
                                    or chunk_size < 1):
         raise BatchError(f"chunk_size must be an integer >= 1 or None, got {chunk_size!r}")
@@ -892,7 +907,7 @@ def render_batch(
     futures: list = []
     try:
         if client is None:
-            _render_frames(scene, frames, todo, job, renderer, on_done, writers)
+            _render_frames(scene, frames, todo, job, renderer, on_done, writers, stop)
         else:
             from dask.distributed import as_completed
 
@@ -906,6 +921,7 @@ def render_batch(
             for fut in as_completed(futures):
                 for entry in fut.result():
                     on_done(entry)
+                _stop_requested(stop)
     except KeyboardInterrupt:
         if futures:
             client.cancel(futures)

@@ -11,6 +11,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 
 __all__ = ["main", "UsageError"]
@@ -279,15 +280,20 @@ def _cameras_and_lights(args, box, aspect):
     return cams, lights
 
 
-def _interrupt_handlers():
-    """SIGINT and SIGTERM raise KeyboardInterrupt once (the batch then finishes the frames being written and
-    saves the manifest); a second signal during that clean-up is ignored, a third exits at once."""
+def _interrupt_handlers(stop: threading.Event, rendering: list[bool]):
+    """SIGINT and SIGTERM stop the job once: while frames render (``rendering[0]``) by setting ``stop``, which
+    render_batch reads between frames (a KeyboardInterrupt raised wherever the signal lands could cut a wgpu call
+    in half, and its half-made object then prints a traceback when collected); before that, by raising
+    KeyboardInterrupt. The batch then finishes the frames being written and saves the manifest; a second signal
+    during that clean-up is ignored, a third exits at once."""
     count = [0]
 
     def handler(signum, _frame):
         count[0] += 1
         if count[0] == 1:
-            raise KeyboardInterrupt
+            stop.set()
+            if not rendering[0]:
+                raise KeyboardInterrupt
         if count[0] >= 3:
             os._exit(130)
 
@@ -315,7 +321,8 @@ def _cmd_render(args) -> int:
     shadows = _shadow_config(args)
     w, h = args.size
     aspect = w / h
-    previous = _interrupt_handlers()
+    stop, rendering = threading.Event(), [False]
+    previous = _interrupt_handlers(stop, rendering)
     try:
         if args.model:
             scene = wc.load(args.model)
@@ -332,11 +339,12 @@ def _cmd_render(args) -> int:
             _prepare_dir(args.out)
         except BatchError as exc:
             raise UsageError(f"--out {args.out} is not a writable folder ({exc.reason})") from None
+        rendering[0] = True  # from here a signal stops the job between frames (``stop``)
         manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out, size=(w, h),
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
                                 scene_info=info, exr_multichannel=args.exr_multichannel,
-                                transforms_json=args.transforms_json, image=_image_settings(args))
+                                transforms_json=args.transforms_json, image=_image_settings(args), stop=stop)
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
         return 130

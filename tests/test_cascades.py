@@ -368,3 +368,34 @@ def test_slice_planes_hold_the_jittered_slice(cam_i):
             assert len(planes) == 6
             dist = corners @ planes[:, :3].T + planes[:, 3]
             assert np.all(dist >= -1e-9 * max(1.0, sc.splits[c])), (c, dist.min())
+
+
+@pytest.mark.parametrize("fit", ["tight", "stable"])
+@pytest.mark.parametrize("light", LIGHTS)
+def test_light_space_form_projects_as_the_matrices(fit, light):
+    """cascade_light_space (what the forward pass projects with: the slot's rotation, then 8 numbers per layer)
+    gives the same NDC as the cascade matrices for points anywhere in the scene, relative to a render origin as
+    pack_shadow_data uses them; light space is right-handed with +z toward the light (receiver_lift's axis)."""
+    from wgpu_csm.layouts import translation
+    from wgpu_csm.shadow import cascade_light_space, light_rotation
+
+    cam = CAMERAS[0]
+    sc = wc.compute_shadow_cascades(cam, light, wc.ShadowConfig(max_distance=80.0, fit=fit), BIG)
+    rot = light_rotation(light)
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(rot) == pytest.approx(1.0)
+    np.testing.assert_allclose(rot[2], -np.asarray(light) / np.linalg.norm(light), atol=1e-12)
+    origin = np.array([3.0, -1.0, 7.5])
+    rel = sc.view_proj @ translation(origin)
+    xy, off = cascade_light_space(rel, rot)
+    pts = np.random.default_rng(5).uniform(BIG.min, BIG.max, (200, 3)) - origin
+    q = pts @ rot.T
+    for c in range(sc.count):
+        want = ndc(rel[c], pts)
+        got = np.c_[q[:, :2] @ xy[c, :2] + off[c, 0], q[:, :2] @ xy[c, 2:] + off[c, 1], off[c, 2] * q[:, 2] + off[c, 3]]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    # A matrix with another rotation has no such form.
+    tilted = rel.copy()
+    tilted[:, :3, :3] = tilted[:, :3, :3] @ np.array([[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]])
+    with pytest.raises(ValueError, match="rotation"):
+        cascade_light_space(tilted, rot)

@@ -189,3 +189,32 @@ def test_cascade_params_are_packed_per_layer_like_the_matrices():
                                       (sc.width_x / sc.depth_range).astype(np.float32))
     assert not params[6:].any()
     assert len({sc.texel_world_size[0] for sc in shadow.cascades}) == 2, "the two slots must differ to test the order"
+
+
+def test_light_space_fields_project_as_the_packed_matrices():
+    """For each slot of two lights, the packed light_rotation (columns, as WGSL's mat3x3f) and each layer's
+    cascade_xy / cascade_offset give the NDC of the packed view_proj for the same layer (float32 values as the
+    GPU reads them), with a render origin far from the world's; layers past the last stay zero."""
+    import wgpu_csm as wc
+    from wgpu_csm.shadow import plan_shadows
+
+    cam = wc.Camera(position=(1000, 3, 8), pitch=-0.3)
+    lights = [wc.DirectionalLight(direction=(0.3, -1, 0.2)), wc.DirectionalLight(direction=(-0.6, -0.5, 0.4))]
+    box = wc.AABB(np.array([990.0, 0.0, -10.0]), np.array([1010.0, 3.0, 10.0]))
+    shadow = plan_shadows(cam, lights, wc.ShadowConfig(cascade_count=3, max_distance=30.0), box)
+    origin = np.array([1000.0, 0.0, 0.0])
+    record = np.zeros(1, layouts.SHADOW_UNIFORMS)
+    layouts.pack_shadow_data(record, shadow, origin)
+    sd = record[0]
+    pts = np.random.default_rng(1).uniform(box.min, box.max, (100, 3)) - origin
+    for slot in range(2):
+        rot = sd["light_rotation"][slot, :, :3].T.astype(np.float64)
+        q = pts @ rot.T
+        for c in range(3):
+            layer = slot * 3 + c
+            m = sd["view_proj"][layer].T.astype(np.float64)
+            want = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :3]
+            xy, off = sd["cascade_xy"][layer].astype(np.float64), sd["cascade_offset"][layer].astype(np.float64)
+            got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max())
+    assert not sd["cascade_xy"][6:].any() and not sd["cascade_offset"][6:].any() and not sd["light_rotation"][2:].any()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .light import GPU_DIRECTIONAL_LIGHT
-from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS
+from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS, cascade_light_space, light_rotation
 
 __all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASTER_VIEW", "CONTACT_PARAMS",
            "ACCUM_PARAMS", "IMAGING_PARAMS", "ENV_PRECOMPUTE_PARAMS", "GPU_DIRECTIONAL_LIGHT",
@@ -52,11 +52,13 @@ FRAME_UNIFORMS = _struct(
     352,
 )
 
-# struct ShadowData (uniform). view_proj and cascade_params are indexed by shadow-map layer (slot * cascade_count +
-# cascade); light_dir holds one vec4 per shadow-casting light. A layer's numbers sit in one vec4 (lanes
-# CASCADE_PARAM_*) because every uniform component a shader reads costs on lavapipe (a dynamically indexed one is
-# loaded lane by lane): the shadow lookup then reads the lanes it needs for its pixel's cascade, not a vec4 per
-# quantity to select from.
+# struct ShadowData (uniform). view_proj, cascade_params, cascade_xy and cascade_offset are indexed by shadow-map
+# layer (slot * cascade_count + cascade); light_rotation holds one entry per shadow-casting light.
+# The forward pass projects with the light-space form of view_proj (shadow.cascade_light_space): every layer of a
+# slot shares the slot's light rotation, so the vertex stage rotates once and a pixel's cascade applies 8 numbers.
+# A layer's numbers sit in one or two vec4s (the lanes CASCADE_PARAM_* name) because every uniform component a
+# shader reads costs on lavapipe (a dynamically indexed one is loaded lane by lane): the shadow lookup then reads
+# the lanes it needs for its pixel's cascade, not a vec4 per quantity to select from.
 CASCADE_PARAM_TEXEL_WORLD_SIZE = 0  # metres per shadow texel: max(width_x, width_y) / resolution
 CASCADE_PARAM_PCSS_SCALE = 1        # PCSS: depth_range * 2 tan(theta/2) / width_x
 CASCADE_PARAM_UV_SCALE_Y = 2        # width_x / width_y
@@ -65,21 +67,23 @@ SHADOW_UNIFORMS = _struct(
     [
         ("view_proj", (F4, (MAX_LAYERS, 4, 4)), 0),
         ("cascade_params", (F4, (MAX_LAYERS, 4)), 1024),
-        ("light_dir", (F4, (MAX_SHADOW_LIGHTS, 4)), 1280),
-        ("splits", (F4, 4), 1344),
-        ("cascade_count", U4, 1360),
-        ("pcf_radius", U4, 1364),
-        ("resolution", U4, 1368),
-        ("texel_size", F4, 1372),
-        ("normal_offset", F4, 1376),
-        ("blend_width", F4, 1380),
-        ("fade_width", F4, 1384),
-        ("max_distance", F4, 1388),
-        ("blocker_samples", U4, 1392),
-        ("pcf_samples", U4, 1396),
-        ("flags", U4, 1400),
+        ("cascade_xy", (F4, (MAX_LAYERS, 4)), 1280),
+        ("cascade_offset", (F4, (MAX_LAYERS, 4)), 1536),
+        ("light_rotation", (F4, (MAX_SHADOW_LIGHTS, 3, 4)), 1792),
+        ("splits", (F4, 4), 1984),
+        ("cascade_count", U4, 2000),
+        ("pcf_radius", U4, 2004),
+        ("resolution", U4, 2008),
+        ("texel_size", F4, 2012),
+        ("normal_offset", F4, 2016),
+        ("blend_width", F4, 2020),
+        ("fade_width", F4, 2024),
+        ("max_distance", F4, 2028),
+        ("blocker_samples", U4, 2032),
+        ("pcf_samples", U4, 2036),
+        ("flags", U4, 2040),
     ],
-    1408,
+    2048,
 )
 
 # struct Instance (storage): model, normal matrix (mat3x3f = 3 padded columns), material index.
@@ -204,14 +208,19 @@ def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
         return
     config = shadow.config
     n = config.cascade_count
-    sd["view_proj"][: shadow.layers] = column_major(shadow.layer_view_proj @ translation(origin))
+    view_proj = shadow.layer_view_proj @ translation(origin)
+    sd["view_proj"][: shadow.layers] = column_major(view_proj)
     for slot, (sc, direction) in enumerate(zip(shadow.cascades, shadow.directions, strict=True)):
+        rotation = light_rotation(direction)
+        sd["light_rotation"][slot, :, :3] = rotation.T  # columns, as WGSL's mat3x3f
+        xy, offset = cascade_light_space(view_proj[slot * n:(slot + 1) * n], rotation)
+        sd["cascade_xy"][slot * n:(slot + 1) * n] = xy
+        sd["cascade_offset"][slot * n:(slot + 1) * n] = offset
         params = sd["cascade_params"][slot * n:(slot + 1) * n]
         params[:, CASCADE_PARAM_TEXEL_WORLD_SIZE] = sc.texel_world_size
         params[:, CASCADE_PARAM_PCSS_SCALE] = sc.pcss_scale
         params[:, CASCADE_PARAM_UV_SCALE_Y] = sc.uv_scale_y
         params[:, CASCADE_PARAM_SLOPE_SCALE] = sc.width_x / sc.depth_range
-        sd["light_dir"][slot, :3] = direction
     first = shadow.cascades[0]
     sd["splits"][:] = 0
     sd["splits"][:n] = first.splits

@@ -31,6 +31,8 @@ __all__ = [
     "compute_shadow_cascades",
     "pssm_splits",
     "light_basis",
+    "light_rotation",
+    "cascade_light_space",
     "select_cascade",
     "distance_fade",
     "frustum_planes",
@@ -334,6 +336,30 @@ def light_basis(light_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return r, u, d
 
 
+def light_rotation(light_dir) -> np.ndarray:
+    """(3, 3) rows: the light's right, up and toward-the-light axes (light_basis): the rotation of every cascade
+    view of the light (compute_shadow_cascades, the depth fit); light space is right-handed, +z toward the light."""
+    right, up, d = light_basis(light_dir)
+    return np.stack([right, up, -d])
+
+
+def cascade_light_space(view_proj: np.ndarray, rotation: np.ndarray,
+                        tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """A light's layer matrices ``view_proj`` (L, 4, 4) in light space: with ``q = rotation @ p``, ndc x is
+    ``xy[0:2] . q.xy + offset[0]``, y is ``xy[2:4] . q.xy + offset[1]`` and z is ``offset[2] * q.z + offset[3]``;
+    returns (xy, offset), each (L, 4). Raises ValueError when a matrix does not share the rotation (its depth row is not
+    along the light, or its x and y rows leave the light's plane), beyond ``tol`` relative to the row's length."""
+    m = np.asarray(view_proj, np.float64)
+    a = m[:, :3, :3] @ np.asarray(rotation, np.float64).T  # rows of each layer in light-space coordinates
+    row_length = np.linalg.norm(m[:, :3, :3], axis=2)  # (L, 3)
+    off_axis = np.abs(np.stack([a[:, 0, 2], a[:, 1, 2], a[:, 2, 0], a[:, 2, 1]], axis=1))
+    if np.any(off_axis > tol * row_length[:, [0, 1, 2, 2]]):
+        raise ValueError("a cascade matrix does not share its light's rotation")
+    xy = np.stack([a[:, 0, 0], a[:, 0, 1], a[:, 1, 0], a[:, 1, 1]], axis=1)
+    offset = np.stack([m[:, 0, 3], m[:, 1, 3], a[:, 2, 2], m[:, 2, 3]], axis=1)
+    return xy, offset
+
+
 # Corner signs of a slice, in _slice_corners' order: index = far * 4 + (sx > 0) * 2 + (sy > 0).
 _CORNER_FAR = np.repeat([0.0, 1.0], 4)
 _CORNER_SX = np.tile(np.repeat([-1.0, 1.0], 2), 2)
@@ -375,8 +401,7 @@ def compute_shadow_cascades(
     shadow_far = max(config.effective_max_distance(scene_aabb, camera.far), near * 1.001)
     splits = pssm_splits(near, shadow_far, n, config.split_lambda)
     nears = np.concatenate([[near], splits[:-1]])
-    lr, lu, ld = light_basis(light_dir)
-    rot = np.stack([lr, lu, -ld])  # light view rotation rows
+    rot = light_rotation(light_dir)  # light view rotation rows
 
     scene_ok = scene_aabb is not None and not scene_aabb.is_empty
     scene_corners = scene_aabb.corners() if scene_ok else np.zeros((0, 3))

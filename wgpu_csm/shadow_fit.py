@@ -32,7 +32,7 @@ from .shadow import (
     ShadowConfig,
     ShadowMode,
     _slice_corners,
-    light_basis,
+    light_rotation,
 )
 
 __all__ = [
@@ -159,8 +159,7 @@ def plan_depth_fit(camera, directions, config: ShadowConfig, scene_aabb: AABB, s
     rotations, los, his, culls = [], [], [], []
     min_width = 1e-3
     for d in np.asarray(directions, np.float64).reshape(-1, 3):
-        r, u, ld = light_basis(d)
-        rot = np.stack([r, u, -ld])
+        rot = light_rotation(d)
         ls = corners @ rot.T
         lo, hi = ls.min(axis=0), ls.max(axis=0)
         extent = float(np.max(hi - lo))

@@ -435,6 +435,9 @@ fn build(@builtin(local_invocation_index) layer: u32) {
     shadow.view_proj[layer] = mat4x4f(vec4f(r0.x, r1.x, r2.x, 0.0), vec4f(r0.y, r1.y, r2.y, 0.0),
                                       vec4f(r0.z, r1.z, r2.z, 0.0), vec4f(r0.w, r1.w, r2.w, 1.0));
     shadow.cascade_params[layer] = vec4f(texel_world, dz * params.pcss_k / wq.x, wq.x / wq.y, wq.x / dz);
+    // The same matrix in light space (structs.wgsl): axis_x = cs right + sn up, axis_y = cs up - sn right.
+    shadow.cascade_xy[layer] = vec4f(cs[j] * sx, sn[j] * sx, -sn[j] * sy, cs[j] * sy);
+    shadow.cascade_offset[layer] = vec4f(r0.w, r1.w, sz, r2.w);
     result.boxes[3u * layer] = vec4f(snapped, wq);
     result.boxes[3u * layer + 1u] = vec4f(zmin, dz, texel_world, f32(j));
     result.boxes[3u * layer + 2u] = vec4f(select(0.0, 1.0, had), 0.0, 0.0, 0.0);

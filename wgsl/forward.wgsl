@@ -20,6 +20,7 @@ struct VsOut {
     @location(3) @interpolate(flat) material: u32,
     @location(4) view_depth: f32,
     @location(5) @interpolate(flat) instance: u32,
+    @location(6) light_pos: vec3f,  // shadow slot 0's light space (light_rotation[0] * world_pos)
 }
 
 @vertex
@@ -34,6 +35,7 @@ fn vs_main(v: VsIn, @builtin(instance_index) draw: u32) -> VsOut {
     out.material = inst.material;
     out.view_depth = -(frame.view * world).z;
     out.instance = draw_ids[draw];
+    out.light_pos = shadow.light_rotation[0] * world.xyz;  // zeros without shadows: unused then
     return out;
 }
 
@@ -59,6 +61,9 @@ override DEBUG_MODE: u32 = 0u;
 // that may discard keeps lavapipe from testing depth before shading (hidden fragments would run the shading).
 override ALPHA_TESTED: bool = true;
 override CONTACT: bool = false;
+// More than one shadow-casting light (forward_pass.filter_constants): the shadows loop over the slots, rotating
+// each pixel into each light's space; off, slot 0 alone, rotated per vertex.
+override SHADOW_SLOT_LOOP: bool = false;
 const DEBUG_CASCADES: u32 = 1u;
 const DEBUG_VISIBILITY: u32 = 2u;
 const DEBUG_NORMALS: u32 = 3u;
@@ -116,29 +121,48 @@ fn shade(in: VsOut) -> Shaded {
     let to_camera = frame.camera_pos_exposure.xyz - in.world_pos;
     let v = normalize(to_camera);
     // Geometric normal of the visible face, oriented toward the camera.
-    var gn = cross(dpy, dpx);
-    let gn_len = length(gn);
-    gn = select(normalize(in.normal), gn / max(gn_len, 1e-30), gn_len > 1e-12);
+    let face_cross = cross(dpy, dpx);
+    let gn_len = length(face_cross);
+    var gn = select(normalize(in.normal), face_cross / max(gn_len, 1e-30), gn_len > 1e-12);
     gn = select(gn, -gn, dot(gn, to_camera) < 0.0);
     var n = normalize(in.normal);
     n = select(n, -n, dot(n, gn) < 0.0);  // back faces of double-sided surfaces, flipped normals
 
-    // Shadows for every shadow slot, before the light loop.
-    // lavapipe (llvmpipe) runs a loop's body at least once, with its lanes masked off, even when the loop runs
-    // zero times, whereas an `if` on a uniform value is a real branch. So the slot loop sits behind a uniform
-    // `if` and tests at its end (do-while). Frames without shadows use a pipeline with SHADOW_FILTER ==
-    // SHADOW_MODE_NONE, which compiles the lookup out altogether (its mere presence costs registers).
+    // Shadows for every shadow slot, before the light loop, each in its light's space (blend_cascade_shadow).
+    // With one shadow-casting light (SHADOW_SLOT_LOOP off) the receiver's light-space position comes rotated
+    // from the vertex stage and its light-space normal from the derivatives of that position (the rotation of
+    // face_n), so the pixel reads no rotation: on lavapipe every uniform component a shader
+    // reads costs. With more lights a loop rotates each pixel into each light's space (lavapipe runs every
+    // branch, even on a uniform, so the two cases are two pipelines rather than one with an `if`). The loop is a
+    // do-while: lavapipe runs a loop's body at least once, masked, even when it runs zero times. Frames without
+    // shadows use a pipeline with SHADOW_FILTER == SHADOW_MODE_NONE, which compiles the lookup out altogether
+    // (its mere presence costs registers).
     var vis = vec4f(1.0);
     let rot = pcss_rotation(in.clip.xy, frame.frame_index);
     let dither = cascade_dither(in.clip.xy);
+    // The shadows take the face's geometric normal, oriented as gn, at every scale (gn falls back to the
+    // interpolated normal where the face's derivatives are below 1e-12 m^2 per pixel, a micrometre scene's).
+    let toward_camera = select(1.0, -1.0, dot(face_cross, to_camera) < 0.0);
+    let face_len = length(face_cross);
+    let face_n = select(gn, face_cross * (toward_camera / face_len), face_len > 0.0);
+    let light_cross = cross(dpdy(in.light_pos), dpdx(in.light_pos));  // light_rotation[0] * face_cross
+    let light_len = length(light_cross);
+    let n_light = select(vec3f(0.0, 0.0, 1.0), light_cross * (toward_camera / light_len), light_len > 0.0);
     if (SHADOW_FILTER != SHADOW_MODE_NONE && frame.shadow_light_count > 0u) {
-        var s = 0u;
-        loop {
-            vis[s] = blend_cascade_shadow(s, in.world_pos, gn, in.view_depth, rot, dither);
-            continuing {
-                s++;
-                break if s >= frame.shadow_light_count;
+        if (SHADOW_SLOT_LOOP) {
+            var s = 0u;
+            loop {
+                // Slot 0 as without the loop, so another light's shadows leave its lookup unchanged bit for bit.
+                let r = shadow.light_rotation[s];
+                let q = select(r * in.world_pos, in.light_pos, s == 0u);
+                vis[s] = blend_cascade_shadow(s, q, select(r * face_n, n_light, s == 0u), in.view_depth, rot, dither);
+                continuing {
+                    s++;
+                    break if s >= frame.shadow_light_count;
+                }
             }
+        } else {
+            vis[0] = blend_cascade_shadow(0u, in.light_pos, n_light, in.view_depth, rot, dither);
         }
     }
 

@@ -67,41 +67,33 @@ fn cascade_lane(v: vec4f, c: u32) -> f32 {
 // Receiver offset (the reference's normal offset, in cascade texels), applied along the light direction:
 // lifting a point by d along its normal gains d / (N.L) of light depth, which is what keeps grazing receivers
 // free of acne; the lateral part of a normal offset would only move the shadow edge, by d / (N.L) on the
-// receiver (centimetres on a grazing wall). So we keep the depth part alone. This is the lift per metre of a
-// cascade's texel size.
-fn receiver_lift(slot: u32, n: vec3f) -> vec3f {
-    let to_light = -shadow.light_dir[slot].xyz;
-    let n_dot_l = max(dot(n, to_light), MIN_OFFSET_N_DOT_L);
-    return to_light * (shadow.normal_offset / n_dot_l);
+// receiver (centimetres on a grazing wall). So we keep the depth part alone. This is the lift toward the light
+// (+z of light space) per metre of a cascade's texel size, for a receiver of light-space normal n_ls.
+fn receiver_lift(n_ls: vec3f) -> f32 {
+    return shadow.normal_offset / max(n_ls.z, MIN_OFFSET_N_DOT_L);
 }
 
-// The lifted receiver in cascade c's shadow NDC (orthographic: w == 1).
-fn cascade_ndc(slot: u32, c: u32, world_pos: vec3f, lift: vec3f) -> vec3f {
+// The receiver in cascade c of a slot, from its light-space position q and normal n_ls (light_rotation[slot]
+// applied to the world ones) and its receiver_lift. Every cascade of a slot shares the light's rotation, so a
+// cascade is 8 numbers over light space (structs.wgsl; layouts.cascade_light_space); the vertex stage rotates
+// slot 0's positions once and a pixel reads only its own cascade's numbers, not a whole matrix.
+fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> ShadowProj {
     let layer = cascade_layer(slot, c);
-    let p = world_pos + lift * shadow.cascade_params[layer].x;
-    return (shadow.view_proj[layer] * vec4f(p, 1.0)).xyz;
-}
-
-fn ndc_inside(ndc: vec3f) -> bool {
-    return all(abs(ndc.xy) <= vec2f(1.0)) && ndc.z <= 1.0;
-}
-
-fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f, lift: vec3f) -> ShadowProj {
-    let m = shadow.view_proj[cascade_layer(slot, c)];
-    let ndc = cascade_ndc(slot, c, world_pos, lift);
+    let xy = shadow.cascade_xy[layer];
+    let o = shadow.cascade_offset[layer];
+    let params = shadow.cascade_params[layer];
+    let z = q.z + lift * params.x;
+    let ndc = vec3f(dot(xy.xy, q.xy) + o.x, dot(xy.zw, q.xy) + o.y, o.z * z + o.w);
     var out: ShadowProj;
     out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     out.depth = ndc.z;
-    out.layer = cascade_layer(slot, c);
+    out.layer = layer;
     out.inside = ndc_inside(ndc);
-    // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal).
-    let r0 = vec3f(m[0][0], m[1][0], m[2][0]);
-    let r1 = vec3f(m[0][1], m[1][1], m[2][1]);
-    let r2 = vec3f(m[0][2], m[1][2], m[2][2]);
-    let nq = vec3f(dot(r0, n) / dot(r0, r0), dot(r1, n) / dot(r1, r1), dot(r2, n) / dot(r2, r2));
+    // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal); in light space the rows
+    // are (xy.xy, 0), (xy.zw, 0) and (0, 0, o.z).
+    let nq = vec3f(dot(xy.xy, n_ls.xy) / dot(xy.xy, xy.xy), dot(xy.zw, n_ls.xy) / dot(xy.zw, xy.zw), n_ls.z / o.z);
     let nz = select(nq.z, select(-1e-7, 1e-7, nq.z >= 0.0), abs(nq.z) < 1e-7);
     // u = x/2 + 1/2 and v = 1/2 - y/2, so dz/du = -2 nq.x / nq.z and dz/dv = 2 nq.y / nq.z.
-    let params = shadow.cascade_params[out.layer];
     let limit_u = MAX_RECEIVER_SLOPE * params.w;
     let limit_v = limit_u / params.z;
     out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
@@ -109,6 +101,10 @@ fn project_to_cascade(slot: u32, c: u32, world_pos: vec3f, n: vec3f, lift: vec3f
         out.dz_duv = vec2f(0.0);
     }
     return out;
+}
+
+fn ndc_inside(ndc: vec3f) -> bool {
+    return all(abs(ndc.xy) <= vec2f(1.0)) && ndc.z <= 1.0;
 }
 
 // Stored shadow-map values as reverse-Z light depth. The maps of epoch e hold 2^(e - EPOCHS) * (1 + d)
@@ -374,7 +370,8 @@ fn shadow_distance_fade(view_depth: f32) -> f32 {
     return 1.0 - smoothstep(start, end, view_depth);
 }
 
-// The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed.
+// The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed. `light_pos` and `n_ls` are the
+// receiver's position and geometric normal in the slot's light space (light_rotation[slot]).
 // `rot` is the per-pixel Poisson rotation (pcss_rotation), used by PCSS; `dither` a per-pixel threshold in
 // [0, 1) (cascade_dither).
 //
@@ -382,20 +379,19 @@ fn shadow_distance_fade(view_depth: f32) -> f32 {
 // lookups in the band before a split cost two lookups at every pixel. Instead a pixel of the band takes the
 // next cascade when its blend factor exceeds the pixel's dither threshold: over the band the share of pixels
 // on the next map follows the blend ramp.
-fn blend_cascade_shadow(slot: u32, world_pos: vec3f, n: vec3f, view_depth: f32, rot: vec2f, dither: f32) -> f32 {
+fn blend_cascade_shadow(slot: u32, light_pos: vec3f, n_ls: vec3f, view_depth: f32, rot: vec2f, dither: f32) -> f32 {
     let fade = shadow_distance_fade(view_depth);
     if (fade <= 0.0) {
         return 1.0;
     }
     let sel = select_cascade(view_depth);
-    let lift = receiver_lift(slot, n);
     var c = sel.index;
     // Every fit covers the blend band before a slice with the next cascade (compute_shadow_cascades, the depth
     // fit), so a pixel of the band takes the next map without testing it (select_cascade never blends the last).
     if (sel.blend > dither) {
         c = c + 1u;
     }
-    let p = project_to_cascade(slot, c, world_pos, n, lift);
+    let p = project_to_cascade(slot, c, light_pos, n_ls, receiver_lift(n_ls));
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
     }

@@ -32,24 +32,30 @@ struct DirectionalLight {
 }
 
 // Cascade data for up to 4 shadow-casting lights ("slots") x 4 cascades. view_proj is indexed by shadow-map
-// layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl), and so is cascade_params.
+// layer, slot * cascade_count + cascade (cascade_layer() in shadow.wgsl), and so are cascade_params, cascade_xy
+// and cascade_offset.
 struct ShadowData {
     view_proj: array<mat4x4f, 16>,          //    0  [layer], texel-snapped, reverse-Z
     cascade_params: array<vec4f, 16>,       // 1024  [layer] x texel world size, y PCSS scale, z uv aspect, w slope
                                             //       scale (layouts.CASCADE_PARAM_*, shadow.wgsl)
-    light_dir: array<vec4f, 4>,             // 1280  xyz = direction of travel of the slot's light
-    splits: vec4f,                          // 1344  far boundary of each cascade (planar view depth)
-    cascade_count: u32,                     // 1360
-    pcf_radius: u32,                        // 1364
-    resolution: u32,                        // 1368
-    texel_size: f32,                        // 1372  1 / resolution
-    normal_offset: f32,                     // 1376  in texels
-    blend_width: f32,                       // 1380
-    fade_width: f32,                        // 1384
-    max_distance: f32,                      // 1388
-    blocker_samples: u32,                   // 1392
-    pcf_samples: u32,                       // 1396
-    flags: u32,                             // 1400  SHADOW_FLAG_* in shadow.wgsl
+    // The light-space form of view_proj (layouts.cascade_light_space), which the forward pass projects with:
+    // q = light_rotation[slot] * p, then ndc.xy = (dot(cascade_xy[layer].xy, q.xy), dot(cascade_xy[layer].zw, q.xy))
+    // + cascade_offset[layer].xy and ndc.z = cascade_offset[layer].z * q.z + cascade_offset[layer].w.
+    cascade_xy: array<vec4f, 16>,           // 1280  [layer] the 2 x 2 block of the x and y rows over q.xy
+    cascade_offset: array<vec4f, 16>,       // 1536  [layer] x, y translation; z depth scale, w depth offset
+    light_rotation: array<mat3x3f, 4>,      // 1792  [slot] rows: the light's right, up, toward the light
+    splits: vec4f,                          // 1984  far boundary of each cascade (planar view depth)
+    cascade_count: u32,                     // 2000
+    pcf_radius: u32,                        // 2004
+    resolution: u32,                        // 2008
+    texel_size: f32,                        // 2012  1 / resolution
+    normal_offset: f32,                     // 2016  in texels
+    blend_width: f32,                       // 2020
+    fade_width: f32,                        // 2024
+    max_distance: f32,                      // 2028
+    blocker_samples: u32,                   // 2032
+    pcf_samples: u32,                       // 2036
+    flags: u32,                             // 2040  SHADOW_FLAG_* in shadow.wgsl
 }
 
 struct Instance {

@@ -41,9 +41,10 @@ _BLEND_OVER = {
 
 
 def filter_constants(shadow) -> tuple[tuple[str, int], ...]:
-    """The forward pipeline's shadow constants for a frame's ShadowFrame (or None): SHADOW_FILTER, and the chosen
+    """The forward pipeline's shadow constants for a frame's ShadowFrame (or None): SHADOW_FILTER, the chosen
     filter's loop counts (shadow.wgsl), since lavapipe unrolls a loop of constant count and runs a loop of uniform
-    count ~1.5x slower. Frames without shadows get SHADOW_MODE_NONE, which compiles the lookup out."""
+    count ~1.5x slower, and SHADOW_SLOT_LOOP, whether there is more than one shadow slot (forward.wgsl). Frames
+    without shadows get SHADOW_MODE_NONE, which compiles the lookup out."""
     if shadow is None:
         return (("SHADOW_FILTER", SHADOW_FILTER["none"]),)
     mode, config = shadow.shadow_mode, shadow.config
@@ -53,7 +54,7 @@ def filter_constants(shadow) -> tuple[tuple[str, int], ...]:
     elif mode == "pcss":
         blocker, taps = config.pcss_samples
         counts = (("PCSS_BLOCKER_SAMPLES", int(blocker)), ("PCSS_FILTER_SAMPLES", int(taps)))
-    return (("SHADOW_FILTER", SHADOW_FILTER[mode]), *counts)
+    return (("SHADOW_FILTER", SHADOW_FILTER[mode]), *counts, ("SHADOW_SLOT_LOOP", int(len(shadow.slots) > 1)))
 
 
 def image_constants(imaging) -> tuple[tuple[str, int], ...]:
@@ -114,7 +115,7 @@ class ForwardPass:
                 storage_entry(2, SS.VERTEX),
                 storage_entry(3, SS.VERTEX),
                 storage_entry(4, SS.FRAGMENT),
-                uniform_entry(5, SS.FRAGMENT),
+                uniform_entry(5, SS.VERTEX | SS.FRAGMENT),  # the vertex stage rotates into light space
                 {"binding": 6, "visibility": SS.FRAGMENT,
                  "texture": {"sample_type": wgpu.TextureSampleType.depth, "view_dimension": "2d-array"}},
                 {"binding": 7, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.non_filtering}},

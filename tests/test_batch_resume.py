@@ -345,3 +345,23 @@ def test_npy_files_hold_exactly_what_np_save_writes(tmp_path, array):
     info = batch._atomic_write(str(tmp_path / "a.npy"), batch._npy_chunks(array))
     assert (tmp_path / "a.npy").read_bytes() == buf.getvalue()
     assert info == {"bytes": len(buf.getvalue()), "sha256": hashlib.sha256(buf.getvalue()).hexdigest()}
+
+
+def test_resume_refuses_frames_of_another_adapter(done, tmp_path):
+    """Another GPU or driver renders other bytes, so a folder rendered on one is not resumed on another: the error
+    names both adapters, and nothing is written. The same adapter (the recorded summary) resumes."""
+    folder = copy_of(done, tmp_path)
+    path = folder / "manifest.json"
+    m = json.loads(path.read_text())
+    assert m["adapter"] and m["adapter"] != batch.DASK_ADAPTER
+    ours = m["adapter"]
+    m["adapter"] = "Some GPU / Vulkan / driver 1.0"
+    path.write_text(json.dumps(m))
+    before = path.read_bytes()
+    with pytest.raises(batch.ResumeError, match="rendered on 'Some GPU / Vulkan / driver 1.0', this renderer") as err:
+        job(folder, resume=True)
+    assert ours in str(err.value)
+    assert path.read_bytes() == before, "a refused resume writes nothing"
+    m["adapter"] = ours
+    path.write_text(json.dumps(m))
+    assert job(folder, resume=True)["last_run"]["kept"] == m["frames"]

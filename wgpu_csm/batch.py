@@ -40,6 +40,7 @@ __all__ = ["render_batch", "scene_digest", "BatchError", "ResumeError", "BatchWr
            "OUTPUT_FORMATS", "MANIFEST_NAME", "TEMP_PREFIX"]
 
 MANIFEST_NAME = "manifest.json"
+DASK_ADAPTER = "dask workers"  # the manifest's adapter of a job rendered by Dask workers (each has its own)
 MANIFEST_VERSION = 2  # 2: job identity (scene hash, per-frame camera/light hashes) and per-file size + SHA-256
 # Output name -> file formats it can be written in (the first is the default), from the output registry.
 OUTPUT_FORMATS = {name: tuple(f.name for f in out.file_formats) for name, out in OUTPUTS.items()}
@@ -517,6 +518,11 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
     diffs = []
     if old.get("package_version") != header["package_version"]:
         diffs.append(f"it was written by wgpu-csm {old.get('package_version')}, this is {header['package_version']}")
+    # Another GPU or driver renders other bytes (the reference renders are bit-exact only on the same driver), so
+    # its frames and this one's would not be one job's. Dask jobs record no single adapter: not compared.
+    a, b = old.get("adapter"), header["adapter"]
+    if isinstance(a, str) and isinstance(b, str) and DASK_ADAPTER not in (a, b) and a != b:
+        diffs.append(f"it was rendered on {a!r}, this renderer is {b!r}")
     o, n = old.get("scene") or {}, header["scene"]
     if o.get("model_sha256") != n.get("model_sha256"):
         diffs.append(f"it was written for a different model ({o.get('model') or 'no model file'}, sha256 "
@@ -798,7 +804,8 @@ def render_batch(
         progress: show a tqdm progress bar.
         resume: keep the frames of the folder's manifest whose files match their recorded size and SHA-256,
             render the rest. A manifest of another job (scene, cameras, lights, shadows, outputs, formats, size,
-            seed, accumulation, package version) is refused with a BatchError naming what differs.
+            seed, accumulation, package version, and the GPU adapter and driver unless Dask renders either run) is
+            refused with a BatchError naming what differs.
         writers: threads encoding and writing files while the next frame renders (0: write each frame before
             rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
@@ -866,6 +873,12 @@ def render_batch(
     if {"instance_id", "material_id"} & set(outputs):
         header["ids"] = id_table(scene)
     manifest_path = os.path.join(out_dir, MANIFEST_NAME)
+    renderer = None
+    if client is None:
+        renderer = _renderer_for(size, image)
+        header["adapter"] = renderer.adapter_summary
+    else:
+        header["adapter"] = DASK_ADAPTER
     done: dict[int, dict] = {}
     invalid = 0
     if resume:
@@ -882,12 +895,6 @@ def render_batch(
             done, invalid = _verified_frames(old, job, frames)
     removed = _clean_temporaries(out_dir)
 
-    renderer = None
-    if client is None:
-        renderer = _renderer_for(size, image)
-        header["adapter"] = renderer.adapter_summary
-    else:
-        header["adapter"] = "dask workers"
     manifest = _Manifest(manifest_path, header, dict(done))
     manifest.run.update(invalid=invalid, temporaries_removed=removed)
     manifest.write(complete=len(done) == len(frames))  # the job's identity is on disk before any frame

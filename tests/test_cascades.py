@@ -397,5 +397,13 @@ def test_light_space_form_projects_as_the_matrices(fit, light):
     # A matrix with another rotation has no such form.
     tilted = rel.copy()
     tilted[:, :3, :3] = tilted[:, :3, :3] @ np.array([[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]])
-    with pytest.raises(ValueError, match="rotation"):
+    with pytest.raises(ValueError, match="layer 0's matrix has no light-space form"):
         cascade_light_space(tilted, rot)
+    skewed = rel.copy()
+    skewed[1, 0, :3] += 0.01 * np.linalg.norm(skewed[1, 0, :3]) * rot[1]  # x row leaning toward y: not orthogonal
+    with pytest.raises(ValueError, match="layer 1's matrix .* x/y skew"):
+        cascade_light_space(skewed, rot)
+    projective = rel.copy()
+    projective[2, 3, 2] = 0.5
+    with pytest.raises(ValueError, match="layer 2's matrix"):
+        cascade_light_space(projective, rot)

@@ -222,26 +222,28 @@ def test_every_visible_sample_a_caster_can_shadow_lies_inside_its_fitted_cascade
 def test_the_fitted_light_space_form_projects_as_the_fitted_matrices(renderers):
     """The depth fit writes each layer's matrix and its light-space form (cascade_xy, cascade_offset, which the
     forward pass projects with) on the GPU; read back, the form over the uploaded light_rotation gives the
-    matrix's NDC for points all over the scene (float32 arithmetic on both sides: 1e-5 of the NDC range)."""
+    matrix's NDC for points all over the scene, for both slots of two lights (float32 arithmetic on both sides:
+    1e-5 of the NDC range)."""
     from wgpu_csm.layouts import SHADOW_UNIFORMS
 
     r = renderers(W, H)
     scene, cam = scene_and_camera()
-    light = sun(45, 35)  # a sun under which the fit turns some boxes in the light's plane (cs, sn != 1, 0)
-    r.render(scene, cam, [light], shadows=CFG, outputs=("color",))
+    lights = [sun(45, 35), sun(250, 25)]  # the first turns some of the fit's boxes in its plane (cs, sn != 1, 0)
+    r.render(scene, cam, lights, shadows=CFG, outputs=("color",))
     sd = np.frombuffer(r.device.queue.read_buffer(r.frame_data.shadow_buffer), SHADOW_UNIFORMS)[0]
     assert np.abs(sd["cascade_xy"][:4, [1, 2]]).max() > 0.1, "no turned box: the case is not tested"
-    rot = sd["light_rotation"][0, :, :3].T.astype(np.float64)  # stored as columns
-    np.testing.assert_allclose(rot, shadow_fit.light_rotation(light.direction), atol=1e-6)
-    lo, hi = scene.aabb.min, scene.aabb.max
-    pts = np.random.default_rng(3).uniform(lo, hi, (300, 3))
-    q = pts @ rot.T
-    for c in range(4):
-        m = sd["view_proj"][c].T.astype(np.float64)
-        want = np.c_[pts, np.ones(len(pts))] @ m.T
-        xy, off = sd["cascade_xy"][c].astype(np.float64), sd["cascade_offset"][c].astype(np.float64)
-        got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
-        np.testing.assert_allclose(got, want[:, :3], rtol=0, atol=1e-5 * np.abs(want[:, :3]).max())
+    pts = np.random.default_rng(3).uniform(scene.aabb.min, scene.aabb.max, (300, 3))
+    for slot, light in enumerate(lights):
+        rot = sd["light_rotation"][slot, :, :3].T.astype(np.float64)  # stored as columns
+        np.testing.assert_allclose(rot, shadow_fit.light_rotation(light.direction), atol=1e-6)
+        q = pts @ rot.T
+        for c in range(4):
+            layer = slot * 4 + c
+            m = sd["view_proj"][layer].T.astype(np.float64)
+            want = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :3]
+            xy, off = sd["cascade_xy"][layer].astype(np.float64), sd["cascade_offset"][layer].astype(np.float64)
+            got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max(), err_msg=f"layer {layer}")
 
 
 # ---- shadows --------------------------------------------------------------------------------------------------

@@ -218,3 +218,9 @@ def test_light_space_fields_project_as_the_packed_matrices():
             got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max())
     assert not sd["cascade_xy"][6:].any() and not sd["cascade_offset"][6:].any() and not sd["light_rotation"][2:].any()
+    # The same record packed again for one light (FrameData reuses it): nothing of the second light stays behind.
+    layouts.pack_shadow_data(record, plan_shadows(cam, lights[:1], wc.ShadowConfig(cascade_count=3,
+                                                                                  max_distance=30.0), box), origin)
+    assert record[0]["light_rotation"][0].any() and not record[0]["light_rotation"][1:].any()
+    for field in ("view_proj", "cascade_params", "cascade_xy", "cascade_offset"):
+        assert record[0][field][:3].any() and not record[0][field][3:].any(), field

@@ -56,9 +56,10 @@ FRAME_UNIFORMS = _struct(
 # layer (slot * cascade_count + cascade); light_rotation holds one entry per shadow-casting light.
 # The forward pass projects with the light-space form of view_proj (shadow.cascade_light_space): every layer of a
 # slot shares the slot's light rotation, so the vertex stage rotates once and a pixel's cascade applies 8 numbers.
-# A layer's numbers sit in one or two vec4s (the lanes CASCADE_PARAM_* name) because every uniform component a
-# shader reads costs on lavapipe (a dynamically indexed one is loaded lane by lane): the shadow lookup then reads
-# the lanes it needs for its pixel's cascade, not a vec4 per quantity to select from.
+# A layer's numbers sit in three vec4s (cascade_params, whose lanes CASCADE_PARAM_* name; cascade_xy;
+# cascade_offset) because every uniform component a shader reads costs on lavapipe (a dynamically indexed one is
+# loaded lane by lane): the shadow lookup then reads the lanes it needs for its pixel's cascade, not a vec4 per
+# quantity to select from.
 CASCADE_PARAM_TEXEL_WORLD_SIZE = 0  # metres per shadow texel: max(width_x, width_y) / resolution
 CASCADE_PARAM_PCSS_SCALE = 1        # PCSS: depth_range * 2 tan(theta/2) / width_x
 CASCADE_PARAM_UV_SCALE_Y = 2        # width_x / width_y
@@ -201,6 +202,7 @@ def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure
 def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
     """Fill one SHADOW_UNIFORMS record from a ``ShadowFrame`` (or None: no shadows). Layer matrices map
     positions relative to ``origin``, like the frame's."""
+    out[0] = 0  # no layer or slot of an earlier frame stays behind
     sd = out[0]
     if shadow is None:
         sd["cascade_count"] = 1

@@ -347,14 +347,23 @@ def cascade_light_space(view_proj: np.ndarray, rotation: np.ndarray,
                         tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
     """A light's layer matrices ``view_proj`` (L, 4, 4) in light space: with ``q = rotation @ p``, ndc x is
     ``xy[0:2] . q.xy + offset[0]``, y is ``xy[2:4] . q.xy + offset[1]`` and z is ``offset[2] * q.z + offset[3]``;
-    returns (xy, offset), each (L, 4). Raises ValueError when a matrix does not share the rotation (its depth row is not
-    along the light, or its x and y rows leave the light's plane), beyond ``tol`` relative to the row's length."""
+    returns (xy, offset), each (L, 4).
+
+    Raises ValueError naming the layer when a matrix has no such form within ``tol`` (relative to its rows'
+    lengths): its depth row not along the light, its x or y row leaving the light's plane, x and y rows that are
+    not orthogonal (the receiver plane of shadow.wgsl assumes they are), or a projective last row."""
     m = np.asarray(view_proj, np.float64)
     a = m[:, :3, :3] @ np.asarray(rotation, np.float64).T  # rows of each layer in light-space coordinates
     row_length = np.linalg.norm(m[:, :3, :3], axis=2)  # (L, 3)
-    off_axis = np.abs(np.stack([a[:, 0, 2], a[:, 1, 2], a[:, 2, 0], a[:, 2, 1]], axis=1))
-    if np.any(off_axis > tol * row_length[:, [0, 1, 2, 2]]):
-        raise ValueError("a cascade matrix does not share its light's rotation")
+    off_axis = np.abs(np.stack([a[:, 0, 2], a[:, 1, 2], a[:, 2, 0], a[:, 2, 1]], axis=1)) / row_length[:, [0, 1, 2, 2]]
+    skew = np.abs(np.einsum("li,li->l", a[:, 0, :2], a[:, 1, :2])) / (row_length[:, 0] * row_length[:, 1])
+    projective = np.abs(m[:, 3] - [0.0, 0.0, 0.0, 1.0]).max(axis=1)
+    bad = (off_axis.max(axis=1) > tol) | (skew > tol) | (projective > tol)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise ValueError(f"layer {k}'s matrix has no light-space form: it does not share its light's rotation "
+                         f"(off-axis {off_axis[k].max():.3g}, x/y skew {skew[k]:.3g}, last row deviates by "
+                         f"{projective[k]:.3g}; tolerance {tol:g})")
     xy = np.stack([a[:, 0, 0], a[:, 0, 1], a[:, 1, 0], a[:, 1, 1]], axis=1)
     offset = np.stack([m[:, 0, 3], m[:, 1, 3], a[:, 2, 2], m[:, 2, 3]], axis=1)
     return xy, offset

@@ -106,6 +106,19 @@ fn texel_density_at(c: u32, dpx: vec3f, dpy: vec3f) -> f32 {
     return sqrt(abs(ax.x * ay.y - ax.y * ay.x));
 }
 
+fn max_abs(v: vec3f) -> f32 {
+    return max(max(abs(v.x), abs(v.y)), abs(v.z));
+}
+
+// The unit normal of the face whose light-space position derivatives are dlx, dly, turned toward the camera
+// (toward_camera = +-1); +z (facing the light) where they span no area. The cross product is scaled by its
+// largest component before normalising: its squared length underflows float32 in a nanometre scene.
+fn light_space_normal(dlx: vec3f, dly: vec3f, toward_camera: f32) -> vec3f {
+    let c = cross(dly, dlx);
+    let m = max_abs(c);
+    return select(vec3f(0.0, 0.0, 1.0), normalize(c / m) * toward_camera, m > 0.0);
+}
+
 fn shade(in: VsOut) -> Shaded {
     // Everything that needs derivatives or implicit LOD comes first, in uniform control flow.
     let tex = textureSample(base_color_tex, base_color_sampler, in.uv);
@@ -130,8 +143,8 @@ fn shade(in: VsOut) -> Shaded {
 
     // Shadows for every shadow slot, before the light loop, each in its light's space (blend_cascade_shadow).
     // With one shadow-casting light (SHADOW_SLOT_LOOP off) the receiver's light-space position comes rotated
-    // from the vertex stage and its light-space normal from the derivatives of that position (the rotation of
-    // face_n), so the pixel reads no rotation: on lavapipe every uniform component a shader
+    // from the vertex stage and its light-space normal from the derivatives of that position, so the pixel reads
+    // no rotation: on lavapipe every uniform component a shader
     // reads costs. With more lights a loop rotates each pixel into each light's space (lavapipe runs every
     // branch, even on a uniform, so the two cases are two pipelines rather than one with an `if`). The loop is a
     // do-while: lavapipe runs a loop's body at least once, masked, even when it runs zero times. Frames without
@@ -140,14 +153,12 @@ fn shade(in: VsOut) -> Shaded {
     var vis = vec4f(1.0);
     let rot = pcss_rotation(in.clip.xy, frame.frame_index);
     let dither = cascade_dither(in.clip.xy);
-    // The shadows take the face's geometric normal, oriented as gn, at every scale (gn falls back to the
-    // interpolated normal where the face's derivatives are below 1e-12 m^2 per pixel, a micrometre scene's).
-    let toward_camera = select(1.0, -1.0, dot(face_cross, to_camera) < 0.0);
-    let face_len = length(face_cross);
-    let face_n = select(gn, face_cross * (toward_camera / face_len), face_len > 0.0);
-    let light_cross = cross(dpdy(in.light_pos), dpdx(in.light_pos));  // light_rotation[0] * face_cross
-    let light_len = length(light_cross);
-    let n_light = select(vec3f(0.0, 0.0, 1.0), light_cross * (toward_camera / light_len), light_len > 0.0);
+    // The shadows take the face's geometric normal in light space, turned toward the camera, at every scale (gn,
+    // for shading, falls back to the interpolated normal below 1e-12 m^2 of face per pixel).
+    let toward_camera = select(1.0, -1.0, dot(face_cross / max_abs(face_cross), to_camera) < 0.0);
+    let dlx = dpdx(in.light_pos);  // light_rotation[0] * dpx
+    let dly = dpdy(in.light_pos);
+    let n_light = light_space_normal(dlx, dly, toward_camera);
     if (SHADOW_FILTER != SHADOW_MODE_NONE && frame.shadow_light_count > 0u) {
         if (SHADOW_SLOT_LOOP) {
             var s = 0u;
@@ -155,7 +166,8 @@ fn shade(in: VsOut) -> Shaded {
                 // Slot 0 as without the loop, so another light's shadows leave its lookup unchanged bit for bit.
                 let r = shadow.light_rotation[s];
                 let q = select(r * in.world_pos, in.light_pos, s == 0u);
-                vis[s] = blend_cascade_shadow(s, q, select(r * face_n, n_light, s == 0u), in.view_depth, rot, dither);
+                let n_s = select(light_space_normal(r * dpx, r * dpy, toward_camera), n_light, s == 0u);
+                vis[s] = blend_cascade_shadow(s, q, n_s, in.view_depth, rot, dither);
                 continuing {
                     s++;
                     break if s >= frame.shadow_light_count;

@@ -4,9 +4,9 @@
 //!include forward_bindings.wgsl
 //
 // Receiver-plane depth bias: the reference solves screen-space derivatives of the shadow UV and depth. Because
-// every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the
-// surface's world normal (n_q = M^-T n), so we get the same gradients without derivatives: no uniformity
-// constraint and no garbage band where a pixel quad straddles two cascades.
+// every cascade projection is orthographic, the receiver plane in shadow space follows exactly from the face's
+// geometric normal (n_q = M^-T n, here in the light's space, project_to_cascade), so we get the same gradients
+// without derivatives of the shadow coordinates: no garbage band where a pixel quad straddles two cascades.
 
 const SHADOW_MODE_HARD: u32 = 0u;
 const SHADOW_MODE_PCF: u32 = 1u;

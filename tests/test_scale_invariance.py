@@ -29,32 +29,39 @@ def scaled_camera(scale: float) -> wc.Camera:
     return cam
 
 
+SUNS = [(1.0, -0.7, 0.6), (-0.235, -0.423, 0.875)]  # the second, lower, showed a size-dependent epsilon
+MODES = ["hard", "pcf", "pcss"]
+
+
+def scaled_frame(renderers, scale: float, mode: str, sun):
+    return renderers(W, H).render(scaled_scene(scale), scaled_camera(scale), [wc.DirectionalLight(direction=sun)],
+                                  shadows=wc.ShadowConfig(shadow_mode=mode), outputs=("visibility", "depth"))
+
+
 @pytest.fixture(scope="module")
-def metre_frame(renderers):
-    cam = scaled_camera(1.0)
-    sun = wc.DirectionalLight(direction=(1.0, -0.7, 0.6))
-    return renderers(W, H).render(scaled_scene(1.0), cam, [sun], shadows=wc.ShadowConfig(shadow_mode="hard"),
-                                  outputs=("visibility", "depth"))
+def metre_frames(renderers):
+    return {(mode, sun): scaled_frame(renderers, 1.0, mode, sun) for mode in MODES for sun in SUNS}
 
 
+@pytest.mark.parametrize("sun", SUNS)
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("scale", [1e-9, 1e-6, 1e3])
-def test_scaled_scene_casts_the_same_shadow(renderers, metre_frame, scale):
-    cam = scaled_camera(scale)
-    sun = wc.DirectionalLight(direction=(1.0, -0.7, 0.6))
-    f = renderers(W, H).render(scaled_scene(scale), cam, [sun], shadows=wc.ShadowConfig(shadow_mode="hard"),
-                               outputs=("visibility", "depth"))
+def test_scaled_scene_casts_the_same_shadow(renderers, metre_frames, scale, mode, sun):
+    metre_frame = metre_frames[(mode, sun)]
+    f = scaled_frame(renderers, scale, mode, sun)
     drawn = np.isfinite(metre_frame.depth)
     np.testing.assert_array_equal(np.isfinite(f.depth), drawn)  # same coverage
     # Depth scales with the scene: float32 depth keeps 1e-4 relative where the reference has it (here on CPU and
     # GPU alike the whole chain is scale-free, so only float32 rounding separates the two).
     np.testing.assert_allclose(f.depth[drawn] / scale, metre_frame.depth[drawn], rtol=1e-4)
-    ref = metre_frame.visibility[0][drawn] < 0.5
-    got = f.visibility[0][drawn] < 0.5
-    assert ref.mean() > 0.03, "the reference frame must show a shadow (measured 4.7 % of the drawn pixels)"
-    # Same shadow to within 10 pixels (0.2 % of the ~5000 drawn): the cascades are the metre ones scaled, so
-    # only float32 rounding can move a shadow-edge pixel across the threshold (measured on lavapipe: 0 pixels at
-    # every scale; the old 1 mm floors gave 51 at 1e-6).
-    differ = int(np.count_nonzero(ref != got))
+    ref = metre_frame.visibility[0][drawn]
+    got = f.visibility[0][drawn]
+    assert (ref < 0.5).mean() > 0.03, "the reference frame must show a shadow (measured 4.7 % and 3.9 % of pixels)"
+    # Same shadow to within 10 pixels (0.2 % of the ~5000 drawn) off by more than 0.05 of visibility: the
+    # cascades are the metre ones scaled, so only float32 rounding can move a filtered value (measured on lavapipe:
+    # 0 pixels for hard and PCF at every scale, 2-6 for PCSS; the old 1 mm floors gave 51 at 1e-6, and a
+    # receiver-plane epsilon on the unnormalised gradient gave 50 (PCF) and 26 (PCSS) at 1e-9 under the second sun).
+    differ = int(np.count_nonzero(np.abs(ref - got) > 0.05))
     assert differ <= 10, f"{differ} pixels differ at scale {scale}"
 
 

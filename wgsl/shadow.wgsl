@@ -90,13 +90,15 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
     out.layer = layer;
     out.inside = ndc_inside(ndc);
     // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal); in light space the rows
-    // are (xy.xy, 0), (xy.zw, 0) and (0, 0, o.z).
-    let nq = vec3f(dot(xy.xy, n_ls.xy) / dot(xy.xy, xy.xy), dot(xy.zw, n_ls.xy) / dot(xy.zw, xy.zw), n_ls.z / o.z);
-    let nz = select(nq.z, select(-1e-7, 1e-7, nq.z >= 0.0), abs(nq.z) < 1e-7);
+    // are (xy.xy, 0), (xy.zw, 0) and (0, 0, o.z). A receiver along the light's rays (n_ls.z ~ 0) keeps a tiny n_ls.z
+    // of its sign, tested on the unit normal so that the test does not depend on the scene's size.
+    let n_z = select(n_ls.z, select(-1e-7, 1e-7, n_ls.z >= 0.0), abs(n_ls.z) < 1e-7);
+    let nq = vec3f(dot(xy.xy, n_ls.xy) / dot(xy.xy, xy.xy), dot(xy.zw, n_ls.xy) / dot(xy.zw, xy.zw), n_z / o.z);
     // u = x/2 + 1/2 and v = 1/2 - y/2, so dz/du = -2 nq.x / nq.z and dz/dv = 2 nq.y / nq.z.
     let limit_u = MAX_RECEIVER_SLOPE * params.w;
     let limit_v = limit_u / params.z;
-    out.dz_duv = clamp(vec2f(-2.0 * nq.x / nz, 2.0 * nq.y / nz), -vec2f(limit_u, limit_v), vec2f(limit_u, limit_v));
+    out.dz_duv = clamp(vec2f(-2.0 * nq.x / nq.z, 2.0 * nq.y / nq.z), -vec2f(limit_u, limit_v),
+                       vec2f(limit_u, limit_v));
     if ((shadow.flags & SHADOW_FLAG_RECEIVER_PLANE_OFF) != 0u) {
         out.dz_duv = vec2f(0.0);
     }

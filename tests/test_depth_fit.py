@@ -17,7 +17,7 @@ import wgpu
 from conftest import translate
 from reference import RayReference, compare
 from scipy.spatial import ConvexHull
-from test_layouts import MATS, SCALARS, VECS
+from test_layouts import MATS, SCALARS, VECS, assert_light_space_form
 
 import wgpu_csm as wc
 from wgpu_csm import shadow_fit
@@ -236,14 +236,8 @@ def test_the_fitted_light_space_form_projects_as_the_fitted_matrices(renderers):
     for slot, light in enumerate(lights):
         rot = sd["light_rotation"][slot, :, :3].T.astype(np.float64)  # stored as columns
         np.testing.assert_allclose(rot, shadow_fit.light_rotation(light.direction), atol=1e-6)
-        q = pts @ rot.T
         for c in range(4):
-            layer = slot * 4 + c
-            m = sd["view_proj"][layer].T.astype(np.float64)
-            want = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :3]
-            xy, off = sd["cascade_xy"][layer].astype(np.float64), sd["cascade_offset"][layer].astype(np.float64)
-            got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max(), err_msg=f"layer {layer}")
+            assert_light_space_form(sd, slot, slot * 4 + c, pts)
 
 
 # ---- shadows --------------------------------------------------------------------------------------------------

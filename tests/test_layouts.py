@@ -191,6 +191,19 @@ def test_cascade_params_are_packed_per_layer_like_the_matrices():
     assert len({sc.texel_world_size[0] for sc in shadow.cascades}) == 2, "the two slots must differ to test the order"
 
 
+def assert_light_space_form(sd, slot: int, layer: int, pts: np.ndarray) -> None:
+    """A ShadowData record's light_rotation[slot] (columns, as WGSL's mat3x3f) and cascade_xy / cascade_offset[layer]
+    give the NDC of its view_proj[layer] (column-major) at ``pts`` (render-origin relative), within 1e-5 of the NDC
+    range: float32 values on both sides."""
+    rot = sd["light_rotation"][slot, :, :3].T.astype(np.float64)
+    q = pts @ rot.T
+    m = sd["view_proj"][layer].T.astype(np.float64)
+    want = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :3]
+    xy, off = sd["cascade_xy"][layer].astype(np.float64), sd["cascade_offset"][layer].astype(np.float64)
+    got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max(), err_msg=f"layer {layer}")
+
+
 def test_light_space_fields_project_as_the_packed_matrices():
     """For each slot of two lights, the packed light_rotation (columns, as WGSL's mat3x3f) and each layer's
     cascade_xy / cascade_offset give the NDC of the packed view_proj for the same layer (float32 values as the
@@ -207,16 +220,8 @@ def test_light_space_fields_project_as_the_packed_matrices():
     layouts.pack_shadow_data(record, shadow, origin)
     sd = record[0]
     pts = np.random.default_rng(1).uniform(box.min, box.max, (100, 3)) - origin
-    for slot in range(2):
-        rot = sd["light_rotation"][slot, :, :3].T.astype(np.float64)
-        q = pts @ rot.T
-        for c in range(3):
-            layer = slot * 3 + c
-            m = sd["view_proj"][layer].T.astype(np.float64)
-            want = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :3]
-            xy, off = sd["cascade_xy"][layer].astype(np.float64), sd["cascade_offset"][layer].astype(np.float64)
-            got = np.c_[q[:, :2] @ xy[:2] + off[0], q[:, :2] @ xy[2:] + off[1], off[2] * q[:, 2] + off[3]]
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-5 * np.abs(want).max())
+    for layer in range(6):
+        assert_light_space_form(sd, layer // 3, layer, pts)
     assert not sd["cascade_xy"][6:].any() and not sd["cascade_offset"][6:].any() and not sd["light_rotation"][2:].any()
     # The same record packed again for one light (FrameData reuses it): nothing of the second light stays behind.
     layouts.pack_shadow_data(record, plan_shadows(cam, lights[:1], wc.ShadowConfig(cascade_count=3,

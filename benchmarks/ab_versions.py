@@ -55,6 +55,59 @@ def import_base(commit: str):
     return mod, tmp
 
 
+def measure(libs: dict, keys: list[str], n: int, rounds: int, frames: int, w: int, h: int):
+    """Wall and process-CPU ms per (config, label) and round for the packages ``libs`` ({label: module}), on
+    bench_matched's scene of ``n`` objects: configurations in turn, the versions alternating frame by frame so drift
+    hits them alike; each round's value is the median of ``frames`` frames."""
+    a = bm.scene_arrays(n)
+    runners = []
+    for label, lib in libs.items():
+        scene = bm.ours_scene(a, lib)
+        try:  # versions with image settings get pygfx-matched ones (bench_matched.MATCHED)
+            r = lib.Renderer(w, h, **bm.MATCHED)
+        except TypeError:
+            r = lib.Renderer(w, h)
+        cfgs = {name: (cfg, moving) for name, cfg, moving in bm.ours_configs(lib)}
+        for k in keys:
+            cfg, moving = cfgs[CONFIGS[k]]
+            runners.append((k, label, bm.ours_runner(scene, r, cfg, moving, w, h, lib)))
+    for _k, _l, fn in runners:  # a full cycle of the depth epochs (their caster pipelines) before timing
+        for _ in range(18):
+            fn()
+    by_key: dict = {}
+    for k, lab, fn in runners:
+        by_key.setdefault(k, {})[lab] = fn
+    wall = {(k, lab): [] for k, lab, _ in runners}
+    cpu = {(k, lab): [] for k, lab, _ in runners}
+    for rnd in range(rounds):
+        for k in keys:
+            samples = {lab: ([], []) for lab in libs}
+            for _ in range(frames):
+                for lab in libs:
+                    t, c = time.perf_counter(), time.process_time()
+                    by_key[k][lab]()
+                    samples[lab][0].append(1e3 * (time.perf_counter() - t))
+                    samples[lab][1].append(1e3 * (time.process_time() - c))
+            for lab, (ws, cs) in samples.items():
+                wall[(k, lab)].append(statistics.median(ws))
+                cpu[(k, lab)].append(statistics.median(cs))
+        print(f"  N={n} round {rnd + 1}/{rounds} done", flush=True)
+    return wall, cpu
+
+
+def report(wall, cpu, keys: list[str], base: str, labels: list[str]) -> None:
+    """One table row per configuration and version: ms median (min-max) and the per-round ratio to ``base``."""
+    print("| config | version | wall ms | / base wall | CPU ms | / base CPU |")
+    print("|---|---|---|---|---|---|")
+    for k in keys:
+        bw, bc = wall[(k, base)], cpu[(k, base)]
+        for lab in labels:
+            nw, nc = wall[(k, lab)], cpu[(k, lab)]
+            rw = [x / y for x, y in zip(nw, bw, strict=True)]
+            rc = [x / y for x, y in zip(nc, bc, strict=True)]
+            print(f"| {k} | {lab} | {bm.fmt_ms(nw)} | {bm.fmt_range(rw)} | {bm.fmt_ms(nc)} | {bm.fmt_range(rc)} |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("base", help="commit to compare against (e.g. HEAD~1)")
@@ -69,51 +122,10 @@ def main(argv=None) -> int:
     try:
         keys = [k.strip() for k in args.configs.split(",") if k.strip()]
         for n in args.n:
-            a = bm.scene_arrays(n)
-            runners = []
-            for label, lib in (("base", wc_base), ("new", wc_new)):
-                scene = bm.ours_scene(a, lib)
-                try:  # versions with image settings get pygfx-matched ones (bench_matched.MATCHED)
-                    r = lib.Renderer(w, h, **bm.MATCHED)
-                except TypeError:
-                    r = lib.Renderer(w, h)
-                cfgs = {name: (cfg, moving) for name, cfg, moving in bm.ours_configs(lib)}
-                for k in keys:
-                    cfg, moving = cfgs[CONFIGS[k]]
-                    runners.append((k, label, bm.ours_runner(scene, r, cfg, moving, w, h, lib)))
-            runners.sort(key=lambda t: keys.index(t[0]))  # base A, new A, base B, new B, ...
-            for _k, _l, fn in runners:  # a full cycle of the new version's depth epochs (their caster pipelines)
-                for _ in range(18):
-                    fn()
-            wall = {(k, lab): [] for k, lab, _ in runners}
-            cpu = {(k, lab): [] for k, lab, _ in runners}
-            by_key = {}
-            for k, lab, fn in runners:
-                by_key.setdefault(k, {})[lab] = fn
-            for rnd in range(args.rounds):
-                for k in keys:
-                    # base and new alternate frame by frame, so drift hits both alike
-                    samples = {lab: ([], []) for lab in ("base", "new")}
-                    for _ in range(args.frames):
-                        for lab in ("base", "new"):
-                            t, c = time.perf_counter(), time.process_time()
-                            by_key[k][lab]()
-                            samples[lab][0].append(1e3 * (time.perf_counter() - t))
-                            samples[lab][1].append(1e3 * (time.process_time() - c))
-                    for lab, (ws, cs) in samples.items():
-                        wall[(k, lab)].append(statistics.median(ws))
-                        cpu[(k, lab)].append(statistics.median(cs))
-                print(f"  N={n} round {rnd + 1}/{args.rounds} done", flush=True)
+            wall, cpu = measure({"base": wc_base, "new": wc_new}, keys, n, args.rounds, args.frames, w, h)
             print(f"\nN={n}: base {args.base} vs this checkout; {args.rounds} rounds x {args.frames} frames; "
-                  "ms median (min-max); ratio new/base per round (min-max)")
-            print("| config | base wall ms | new wall ms | new/base wall | base CPU ms | new CPU ms | new/base CPU |")
-            print("|---|---|---|---|---|---|---|")
-            for k in keys:
-                bw, nw, bc, nc = wall[(k, "base")], wall[(k, "new")], cpu[(k, "base")], cpu[(k, "new")]
-                rw = [x / y for x, y in zip(nw, bw, strict=True)]
-                rc = [x / y for x, y in zip(nc, bc, strict=True)]
-                print(f"| {k} | {bm.fmt_ms(bw)} | {bm.fmt_ms(nw)} | {bm.fmt_range(rw)} | {bm.fmt_ms(bc)} | "
-                      f"{bm.fmt_ms(nc)} | {bm.fmt_range(rc)} |")
+                  "ms median (min-max); ratio to base per round (min-max)")
+            report(wall, cpu, keys, "base", ["base", "new"])
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

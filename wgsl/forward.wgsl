@@ -144,12 +144,11 @@ fn shade(in: VsOut) -> Shaded {
     // Shadows for every shadow slot, before the light loop, each in its light's space (blend_cascade_shadow).
     // With one shadow-casting light (SHADOW_SLOT_LOOP off) the receiver's light-space position comes rotated
     // from the vertex stage and its light-space normal from the derivatives of that position, so the pixel reads
-    // no rotation: on lavapipe every uniform component a shader
-    // reads costs. With more lights a loop rotates each pixel into each light's space (lavapipe runs every
-    // branch, even on a uniform, so the two cases are two pipelines rather than one with an `if`). The loop is a
-    // do-while: lavapipe runs a loop's body at least once, masked, even when it runs zero times. Frames without
-    // shadows use a pipeline with SHADOW_FILTER == SHADOW_MODE_NONE, which compiles the lookup out altogether
-    // (its mere presence costs registers).
+    // no rotation (on lavapipe every uniform component a shader reads costs). With more lights a loop rotates each
+    // pixel into each light's space (lavapipe runs every branch, even on a uniform, so the two cases are two
+    // pipelines rather than one with an `if`). The loop is a do-while: lavapipe runs a loop's body at least once,
+    // masked, even when it runs zero times. Frames without shadows use a pipeline with SHADOW_FILTER ==
+    // SHADOW_MODE_NONE, which compiles the lookup out altogether.
     var vis = vec4f(1.0);
     let rot = pcss_rotation(in.clip.xy, frame.frame_index);
     let dither = cascade_dither(in.clip.xy);

@@ -98,8 +98,11 @@ def test_space_ctrl_q_e_move_along_world_y_and_w_flies_with_pitch():
 
 
 def test_frame_rate_independent():
-    cam_a, a = make()
-    cam_b, b = make()
+    # Fixed-step time starts at the clock's now: a clock at 0 keeps the 60 steps' float rounding far below the
+    # tolerance. (On the default monotonic clock it grows with the machine's uptime: at ~3e4 s the 60 steps of
+    # 1/60 s summed to 1.0 within ~2e-10 s, i.e. 1e-9 m at 5 m/s, which failed this bound in a CI run.)
+    cam_a, a = make(Clock(0.0))
+    cam_b, b = make(Clock(0.0))
     a.handle_event(key("w"))
     b.handle_event(key("w"))
     a.update(1.0)

@@ -35,10 +35,10 @@ class Clock:
 
 
 def make(clock=None, **kw):
+    """A camera and its controller on ``clock`` (default a clock stopped at 0: fixed-step time then starts at 0, so
+    the rounding of t + dt does not grow with the machine's uptime, as on time.perf_counter)."""
     cam = wc.Camera(position=(0, 1, 5), yaw=0.0, pitch=0.0, aspect=2.0)
-    if clock is not None:
-        kw["clock"] = clock
-    return cam, wc.CameraController(cam, **kw)
+    return cam, wc.CameraController(cam, clock=Clock(0.0) if clock is None else clock, **kw)
 
 
 def pixel(cam, point, viewport):
@@ -98,11 +98,10 @@ def test_space_ctrl_q_e_move_along_world_y_and_w_flies_with_pitch():
 
 
 def test_frame_rate_independent():
-    # Fixed-step time starts at the clock's now: a clock at 0 keeps the 60 steps' float rounding far below the
-    # tolerance. (On the default monotonic clock it grows with the machine's uptime: at ~3e4 s the 60 steps of
-    # 1/60 s summed to 1.0 within ~2e-10 s, i.e. 1e-9 m at 5 m/s, which failed this bound in a CI run.)
-    cam_a, a = make(Clock(0.0))
-    cam_b, b = make(Clock(0.0))
+    # On time.perf_counter (uptime ~3e4 s) the 60 steps' rounding reached 1.02e-9 m and failed this bound in a CI
+    # run; make() now starts every controller's time at 0.
+    cam_a, a = make()
+    cam_b, b = make()
     a.handle_event(key("w"))
     b.handle_event(key("w"))
     a.update(1.0)

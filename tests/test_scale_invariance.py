@@ -107,3 +107,18 @@ def test_cascades_scale_with_the_scene():
             np.testing.assert_allclose(got.width_x / scale, ref.width_x, rtol=rtol)
             np.testing.assert_allclose(got.splits / scale, ref.splits, rtol=1e-9)
             np.testing.assert_allclose(got.depth_range / scale, ref.depth_range, rtol=1e-3)
+
+
+@pytest.mark.parametrize("scale", [1.0, 100.0])
+@pytest.mark.parametrize("sun", [(0.0, -1.0, 0.0), (0.94, -0.342, 0.0)])
+def test_faces_along_the_sun_read_shadowed_at_every_scale(renderers, scale, sun):
+    """A wall exactly parallel to the sun's rays (N.L = 0: the box's sides under a sun overhead, its +-z sides under
+    a sun with no z) cannot see the light, as the ray-cast reference says; the derivative normal's float32 noise
+    (up to 2e-5 of N.L here) used to decide it pixel by pixel: 90 % of those pixels 0 at metre scale, 60 % at 100 m,
+    the rest 1 or between."""
+    f = renderers(2 * W, 2 * H).render(scaled_scene(scale), scaled_camera(scale), [wc.DirectionalLight(direction=sun)],
+                                       shadows=wc.ShadowConfig(), outputs=("visibility", "normal"))
+    n = f.normal[..., :3]
+    along = (np.linalg.norm(n, axis=-1) > 0.5) & (np.abs(n @ np.asarray(sun)) < 1e-6)
+    assert along.sum() > 200, "the view must show the parallel sides"
+    assert np.all(f.visibility[0][along] == 0.0), int((f.visibility[0][along] != 0).sum())

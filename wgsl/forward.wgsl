@@ -64,6 +64,14 @@ override CONTACT: bool = false;
 // More than one shadow-casting light (forward_pass.filter_constants): the shadows loop over the slots, rotating
 // each pixel into each light's space; off, slot 0 alone, rotated per vertex.
 override SHADOW_SLOT_LOOP: bool = false;
+// A face within this N.L of the light's rays (0.006 degrees) is edge-on to the light: its visibility output is 0,
+// as for a face turned away. Exactly parallel faces (a wall under a sun straight overhead) have N.L = 0, but the
+// derivative normal's float32 noise puts them a little to either side (measured up to 2e-5 on a box 100 m from the
+// camera; it grows with the distance over the pixel's footprint) and the map's silhouette texel decided the rest:
+// such walls were a speckle of 0, 1 and between that changed with the scene's scale. Their direct light is N.L
+// times the radiance, 1e-4 at most. (1e-3 also turned a few terminator pixels of the scanned duck in
+// shadow_accuracy.py dark: IoU 0.9967 -> 0.9956 there; 1e-4 keeps 5x the noise measured.)
+const EDGE_ON_N_DOT_L: f32 = 1e-4;
 const DEBUG_CASCADES: u32 = 1u;
 const DEBUG_VISIBILITY: u32 = 2u;
 const DEBUG_NORMALS: u32 = 3u;
@@ -196,8 +204,8 @@ fn shade(in: VsOut) -> Shaded {
                 if (CONTACT && slot == 0u) {
                     shadow_factor *= textureLoad(contact_mask, vec2i(in.clip.xy), 0).r;
                 }
-                // A face turned away from the light cannot see it, whatever the map says.
-                vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= 0.0);
+                // A face turned away from the light cannot see it, whatever the map says; nor one along its rays.
+                vis_out[slot] = select(vis[slot], 0.0, dot(gn, l) <= EDGE_ON_N_DOT_L);
                 slot++;
             }
             let radiance = light.color_and_shadow.rgb * light.direction_and_intensity.w * shadow_factor;

@@ -167,7 +167,7 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
            "(H, W, 3) float32 world-space shading normals facing the camera, 0 where empty",
            (_NPY, _exr(lambda v: {f"N.{a}": v[..., i].astype(np.float32) for i, a in enumerate("XYZ")}))),
     Output("visibility", "visibility", _visibility,
-           "(L, H, W) float32 per light: 1 lit, 0 shadowed (before N.L)",
+           "(L, H, W) float32 per light: 1 lit, 0 shadowed or facing away (N.L < 1e-4), before N.L shading",
            (_NPY, FileFormat("png", "png", lambda value, _options: [_unit_png(v, None)[0] for v in value], True),
             _exr(lambda v: {f"visibility.L{k}": v[k].astype(np.float32) for k in range(len(v))}))),
     Output("cascade", "cascade", lambda raw, _ctx: raw[..., 0].astype(np.int8),

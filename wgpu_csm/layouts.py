@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .light import GPU_DIRECTIONAL_LIGHT
-from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS, cascade_light_space, light_rotation
+from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS, cascade_light_space
 
 __all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASTER_VIEW", "CONTACT_PARAMS",
            "ACCUM_PARAMS", "IMAGING_PARAMS", "ENV_PRECOMPUTE_PARAMS", "GPU_DIRECTIONAL_LIGHT",
@@ -212,8 +212,8 @@ def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
     n = config.cascade_count
     view_proj = shadow.layer_view_proj @ translation(origin)
     sd["view_proj"][: shadow.layers] = column_major(view_proj)
-    for slot, (sc, direction) in enumerate(zip(shadow.cascades, shadow.directions, strict=True)):
-        rotation = light_rotation(direction)
+    for slot, sc in enumerate(shadow.cascades):
+        rotation = sc.view[0][:3, :3]  # shadow.light_rotation, shared by the light's cascade views
         sd["light_rotation"][slot, :, :3] = rotation.T  # columns, as WGSL's mat3x3f
         xy, offset = cascade_light_space(view_proj[slot * n:(slot + 1) * n], rotation)
         sd["cascade_xy"][slot * n:(slot + 1) * n] = xy

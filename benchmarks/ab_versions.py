@@ -38,6 +38,8 @@ CONFIGS = {
     "off": "ours shadows off",
     "hard": "ours hard, 4 cascades",
     "pcf": "ours PCF r=1, 4 cascades",
+    "hard_redrawn": "ours hard, 4 cascades, maps redrawn",
+    "pcf_redrawn": "ours PCF r=1, 4 cascades, maps redrawn",
     "still": "ours PCF r=1, 4 cascades, still camera",
     "pcf1": "ours PCF r=1, 1 cascade",
     "pcss": "ours PCSS medium, 4 cascades",

@@ -13,9 +13,12 @@ Matched work:
   spreads ``2 tan(fov/2)`` over width + height), so it gets the fov that gives the same vertical 60 degrees.
 - wgpu-csm: ``Renderer(msaa=1, environment=None, dither=False)`` with a flat background (``MATCHED``: no AA,
   hemisphere ambient as pygfx's ambient light, no dither), 4 cascades of 2048, ``max_distance=60``, the default
-  tight fit (and one row with the depth fit, ``fit="depth"``); the camera moves 1 mm each frame (both renderers), so
-  our shadow maps are redrawn every frame as pygfx's are (checked with ``compute_shadow_cascades``), except in
-  the 'still camera' row.
+  tight fit (and one row with the depth fit, ``fit="depth"``); the camera moves 1 mm each frame (both renderers).
+  pygfx draws its shadow map every frame. Ours draws a layer again only where its cascade's box moved
+  (``passes/shadow_pass.py``), which a 1 mm step seldom does: those rows keep most maps, and the table says how
+  many layers each frame drew. The 'maps redrawn' rows also turn the sun by 1e-4 rad every frame, which moves
+  every cascade (checked with ``compute_shadow_cascades``), so every layer is drawn every frame as pygfx's map is:
+  those rows are the matched work for the shadow maps. The 'still camera' row keeps every map.
 
 Configurations are interleaved over rounds (A B C ... A B C ...), so machine drift spreads evenly; each
 round's value is the median of ``--frames`` frames after 2 warm-up frames, and ratios are taken within a round.
@@ -58,6 +61,7 @@ MAX_DISTANCE = 60.0
 MAP_SIZE = 2048
 LIGHT_EXTENT = 60.0
 STEP = 1e-3  # camera motion per frame, metres
+SUN_TURN = 1e-4  # the 'maps redrawn' rows' sun turn per frame, radians (about the y axis)
 # Our renderer on pygfx's terms: no MSAA (pygfx: ppaa none, pixel_scale 1), no environment map (pygfx's scene has
 # an ambient and a directional light), no dither.
 MATCHED = dict(msaa=1, environment=None, background=(0.32, 0.42, 0.58, 1.0), dither=False)
@@ -167,37 +171,54 @@ def ours_camera(w: int, h: int, frame: int = 0, wc=wc) -> wc.Camera:
     return cam
 
 
-def ours_configs(wc=wc) -> list[tuple[str, wc.ShadowConfig | None, bool]]:
-    """(row name, config, camera moves)."""
+def turned_sun(frame: int) -> np.ndarray:
+    """The 'maps redrawn' rows' sun: SUN on even frames, turned by SUN_TURN about +y on odd ones."""
+    a = SUN_TURN if frame % 2 else 0.0
+    c, s = math.cos(a), math.sin(a)
+    return np.array([c * SUN[0] + s * SUN[2], SUN[1], -s * SUN[0] + c * SUN[2]])
+
+
+def ours_configs(wc=wc) -> list[tuple[str, wc.ShadowConfig | None, str]]:
+    """(row name, config, motion: 'still', 'camera' (1 mm a frame) or 'camera+sun' (and the sun turning))."""
     def cfg(**kw):
         return wc.ShadowConfig(resolution=MAP_SIZE, max_distance=MAX_DISTANCE, **kw)
 
     return [
-        ("ours shadows off", None, True),
-        ("ours hard, 4 cascades", cfg(shadow_mode="hard"), True),
-        ("ours PCF r=1, 4 cascades", cfg(pcf_radius=1), True),
-        ("ours PCF r=1, 4 cascades, depth fit", cfg(pcf_radius=1, fit="depth"), True),
-        ("ours PCF r=1, 4 cascades, still camera", cfg(pcf_radius=1), False),
-        ("ours PCF r=1, 1 cascade", cfg(pcf_radius=1, cascade_count=1), True),
-        ("ours PCSS medium, 4 cascades", cfg(shadow_mode="pcss", pcss_quality="medium"), True),
+        ("ours shadows off", None, "camera"),
+        ("ours hard, 4 cascades", cfg(shadow_mode="hard"), "camera"),
+        ("ours hard, 4 cascades, maps redrawn", cfg(shadow_mode="hard"), "camera+sun"),
+        ("ours PCF r=1, 4 cascades", cfg(pcf_radius=1), "camera"),
+        ("ours PCF r=1, 4 cascades, maps redrawn", cfg(pcf_radius=1), "camera+sun"),
+        ("ours PCF r=1, 4 cascades, depth fit", cfg(pcf_radius=1, fit="depth"), "camera"),
+        ("ours PCF r=1, 4 cascades, still camera", cfg(pcf_radius=1), "still"),
+        ("ours PCF r=1, 1 cascade", cfg(pcf_radius=1, cascade_count=1), "camera"),
+        ("ours PCSS medium, 4 cascades", cfg(shadow_mode="pcss", pcss_quality="medium"), "camera"),
     ]
 
 
-def ours_runner(scene: wc.Scene, renderer, config, moving: bool, w: int, h: int, wc=wc):
-    sun = wc.DirectionalLight(direction=SUN)
+def ours_runner(scene: wc.Scene, renderer, config, motion, w: int, h: int, wc=wc):
+    """A function rendering (and reading back) one frame of ``motion`` (ours_configs); its ``maps_drawn`` lists the
+    shadow-map layers each frame drew. (``motion`` True / False: 'camera' / 'still', as older callers pass.)"""
+    motion = {True: "camera", False: "still"}.get(motion, motion)
     cams = [ours_camera(w, h, 0, wc), ours_camera(w, h, 1, wc)]
-    if moving and config is not None:
-        # The 1 mm step must change the cascades, or the renderer would keep its maps.
-        a, b = (wc.compute_shadow_cascades(c, SUN, config, scene.aabb).view_proj for c in cams)
-        if np.array_equal(a, b):
-            raise RuntimeError("a 1 mm camera step leaves the cascades unchanged; the maps would not be redrawn")
+    suns = [wc.DirectionalLight(direction=turned_sun(k if motion == "camera+sun" else 0)) for k in (0, 1)]
+    if motion == "camera+sun" and config is not None:
+        # Every layer's matrix must change between the two frames, or the renderer would keep some maps.
+        a, b = (wc.compute_shadow_cascades(c, s.direction, config, scene.aabb).view_proj
+                for c, s in zip(cams, suns, strict=True))
+        if any(np.array_equal(x, y) for x, y in zip(a, b, strict=True)):
+            raise RuntimeError("the sun's turn leaves a cascade unchanged; its map would not be redrawn")
     state = [0]
 
     def frame():
-        cam = cams[state[0] % 2] if moving else cams[0]
+        k = state[0] % 2 if motion != "still" else 0
         state[0] += 1
-        img = renderer.render(scene, cam, [sun], shadows=config).color
+        f = renderer.render(scene, cams[k], [suns[k]], shadows=config)
+        img = f.color
         assert img.shape[:2] == (h, w)
+        frame.maps_drawn.append(getattr(f, "timings", {}).get("shadow_maps_drawn", 0))
+
+    frame.maps_drawn = []
 
     return frame
 
@@ -288,6 +309,8 @@ def measure(fn, frames: int, warmup: int = 2) -> tuple[float, float]:
     lavapipe's rasteriser threads included, so it is the work done whatever else the shared machine runs."""
     for _ in range(warmup):
         fn()
+    if hasattr(fn, "maps_drawn"):  # count the timed frames only
+        fn.maps_drawn.clear()
     wall, cpu = [], []
     for _ in range(frames):
         t, c = time.perf_counter(), time.process_time()
@@ -322,8 +345,8 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) 
     if "ours" in only:
         scene = ours_scene(a)
         renderer = wc.Renderer(w, h, **MATCHED)
-        for name, cfg, moving in ours_configs():
-            runners.append((name, ours_runner(scene, renderer, cfg, moving, w, h)))
+        for name, cfg, motion in ours_configs():
+            runners.append((name, ours_runner(scene, renderer, cfg, motion, w, h)))
     times: dict[str, list[float]] = {name: [] for name, _ in runners}
     cpu: dict[str, list[float]] = {name: [] for name, _ in runners}
     # Pipelines and the driver's per-state shader variants are built here; ours over a full cycle of shadow-map depth
@@ -338,6 +361,10 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) 
             cpu[name].append(c)
         print(f"  N={n} round {r + 1}/{rounds}: " + ", ".join(f"{k} {v[-1]:.0f}" for k, v in times.items()),
               flush=True)
+    drawn = {name: statistics.mean(fn.maps_drawn) for name, fn in runners
+             if getattr(fn, "maps_drawn", None) and name != "ours shadows off"}
+    print(f"  N={n} shadow-map layers drawn per frame (mean over the timed frames): "
+          + ", ".join(f"{k} {v:.2f}" for k, v in drawn.items()), flush=True)
     return times, cpu
 
 
@@ -359,7 +386,7 @@ def print_table(n: int, times: dict[str, list[float]], cpu: dict[str, list[float
         print(f"| {name} | " + " | ".join(cols) + " |")
     pcf = times.get("ours PCF r=1, 4 cascades")
     pcss = times.get("ours PCSS medium, 4 cascades")
-    if pcf and pcss:
+    if pcf and pcss:  # the same motion, the same maps kept
         print(f"PCSS medium / PCF r=1 (4 cascades): {fmt_range([x / b for x, b in zip(pcss, pcf, strict=True)])}")
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import wgpu_csm as wc
-from wgpu_csm.shadow import _slice_corners, distance_fade, pssm_splits, select_cascade
+from wgpu_csm.shadow import _slice_corners, distance_fade, light_rotation, pssm_splits, select_cascade
 
 BIG = wc.AABB(np.array([-500.0, -5.0, -500.0]), np.array([500.0, 30.0, 500.0]))
 
@@ -407,3 +407,35 @@ def test_light_space_form_projects_as_the_matrices(fit, light):
     projective[2, 3, 2] = 0.5
     with pytest.raises(ValueError, match="layer 2's matrix"):
         cascade_light_space(projective, rot)
+
+
+def test_small_camera_moves_keep_the_cascade_matrices_and_the_boxes_stay_tight():
+    # The tight box's edges and every box's depth range lie on a power-of-two grid of 1/64 of the box
+    # (shadow.BOX_GRID_BITS): a camera walking in ~1 mm steps changes a cascade's matrix only when one of its
+    # slice's edges crosses a grid line (the shadow pass then keeps the other layers' maps), and each box is at
+    # most 2/64 of its largest side wider than its slice's own light-space extent along each axis.
+    cfg = wc.ShadowConfig(max_distance=60.0, clip_to_scene=False)
+    light = (0.35, -1.0, 0.25)
+    rot = light_rotation(light)
+    cam = wc.Camera(position=(0.3, 2.0, 4.0), yaw=0.4, pitch=-0.35)
+    steps = 200
+    changes = np.zeros(cfg.cascade_count, int)
+    prev = None
+    for i in range(steps):
+        moved = cam.copy()
+        moved.position = cam.position + np.array([0.001, 0.0, -0.0007]) * i
+        sc = wc.compute_shadow_cascades(moved, light, cfg, BIG)
+        if prev is not None:
+            changes += [not np.array_equal(a, b) for a, b in zip(sc.view_proj, prev, strict=True)]
+        prev = sc.view_proj
+        for c in range(sc.count):
+            start = sc.near[c] * (1.0 - cfg.blend_width) if c > 0 else sc.near[c]
+            ls = _slice_corners(moved, start, sc.splits[c]) @ rot.T
+            extent = ls[:, :2].max(axis=0) - ls[:, :2].min(axis=0)
+            width = np.array([sc.width_x[c], sc.width_y[c]])
+            assert np.all(width >= extent - 1e-9), (i, c, width, extent)
+            assert np.all(width <= extent + 2.0 / 64.0 * extent.max() + 1e-9), (i, c, width, extent)
+    # Each edge moves ~1 mm a step against a grid of 1/128 to 1/64 of the box (>= 4 cm for these boxes): every
+    # cascade keeps its matrix on most steps, the far ones on nearly all.
+    assert np.all(changes <= steps // 4), changes
+    assert changes[-1] <= steps // 20, changes

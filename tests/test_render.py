@@ -243,11 +243,15 @@ def test_many_frames_keep_gpu_objects_and_memory_flat(renderers):
     sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
     outs = ("color", "depth", "visibility")
     # Warm-up: pipelines, bind groups and buffers are created here, the caster pipelines of every shadow-map depth
-    # epoch among them (their bias clamp scales with the epoch, shadow_epochs.stored_clamp_exponent), so the camera
-    # moves for a full cycle of epochs.
-    for _ in range(EPOCHS + 2):
-        cam.yaw += 0.001
+    # epoch among them (their bias clamp scales with the epoch, shadow_epochs.stored_clamp_exponent), so every
+    # layer is drawn again for more than a full cycle of epochs: over the yaws the test turns through, in steps
+    # large enough to move every cascade's box (small ones keep some layers' maps, and their epochs).
+    # (A layer's bias clamp changes where its texel size crosses a power of two, at a few yaws of the range.)
+    base_yaw = cam.yaw
+    for k in range(5 * EPOCHS):
+        cam.yaw = base_yaw + (0.0731 * k) % 0.201  # steps of 0.073 or -0.128 rad
         r.render(s, cam, [sun], outputs=outs)
+    cam.yaw = base_yaw
     gc.collect()
     counts = wgpu.diagnostics.object_counts.get_dict()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

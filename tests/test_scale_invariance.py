@@ -101,12 +101,15 @@ def test_cascades_scale_with_the_scene():
         ref = wc.compute_shadow_cascades(scaled_camera(1.0), d, cfg, scaled_scene(1.0).aabb)
         for scale in (1e-6, 1e-3):
             got = wc.compute_shadow_cascades(scaled_camera(scale), d, cfg, scaled_scene(scale).aabb)
-            # Box sizes scale exactly up to float rounding (and the stable fit's power-of-two radius quantum,
-            # which scales by powers of two: 1/64 of the radius at most, so within 2 %).
-            rtol = 1e-9 if fit == "tight" else 0.02
-            np.testing.assert_allclose(got.width_x / scale, ref.width_x, rtol=rtol)
+            # Box sizes scale with the scene up to their grids, whose power-of-two quanta do not scale by 1e-3 or
+            # 1e-6 (shadow.BOX_GRID_BITS): the tight box holds its slice plus up to 2 quanta of at most 1/64 of its
+            # largest side, the stable fit's radius up to 1/64 of itself, the depth range up to 2/64 of itself.
+            for got_w, ref_w, ref_other in ((got.width_x, ref.width_x, ref.width_y),
+                                            (got.width_y, ref.width_y, ref.width_x)):
+                np.testing.assert_allclose(got_w / scale, ref_w, rtol=0,
+                                           atol=2.0 / 64.0 * np.maximum(ref_w, ref_other).max() * 1.0001)
             np.testing.assert_allclose(got.splits / scale, ref.splits, rtol=1e-9)
-            np.testing.assert_allclose(got.depth_range / scale, ref.depth_range, rtol=1e-3)
+            np.testing.assert_allclose(got.depth_range / scale, ref.depth_range, rtol=2.0 / 64.0)
 
 
 @pytest.mark.parametrize("scale", [1.0, 100.0])

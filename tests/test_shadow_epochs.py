@@ -82,8 +82,14 @@ def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
     views = _views(EPOCHS + 3)
     used = wc.Renderer(W, H)
     drawn, cleared = [], []
+    draws_per_layer = None
     for i, (cam, sun) in enumerate(views):
+        before = list(used.shadow_pass.layer_epochs)
         f = used.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        after = used.shadow_pass.layer_epochs
+        draws_per_layer = [0] * len(after) if draws_per_layer is None else draws_per_layer
+        for layer, (a, b) in enumerate(zip(before or [None] * len(after), after, strict=True)):
+            draws_per_layer[layer] += a != b  # every draw moves a layer to its next epoch
         drawn.append(f.timings["shadow_maps_drawn"])
         cleared.append(f.timings["shadow_maps_cleared"])
         if i % 4 == 3 or i >= EPOCHS - 1:  # spot checks, and every frame around the end of the cycle
@@ -91,15 +97,16 @@ def test_maps_drawn_over_earlier_epochs_render_what_cleared_maps_render(mode):
             want = fresh.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
             for name in OUTPUTS:
                 a, b = getattr(f, name), getattr(want, name)
-                assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, used.shadow_pass.epoch, name)
-            for layer, epoch in enumerate(used.shadow_pass.layer_epochs):
-                if epoch == used.shadow_pass.epoch:  # drawn for this view (the others are idle in it)
+                assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, used.shadow_pass.layer_epochs, name)
+            for layer, epoch in enumerate(fresh.shadow_pass.layer_epochs):
+                if epoch is not None:  # read in this view (the others are idle in it): drawn now or kept
                     assert np.array_equal(used.shadow_map_layer(layer), fresh.shadow_map_layer(layer)), (i, layer)
             fresh.release()
-    # Clears: each layer's first draw, then once per cycle of epochs; a layer a view leaves idle may need one more
-    # when it is drawn again in an epoch not above its last.
+    # Clears: each layer's first draw (in epoch 0), then each draw that wraps it back to epoch 0: one per EPOCHS
+    # draws of that layer.
     assert cleared[0] == drawn[0] > 0, cleared
-    assert cleared[EPOCHS] == drawn[EPOCHS], (cleared, drawn)
+    assert sum(cleared) == sum(-(-k // EPOCHS) for k in draws_per_layer), (cleared, draws_per_layer)
+    assert max(draws_per_layer) > EPOCHS  # some layer went past the wrap
     assert sum(cleared) < sum(drawn) / 4, (cleared, drawn)
 
 
@@ -110,9 +117,9 @@ def test_a_still_view_keeps_its_maps_in_their_epoch():
     cam, sun = _views(1)[0]
     r = wc.Renderer(W, H)
     first = r.render(scene, cam, [sun], outputs=("visibility",))
-    epoch = r.shadow_pass.epoch
+    epochs = list(r.shadow_pass.layer_epochs)
     again = r.render(scene, cam, [sun], outputs=("visibility",))
-    assert again.timings["shadow_maps_drawn"] == 0 and r.shadow_pass.epoch == epoch
+    assert again.timings["shadow_maps_drawn"] == 0 and r.shadow_pass.layer_epochs == epochs
     assert np.array_equal(first.visibility, again.visibility)
 
 
@@ -215,3 +222,34 @@ def test_an_accumulation_with_a_jittered_light_wraps_the_epochs_within_one_rende
     want = wc.Renderer(W, H).render(scene, cam, [sun], **kw)
     assert np.array_equal(f.color, want.color)
     assert np.array_equal(f.visibility.view(np.uint8), want.visibility.view(np.uint8))
+
+
+def test_a_walking_camera_redraws_only_the_layers_whose_box_moved():
+    # A camera walking 2 cm a frame: a layer whose box stayed on its grid (compute_shadow_cascades) keeps its map
+    # and epoch while the others are drawn again; every frame renders the bytes of a fresh renderer, whose maps were
+    # all drawn for that very view, and every layer it reads holds the same map.
+    scene = _caster_scene()
+    cfg = wc.ShadowConfig(resolution=512)
+    sun = wc.DirectionalLight(direction=wc.sun_direction(0.6, math.radians(35)))
+    base = wc.Camera(position=(2.5, 1.6, 5.5), aspect=W / H)
+    base.look_at((0.0, 0.5, 0.0))
+    used = wc.Renderer(W, H)
+    drawn = []
+    for i in range(10):
+        cam = base.copy()
+        cam.position = base.position + (0.02 * i, 0.0, -0.01 * i)
+        f = used.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        drawn.append(f.timings["shadow_maps_drawn"])
+        fresh = wc.Renderer(W, H)
+        want = fresh.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        for name in OUTPUTS:
+            a, b = getattr(f, name), getattr(want, name)
+            assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, name, drawn)
+        for layer, epoch in enumerate(fresh.shadow_pass.layer_epochs):
+            if epoch is not None:
+                assert np.array_equal(used.shadow_map_layer(layer), fresh.shadow_map_layer(layer)), (i, layer)
+        fresh.release()
+    layers = used.shadow_pass.layers
+    assert drawn[0] == layers, drawn
+    assert any(0 < d < layers for d in drawn[1:]), drawn  # some layers kept while others were drawn again
+    assert sum(drawn[1:]) <= (len(drawn) - 1) * layers // 2, drawn

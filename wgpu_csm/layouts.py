@@ -47,7 +47,7 @@ FRAME_UNIFORMS = _struct(
         ("near", F4, 336),
         ("far", F4, 340),
         ("flags", U4, 344),
-        ("shadow_depth_scale", F4, 348),
+        ("_pad0", U4, 348),
     ],
     352,
 )
@@ -83,8 +83,9 @@ SHADOW_UNIFORMS = _struct(
         ("blocker_samples", U4, 2032),
         ("pcf_samples", U4, 2036),
         ("flags", U4, 2040),
+        ("layer_depth_scale", (F4, (MAX_LAYERS, 4)), 2048),
     ],
-    2048,
+    2304,
 )
 
 # struct Instance (storage): model, normal matrix (mat3x3f = 3 padded columns), material index.
@@ -171,11 +172,9 @@ def translation(offset) -> np.ndarray:
 
 def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure: float, ambient_sky,
                         ambient_ground, size: tuple[int, int], light_count: int, shadow_light_count: int,
-                        debug_view: str | None, frame_index: int, contact: bool,
-                        shadow_depth_scale: float = 1.0) -> None:
+                        debug_view: str | None, frame_index: int, contact: bool) -> None:
     """Fill one FRAME_UNIFORMS record. Matrices map positions relative to ``origin`` (the render origin the
-    instance transforms were shifted by), computed in float64 before the cast to float32. ``shadow_depth_scale``:
-    the shadow maps' depth epoch factor (``shadow_epochs.depth_scale``)."""
+    instance transforms were shifted by), computed in float64 before the cast to float32."""
     fr = out[0]
     to_world = translation(origin)
     view = camera.view @ to_world
@@ -196,12 +195,12 @@ def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure
     fr["shadow_light_count"] = shadow_light_count
     fr["near"], fr["far"] = camera.near, camera.far
     fr["flags"] = FRAME_FLAG_CONTACT if contact else 0
-    fr["shadow_depth_scale"] = shadow_depth_scale
 
 
-def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
+def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray, layer_depth_scales=()) -> None:
     """Fill one SHADOW_UNIFORMS record from a ``ShadowFrame`` (or None: no shadows). Layer matrices map
-    positions relative to ``origin``, like the frame's."""
+    positions relative to ``origin``, like the frame's. ``layer_depth_scales``: per layer, the factor its stored
+    depths are taken back with (the depth epoch it was drawn in, ``ShadowPass.prepare``); 1 where not given."""
     out[0] = 0  # no layer or slot of an earlier frame stays behind
     sd = out[0]
     if shadow is None:
@@ -235,5 +234,8 @@ def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray) -> None:
     sd["fade_width"] = config.distance_fade_width
     sd["max_distance"] = first.max_distance
     sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
+    sd["layer_depth_scale"][:, 0] = 1.0
+    scales = np.asarray(layer_depth_scales, np.float64).reshape(-1)
+    sd["layer_depth_scale"][:len(scales), 0] = scales
     sd["flags"] = (SHADOW_FLAG_BLOCKER_EARLY_OUT if config.pcss_blocker_early_out else 0) | (
         0 if config.receiver_plane_bias else SHADOW_FLAG_RECEIVER_PLANE_OFF)

@@ -314,7 +314,7 @@ class Renderer(RenderSettings):
     def _submit(self, plan: ViewPlan, sg: SceneGpu) -> None:
         """Upload the plan's frame data, record its passes and read-back copies, and submit them."""
         try:
-            self.frame_data.upload(plan, sg, shadow_depth_scale=self.shadow_pass.prepare(plan, sg))
+            self.frame_data.upload(plan, sg, layer_depth_scales=self.shadow_pass.prepare(plan, sg))
             encoder = self.device.create_command_encoder(label="frame")
             for render_pass in self.passes:
                 render_pass.record(encoder, plan, sg)

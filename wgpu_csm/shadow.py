@@ -1,8 +1,11 @@
 """Cascaded shadow map configuration and cascade math (spec "Cascade Computation" and "Configuration Parameters").
 
 Pure numpy: this module never imports wgpu. ``compute_shadow_cascades`` follows himalaya's
-``compute_shadow_cascades()`` step by step (PSSM splits, per-slice light view centred on the slice, tight XY
-fit, Z extended to the scene, reverse-Z orthographic projection, texel snapping) and adds options:
+``compute_shadow_cascades()`` step by step (PSSM splits, light view, tight XY fit, Z extended to the scene,
+reverse-Z orthographic projection, texel snapping) with one change: the light view is the light's rotation about
+the world origin rather than centred on each slice, and the boxes lie on a grid (``BOX_GRID_BITS``), so that a
+small camera move leaves most cascades' matrices the same bit for bit and the shadow pass keeps their maps. It
+adds options:
 
 - ``fit="stable"``: a fixed-size square from the slice's bounding sphere, so camera rotation changes neither
   a cascade's texel size nor its grid alignment (no shimmer under rotation either);
@@ -301,7 +304,7 @@ class ShadowCascades:
     max_distance: float
     near: np.ndarray  # (n,) near boundary of each slice (planar view depth)
     splits: np.ndarray  # (n,) far boundary of each slice; splits[-1] == max_distance
-    view: np.ndarray  # (n, 4, 4) light view, centred on the slice
+    view: np.ndarray  # (n, 4, 4) light view: the light's rotation about the world origin (the same for every cascade)
     projection: np.ndarray  # (n, 4, 4) reverse-Z orthographic, texel-snapped translation folded into view_proj
     view_proj: np.ndarray  # (n, 4, 4) snapped light view-projection (world -> NDC, depth 1 nearest the light)
     width_x: np.ndarray  # (n,) light-space extent in metres along light_right
@@ -419,30 +422,34 @@ def compute_shadow_cascades(
     views, projs, vps = [], [], []
     wx_l, wy_l, dr_l = [], [], []
     basis = _view_basis(camera)
+    # Every cascade's light view is the light's rotation about the world origin, and its box lies in that fixed
+    # light space, with edges on a grid of powers of two (_round_out): a small move of the camera then leaves a
+    # cascade's matrix the same bit for bit until an edge of its slice crosses a grid line, so the shadow pass
+    # keeps that layer's map instead of drawing it again (passes/shadow_pass.py), and the map does not shimmer.
+    view = np.eye(4)
+    view[:3, :3] = rot
+    ls_scene = scene_corners @ rot.T
     for c in range(n):
         # Cascade c > 0 also serves the blend band before its slice (select_cascade), so it is fitted from the
         # band's start: blend_cascade_shadow may then take the next map in the band without testing that it
         # covers the point.
         fit_near = nears[c] * (1.0 - config.blend_width) if c > 0 else nears[c]
         corners = _slice_corners(camera, fit_near, splits[c], basis=basis)
-        center = corners.mean(axis=0)
-        view = np.eye(4)
-        view[:3, :3] = rot
-        view[:3, 3] = -rot @ center
-        ls = corners @ rot.T - rot @ center
+        ls = corners @ rot.T
         if config.fit == CascadeFit.STABLE:
             # Bounding sphere of the slice: rotation-invariant radius, rounded up so float noise never changes it.
+            center = corners.mean(axis=0)
             radius = float(np.max(np.linalg.norm(corners - center, axis=1)))
             # Quantum: 1/64 m, or 1/64 of the largest power of two <= radius when that is finer, so a
             # micrometre scene's cascade is not rounded up to centimetres (same result as before for r >= 1 m).
             quantum = min(1.0 / 64.0, 2.0 ** (math.floor(math.log2(radius)) - 6))
             radius = math.ceil(radius / quantum) * quantum
-            lo_xy, hi_xy = np.array([-radius, -radius]), np.array([radius, radius])
+            mid = rot[:2] @ center
+            lo_xy, hi_xy = mid - radius, mid + radius
         else:
             lo_xy, hi_xy = ls[:, :2].min(axis=0), ls[:, :2].max(axis=0)
         zmin, zmax = float(ls[:, 2].min()), float(ls[:, 2].max())
         if scene_ok:
-            ls_scene = scene_corners @ rot.T - rot @ center
             if config.fit != CascadeFit.STABLE and config.clip_to_scene:
                 s_lo, s_hi = ls_scene[:, :2].min(axis=0), ls_scene[:, :2].max(axis=0)
                 c_lo, c_hi = np.maximum(lo_xy, s_lo), np.minimum(hi_xy, s_hi)
@@ -453,13 +460,18 @@ def compute_shadow_cascades(
         # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the
         # slice's own light-space size when that is smaller, so the floors scale with the scene (a micrometre
         # scene's cascade is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale.
-        floor = min(1e-3, 1e-3 * float(np.max(ls.max(axis=0) - ls.min(axis=0))))
+        # (A power of two, so that it does not change as the slice moves: the matrices stay the same, see above.)
+        floor = min(1e-3, 2.0 ** math.floor(math.log2(max(1e-3 * float(np.max(ls.max(axis=0) - ls.min(axis=0))),
+                                                             1e-300))))
         span = np.maximum(hi_xy - lo_xy, floor)
         mid = (hi_xy + lo_xy) / 2.0
         lo_xy, hi_xy = mid - span / 2.0, mid + span / 2.0
         if zmax - zmin < floor:
             zmid = (zmax + zmin) / 2.0
             zmin, zmax = zmid - floor / 2.0, zmid + floor / 2.0
+        if config.fit != CascadeFit.STABLE:
+            lo_xy, hi_xy = _grid_box(lo_xy, hi_xy)
+        (zmin,), (zmax,) = _round_out(np.array([zmin]), np.array([zmax]))
         # A little margin toward the light so casters exactly on the boundary are not clipped (0.1 mm, or a
         # tenth of the floor when that is smaller: relative for tiny scenes, as above).
         zmax += 1e-3 * (zmax - zmin) + min(1e-4, 0.1 * floor)
@@ -474,11 +486,11 @@ def compute_shadow_cascades(
             ]
         )
         vp = proj @ view
-        # Texel snapping: put the world origin on a texel corner so translation moves the grid by whole texels.
+        # Texel snapping: put the world origin on a texel corner so translation moves the grid by whole texels
+        # (set, not nudged, so the same box gives the same bits).
         half = res / 2.0
         for axis in (0, 1):
-            s = vp[axis, 3] * half
-            vp[axis, 3] += (round(s) - s) / half
+            vp[axis, 3] = round(vp[axis, 3] * half) / half
         views.append(view)
         projs.append(proj)
         vps.append(vp)
@@ -504,6 +516,35 @@ def compute_shadow_cascades(
         pcss_scale=dr_a * k / wx_a,
         uv_scale_y=wx_a / wy_a,
     )
+
+
+# A tight box lies on a grid of 2**-BOX_GRID_BITS of its size, rounded down to a power of two (_grid_box), and every
+# box's depth range is rounded out to such a grid (_round_out): at most 2 / 64 of the box more along each axis
+# (about 1.5 % on average), and a small camera move changes a cascade's matrix only when its slice crosses a grid
+# line (a 10 m box: every 12.5 cm of an edge's travel).
+BOX_GRID_BITS = 6
+
+
+def _grid_quantum(lo: np.ndarray, hi: np.ndarray) -> float:
+    span = float(np.max(hi - lo))
+    return 2.0 ** (math.floor(math.log2(span)) - BOX_GRID_BITS) if span > 0.0 else 0.0
+
+
+def _round_out(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``lo`` and ``hi`` rounded outward to multiples of the box's grid quantum."""
+    q = _grid_quantum(lo, hi)
+    return (np.floor(lo / q) * q, np.ceil(hi / q) * q) if q > 0.0 else (lo, hi)
+
+
+def _grid_box(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A box holding ``lo`` .. ``hi`` whose corner lies on the grid and whose size is a whole number of quanta plus
+    one, a function of the size alone: a translated slice gets a box of the same size (the same texels), and with
+    the texel snapping its texel grid stays where it was in the world (no shimmer while the camera translates)."""
+    q = _grid_quantum(lo, hi)
+    if q <= 0.0:
+        return lo, hi
+    corner = np.floor(lo / q) * q
+    return corner, corner + (np.ceil((hi - lo) / q) + 1.0) * q
 
 
 def select_cascade(view_depth, splits, count: int, blend_width: float) -> tuple[np.ndarray, np.ndarray]:

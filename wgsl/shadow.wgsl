@@ -43,6 +43,7 @@ struct ShadowProj {
     depth: f32,         // receiver's reverse-Z light depth (1 nearest the light)
     dz_duv: vec2f,      // receiver-plane depth gradient per unit UV
     layer: i32,
+    depth_scale: f32,   // the layer's depth epoch (map_depth)
     inside: bool,       // the receiver projects inside this cascade's map
 }
 
@@ -88,6 +89,7 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
     out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     out.depth = ndc.z;
     out.layer = layer;
+    out.depth_scale = shadow.layer_depth_scale[layer].x;
     out.inside = ndc_inside(ndc);
     // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal); in light space the rows
     // are (xy.xy, 0), (xy.zw, 0) and (0, 0, o.z). A receiver along the light's rays (n_ls.z ~ 0) keeps a tiny n_ls.z
@@ -110,10 +112,10 @@ fn ndc_inside(ndc: vec3f) -> bool {
 }
 
 // Stored shadow-map values as reverse-Z light depth. The maps of epoch e hold 2^(e - EPOCHS) * (1 + d)
-// (shadow_epochs.py): what a texel holds from an earlier epoch, or a clear, comes out below 0 and reads 0, nothing
-// drawn, as in a cleared map.
-fn map_depth(stored: vec4f) -> vec4f {
-    return max(stored * frame.shadow_depth_scale - 1.0, vec4f(0.0));
+// (shadow_epochs.py), and `scale` is the layer's 2^(EPOCHS - e): what a texel holds from an earlier epoch, or a
+// clear, comes out below 0 and reads 0, nothing drawn, as in a cleared map.
+fn map_depth(stored: vec4f, scale: f32) -> vec4f {
+    return max(stored * scale - 1.0, vec4f(0.0));
 }
 
 // The four texels around a UV (textureGather) and the receiver plane's depth at each texel's centre.
@@ -130,7 +132,7 @@ fn texel_quad(p: ShadowProj, uv: vec2f) -> TexelQuad {
     let base = floor(st);
     var q: TexelQuad;
     q.frac = st - base;
-    q.stored = map_depth(textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer));
+    q.stored = map_depth(textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer), p.depth_scale);
     let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);
     let du = p.dz_duv.x * shadow.texel_size;
     let dv = p.dz_duv.y * shadow.texel_size;
@@ -152,7 +154,7 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
     let res = f32(shadow.resolution);
     let texel = floor(p.uv * res);
     let centre = (texel + 0.5) / res;
-    let d = map_depth(textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer)).w;
+    let d = map_depth(textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer), p.depth_scale).w;
     return select(0.0, 1.0, p.depth + dot(p.dz_duv, centre - p.uv) >= d);
 }
 
@@ -176,7 +178,7 @@ fn sample_shadow_pcf(p: ShadowProj) -> f32 {
             let k = f32(2 * bx - r);
             let l = f32(2 * by - r);
             let uv = (base + vec2f(k, l) + 1.0) / res;
-            let stored = map_depth(textureGather(shadow_map, shadow_gather, uv, p.layer));
+            let stored = map_depth(textureGather(shadow_map, shadow_gather, uv, p.layer), p.depth_scale);
             let rk = r00 + du * k + dv * l;
             let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
             let wx0 = select(1.0, 1.0 - f.x, bx == 0);

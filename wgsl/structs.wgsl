@@ -20,7 +20,7 @@ struct FrameUniforms {
     near: f32,                     // 336
     far: f32,                      // 340
     flags: u32,                    // 344  bit 0: contact shadows on (FRAME_FLAG_CONTACT)
-    shadow_depth_scale: f32,       // 348  shadow maps' depth epoch: d = stored * scale - 1 (shadow_epochs.py)
+    _pad0: u32,                    // 348
 }
 
 const FRAME_FLAG_CONTACT: u32 = 1u;
@@ -56,6 +56,10 @@ struct ShadowData {
     blocker_samples: u32,                   // 2032
     pcf_samples: u32,                       // 2036
     flags: u32,                             // 2040  SHADOW_FLAG_* in shadow.wgsl
+    // [layer].x: the depth epoch the layer was drawn in, as d = stored * scale - 1 (shadow_epochs.py). Per layer:
+    // the shadow pass draws again only the layers whose matrix or casters changed. (x alone: a uniform array's
+    // stride is 16 bytes, and a pixel reads one lane.)
+    layer_depth_scale: array<vec4f, 16>,    // 2048
 }
 
 struct Instance {

@@ -58,9 +58,9 @@ class FrameData:
         view.flags.writeable = False
         return view
 
-    def upload(self, plan, scene_gpu, shadow_depth_scale: float = 1.0) -> None:
+    def upload(self, plan, scene_gpu, layer_depth_scales=()) -> None:
         """Write the plan's frame uniforms, shadow data and lights, and its draw ids into the scene's list.
-        ``shadow_depth_scale``: the shadow maps' depth epoch factor (ShadowPass.prepare)."""
+        ``layer_depth_scales``: each shadow layer's depth epoch factor (ShadowPass.prepare)."""
         self._ensure_light_capacity(len(plan.lights))
         self._lights[:] = 0
         if plan.lights:
@@ -70,9 +70,9 @@ class FrameData:
             self._frame, plan.camera, plan.origin, exposure=plan.exposure, ambient_sky=plan.ambient_sky,
             ambient_ground=plan.ambient_ground, size=plan.size, light_count=len(plan.lights),
             shadow_light_count=0 if shadow is None else len(shadow.slots), debug_view=plan.debug_view,
-            frame_index=plan.frame_index, contact=plan.contact, shadow_depth_scale=shadow_depth_scale,
+            frame_index=plan.frame_index, contact=plan.contact,
         )
-        pack_shadow_data(self._shadow, shadow, plan.origin)
+        pack_shadow_data(self._shadow, shadow, plan.origin, layer_depth_scales)
         queue = self.device.queue
         queue.write_buffer(self.frame_buffer, 0, self._frame)
         queue.write_buffer(self.shadow_buffer, 0, self._shadow)

@@ -66,7 +66,8 @@ class CoarseMax:
         self.enabled = True
         self.texture = None
         self.view = None  # every layer's levels, as the forward pass reads them
-        self.valid = False  # the texture holds the bounds of the maps last drawn
+        self.valid = False  # the texture holds the bounds of every layer's map as last drawn
+        self._layer_ok: list[bool] = []  # per layer: its bounds were written at its last draw
         never = device.create_texture(label="coarse_max.never", size=(1, 1, 1), format="r32float",
                                       usage=TU.TEXTURE_BINDING | TU.COPY_DST)
         device.queue.write_texture({"texture": never}, np.ones(1, np.float32), {"bytes_per_row": 4}, (1, 1, 1))
@@ -81,26 +82,32 @@ class CoarseMax:
             usage=TU.TEXTURE_BINDING | TU.COPY_DST)
         self.view = self.texture.create_view(dimension="2d-array")
         self.resolution = resolution
+        self._layer_ok = [False] * layers
 
     def update(self, plan, scene_gpu, drawn_layers) -> None:
-        """Upload the bounds of the layers just drawn, or mark the maps as having none."""
+        """Upload the bounds of the layers just drawn (the others keep theirs, their maps unchanged), or mark the
+        maps as having none."""
         shadow = plan.shadow
         self.valid = False
         if not (self.enabled and self.texture is not None and shadow.shadow_mode == "pcss"
                 and shadow.depth_fit is None):
+            self._layer_ok = [False] * len(self._layer_ok)
             return
         ids, lists = plan.draws.ids, plan.draws.layers
         for layer in drawn_layers:
+            self._layer_ok[layer] = False
             inst = np.concatenate([ids[d.first:d.first + d.count] for d in lists[layer]] or [np.zeros(0, np.int64)])
             if len(inst) > MAX_CASTERS:
-                return
+                continue
             levels = coarse_max_levels(shadow.layer_view_proj[layer], scene_gpu.instance_lo[inst],
                                        scene_gpu.instance_hi[inst], self.resolution)
             for k, g in enumerate(levels):
                 self.device.queue.write_texture(
                     {"texture": self.texture, "origin": (0, 0, layer * COARSE_LEVELS + k)}, g,
                     {"bytes_per_row": g.shape[1] * 4, "rows_per_image": g.shape[0]}, (g.shape[1], g.shape[0], 1))
-        self.valid = True
+            self._layer_ok[layer] = True
+        # Layers no pixel reads this frame (idle) may lack bounds.
+        self.valid = all(ok for layer, ok in enumerate(self._layer_ok) if layer not in plan.idle_layers)
 
     def bound_view(self, plan):
         """The view the forward pass binds: the bounds of this frame's maps, else the map that never passes."""
@@ -114,3 +121,4 @@ class CoarseMax:
             self.texture.destroy()
         self.texture = self.view = None
         self.valid = False
+        self._layer_ok = []

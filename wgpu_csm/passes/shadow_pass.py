@@ -1,8 +1,9 @@
 """ShadowPass (spec "Shadow Map Rendering"): one render pass per cascade layer into a reverse-Z depth32float
 2D-array texture. Opaque casters use a pipeline with no fragment stage; MASK casters an alpha-tested one; BLEND
 casters are not drawn. Slope-scaled depth bias is negative under reverse-Z, clamped per cascade
-(``shadow.bias_clamp_exponent``). Each redraw stores its depths in the next depth epoch (``shadow_epochs.py``), over
-the last maps without a clear; the layers are cleared once per ``EPOCHS`` redraws."""
+(``shadow.bias_clamp_exponent``). A layer is drawn again only when its matrix, its casters or the scene changed;
+each redraw stores its depths in the layer's next depth epoch (``shadow_epochs.py``), over its last map without a
+clear, so a layer is cleared once per ``EPOCHS`` redraws."""
 
 from __future__ import annotations
 
@@ -38,10 +39,10 @@ class ShadowPass:
         # Layers drawn, and of those cleared first (once per EPOCHS redraws, or a first draw), since the pass was
         # made: a render's counts are the differences.
         self.totals = (0, 0)
-        self.epoch = first_epoch()  # the depth epoch of the maps the forward pass reads (shadow_epochs.py)
-        self.layer_epochs: list[int | None] = []  # the epoch each layer was last drawn in (None: never)
-        self._drawn_key: tuple | None = None
-        self._pending: tuple | None = None  # (key, epoch) of the redraw prepare() decided on
+        # Per layer: the epoch it was last drawn in (None: never, shadow_epochs.py) and what it was drawn from.
+        self.layer_epochs: list[int | None] = []
+        self._layer_keys: list[tuple | None] = []
+        self._pending: list[tuple[int, tuple, int]] = []  # (layer, key, epoch) of the redraws prepare() decided on
         self.coarse = CoarseMax(device)  # PCSS's coarse depth bounds of the layers (coarse_max.py)
 
     def _ensure_map(self, resolution: int, layers: int) -> None:
@@ -61,51 +62,56 @@ class ShadowPass:
         ]
         self.resolution, self.layers = resolution, layers
         self.layer_epochs = [None] * layers
+        self._layer_keys = [None] * layers
         self.coarse.ensure(resolution, layers)
 
-    def prepare(self, plan, scene_gpu) -> float:
-        """Decide before the frame's uniforms are written whether the maps are redrawn, and in which epoch; returns
-        the factor the forward pass takes the maps' stored depths back with (``shadow_epochs.depth_scale``).
+    def prepare(self, plan, scene_gpu) -> tuple[float, ...]:
+        """Decide before the frame's uniforms are written which layers are redrawn, each in its next epoch; returns
+        per layer the factor the forward pass takes its stored depths back with (``shadow_epochs.depth_scale``).
         Changes nothing the next frame relies on: ``record`` takes the decision over."""
-        self._pending = None
+        self._pending = []
         shadow = plan.shadow
         if shadow is None:
-            return depth_scale(self.epoch)
+            return ()
         config = shadow.config
         self._ensure_map(config.resolution, shadow.layers)
-        # The maps depend only on the scene, the layer matrices (relative to the render origin) and the caster
-        # settings: when none changed since they were drawn (a still camera and sun, sub-frames of an
-        # accumulation without light jitter), the maps on the GPU are still right and are not drawn again.
-        # With the depth fit the GPU makes the matrices; its key holds what they depend on (docs/design.md).
+        # A layer's map depends only on the scene, its matrix (relative to the render origin), its casters and the
+        # caster settings: when none changed since it was drawn (a still camera and sun, a small move that leaves
+        # the cascade's box where it was, compute_shadow_cascades), the map on the GPU is still right and is not
+        # drawn again. With the depth fit the GPU makes every layer's matrix; its key holds what they depend on
+        # (docs/design.md).
         coarse = self.coarse.enabled and shadow.shadow_mode == "pcss"  # PCSS reads the maps' bounds too
-        key = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), shadow.layer_view_proj.tobytes(),
-               config.slope_bias, config.caster_cull.value, shadow.bias_clamp_exponents,
-               None if shadow.depth_fit is None else shadow.depth_fit.key, _layer_ids(plan.draws).tobytes(),
-               plan.idle_layers, coarse)
-        if same_key(key, self._drawn_key):
-            return depth_scale(self.epoch)
-        self._pending = (key, next_epoch(self.epoch))
-        return depth_scale(self._pending[1])
+        common = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), config.slope_bias,
+                  config.caster_cull.value, None if shadow.depth_fit is None else shadow.depth_fit.key, coarse)
+        ids, lists = plan.draws.ids, plan.draws.layers
+        scales = []
+        for layer in range(shadow.layers):
+            epoch = self.layer_epochs[layer]
+            if layer not in plan.idle_layers:  # no visible surface reads an idle layer: left as it was
+                casters = [ids[d.first:d.first + d.count].tobytes() for d in lists[layer]]
+                key = common + (shadow.layer_view_proj[layer].tobytes(), shadow.bias_clamp_exponents[layer],
+                                tuple(casters))
+                if not same_key(key, self._layer_keys[layer]):
+                    epoch = next_epoch(first_epoch() if epoch is None else epoch)
+                    self._pending.append((layer, key, epoch))
+            scales.append(1.0 if epoch is None else depth_scale(epoch))
+        return tuple(scales)
 
     def record(self, encoder, plan, scene_gpu) -> None:
         shadow = plan.shadow
-        if shadow is None or self._pending is None:
+        if shadow is None:
             return
-        self._drawn_key, epoch = self._pending
-        self.epoch = epoch
-        self._pending = None
+        pending, self._pending = self._pending, []
         config = shadow.config
         cull_of = _cull_policy(config.caster_cull.value, scene_gpu)
-        lo, hi = viewport_depth_range(epoch)
-        drawn, cleared = [], 0
-        for layer, draws in enumerate(plan.draws.layers):
-            if layer in plan.idle_layers:
-                continue  # no visible surface reads this layer (plan.idle_shadow_layers): left as it was
-            drawn.append(layer)
+        cleared = 0
+        for layer, key, epoch in pending:
             # What the layer holds from an earlier epoch loses every depth test and reads as empty: no clear.
             clear = needs_clear(self.layer_epochs[layer], epoch)
             cleared += clear
             self.layer_epochs[layer] = epoch
+            self._layer_keys[layer] = key
+            lo, hi = viewport_depth_range(epoch)
             rp = encoder.begin_render_pass(
                 label=f"shadow layer {layer}",
                 color_attachments=[],
@@ -118,16 +124,18 @@ class ShadowPass:
             )
             rp.set_viewport(0, 0, self.resolution, self.resolution, lo, hi)
             clamp = stored_clamp_exponent(shadow.bias_clamp_exponents[layer], epoch)
-            self.casters.draw(rp, scene_gpu, draws, layer, cull_of, (config.slope_bias, clamp))
+            self.casters.draw(rp, scene_gpu, plan.draws.layers[layer], layer, cull_of, (config.slope_bias, clamp))
             rp.end()
+        drawn = [layer for layer, _, _ in pending]
         self.coarse.update(plan, scene_gpu, drawn)
         self.totals = (self.totals[0] + len(drawn), self.totals[1] + cleared)
 
     def invalidate(self) -> None:
         """Forget what the layers hold (a frame failed between record and submit): the next frame clears and
         redraws them all."""
-        self._drawn_key = self._pending = None
+        self._pending = []
         self.layer_epochs = [None] * self.layers
+        self._layer_keys = [None] * self.layers
 
     def layer_depth_scale(self, layer: int) -> float:
         """The factor taking layer ``layer``'s stored values back to 1 + depth (0 while it was never drawn)."""
@@ -156,8 +164,7 @@ class ShadowPass:
             self.texture.destroy()
         self.texture, self.array_view, self.layer_views = None, None, []
         self.resolution = self.layers = 0
-        self.layer_epochs = []
-        self._drawn_key = self._pending = None
+        self.layer_epochs, self._layer_keys, self._pending = [], [], []
 
 
 def _cull_policy(policy: str, scene_gpu):
@@ -168,9 +175,3 @@ def _cull_policy(policy: str, scene_gpu):
     if policy == "material":
         return lambda g: "none" if scene_gpu.group_double_sided[g] else "back"
     return lambda g: "none"
-
-
-def _layer_ids(draws) -> np.ndarray:
-    """The instance ids drawn into the shadow layers (after the camera's in ``draws.ids``): the caster culling
-    depends on the camera too (slice faces), so the kept maps must have been drawn from the same casters."""
-    return draws.ids[sum(d.count for d in draws.camera):]

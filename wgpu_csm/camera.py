@@ -223,6 +223,11 @@ class Camera:
         """Camera up = cross(right, forward); tilts with pitch."""
         return np.cross(self.right(), self.forward())
 
+    def basis(self) -> np.ndarray:
+        """(3, 3) read-only rows: forward, right, up (kept until the camera changes: the shadow planning reads it
+        several times a frame)."""
+        return self._cached("basis", lambda: np.stack([self.forward(), self.right(), self.up()]))
+
     # ---- matrices -----------------------------------------------------------------------------------------
 
     def _cached(self, key: str, build) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .shadow import aabbs_outside_planes, frustum_planes
+from .shadow import box_plane_distances, frustum_planes
 
 __all__ = ["DrawGroups", "Draw", "ViewDraws", "build_groups", "cull_view"]
 
@@ -85,21 +85,40 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
     volumes, or None) is inside those planes. An
     instance may appear in several lists; ``ids`` holds them all, camera first.
     """
+    n_layers = len(layer_view_projs)
     if len(lo) == 0:
-        return ViewDraws([], [[] for _ in layer_view_projs], np.zeros(0, np.uint32))
-    casters = np.broadcast_to(casts_shadow, (len(layer_view_projs), len(lo)))
-    masks = [~aabbs_outside_planes(frustum_planes(camera_view_proj), lo, hi)]
-    for k, vp in enumerate(layer_view_projs):
-        planes = frustum_planes(vp)
-        if layer_planes is not None and len(layer_planes[k]):
-            planes = np.concatenate([planes, layer_planes[k]])
-        mask = casters[k] & ~aabbs_outside_planes(planes, lo, hi)
-        if layer_volumes is not None and layer_volumes[k] is not None and len(layer_volumes[k][0]):
-            mask &= ~aabbs_outside_planes(*layer_volumes[k])
-        masks.append(mask)
+        return ViewDraws([], [[] for _ in range(n_layers)], np.zeros(0, np.uint32))
+    casters = np.broadcast_to(casts_shadow, (n_layers, len(lo)))
+    # Every view's planes tested at once (this runs every frame): the camera's box, then each layer's with its
+    # extra planes; then the layers' second boxes against theirs.
+    boxes = frustum_planes(np.concatenate([np.asarray(camera_view_proj, np.float64)[None],
+                                           np.asarray(layer_view_projs, np.float64).reshape(-1, 4, 4)]))
+    sets = [boxes[0]] + [boxes[k + 1] if layer_planes is None or not len(layer_planes[k])
+                         else np.concatenate([boxes[k + 1], layer_planes[k]]) for k in range(n_layers)]
+    outside = _outside_any(sets, lo, hi)
+    masks = [~outside[0]] + [casters[k] & ~outside[k + 1] for k in range(n_layers)]
+    if layer_volumes is not None:
+        tested = [k for k in range(n_layers) if layer_volumes[k] is not None and len(layer_volumes[k][0])]
+        if tested:
+            apart = _outside_any([layer_volumes[k][0] for k in tested], [layer_volumes[k][1] for k in tested],
+                                 [layer_volumes[k][2] for k in tested])
+            for row, k in enumerate(tested):
+                masks[k + 1] = masks[k + 1] & ~apart[row]
     ids = np.zeros(int(sum(int(m.sum()) for m in masks)), np.uint32)
     lists, end = [], 0
     for mask in masks:
         draws, end = groups.select(mask, ids, end)
         lists.append(draws)
     return ViewDraws(lists[0], lists[1:], ids)
+
+
+def _outside_any(plane_sets, lo, hi) -> np.ndarray:
+    """(S, K) bool: box k (``lo``/``hi`` (K, 3), or one such array per set) lies fully outside any plane of set s
+    (``aabbs_outside_planes`` for every set in one product)."""
+    starts = np.cumsum([0] + [len(p) for p in plane_sets[:-1]])
+    if isinstance(lo, np.ndarray):
+        dist = box_plane_distances(np.concatenate(plane_sets), lo, hi)  # (K, P)
+    else:  # one box array per set
+        dist = np.concatenate([box_plane_distances(p, a, b) for p, a, b in zip(plane_sets, lo, hi, strict=True)],
+                              axis=1)
+    return np.logical_or.reduceat(dist < 0, starts, axis=1).T

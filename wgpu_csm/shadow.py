@@ -342,8 +342,19 @@ def light_basis(light_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def light_rotation(light_dir) -> np.ndarray:
     """(3, 3) rows: the light's right, up and toward-the-light axes (light_basis): the rotation of every cascade
     view of the light (compute_shadow_cascades, the depth fit); light space is right-handed, +z toward the light."""
-    right, up, d = light_basis(light_dir)
-    return np.stack([right, up, -d])
+    key = np.asarray(light_dir, np.float64).tobytes()
+    rot = _ROTATIONS.get(key)
+    if rot is None:  # light_basis is ~20 numpy calls: the same light is planned again every frame
+        right, up, d = light_basis(light_dir)
+        rot = np.stack([right, up, -d])
+        rot.setflags(write=False)
+        if len(_ROTATIONS) >= 64:
+            _ROTATIONS.clear()
+        _ROTATIONS[key] = rot
+    return rot
+
+
+_ROTATIONS: dict[bytes, np.ndarray] = {}  # light_rotation's results (read-only) by the direction's bytes
 
 
 def cascade_light_space(view_proj: np.ndarray, rotation: np.ndarray,
@@ -379,7 +390,12 @@ _CORNER_SY = np.tile([-1.0, 1.0], 4)
 
 
 def _view_basis(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(forward, right, up) of the camera, for the _slice_corners of one plan (each direction is a few numpy calls)."""
+    """(forward, right, up) of the camera, for the _slice_corners of one plan (each direction is a few numpy calls,
+    so a Camera keeps them until it changes)."""
+    basis = getattr(camera, "basis", None)
+    if basis is not None:
+        fwd, rgt, up = basis()
+        return fwd, rgt, up
     return camera.forward(), camera.right(), camera.up()
 
 
@@ -394,6 +410,17 @@ def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None =
     h = dist * tan_half
     return (camera.position + fwd * dist + rgt * (_CORNER_SX[:, None] * h * camera.aspect)
             + up * (_CORNER_SY[:, None] * h))
+
+
+def _slices_corners(camera, c_near: np.ndarray, c_far: np.ndarray, tan_half: float | None = None) -> np.ndarray:
+    """(n, 8, 3) world corners of n slices of the view frustum (planar depths c_near[i] .. c_far[i]), as
+    _slice_corners gives each."""
+    fwd, rgt, up = _view_basis(camera)
+    dist = np.where(_CORNER_FAR[None, :] > 0, np.asarray(c_far, np.float64)[:, None],
+                    np.asarray(c_near, np.float64)[:, None])[..., None]  # (n, 8, 1)
+    h = dist * (math.tan(camera.fov / 2.0) if tan_half is None else tan_half)
+    return (camera.position + fwd * dist + rgt * (_CORNER_SX[None, :, None] * h * camera.aspect)
+            + up * (_CORNER_SY[None, :, None] * h))
 
 
 def compute_shadow_cascades(
@@ -419,94 +446,78 @@ def compute_shadow_cascades(
     scene_corners = scene_aabb.corners() if scene_ok else np.zeros((0, 3))
     k = 2.0 * math.tan(config.light_angular_diameter / 2.0)
 
-    views, projs, vps = [], [], []
-    wx_l, wy_l, dr_l = [], [], []
-    basis = _view_basis(camera)
     # Every cascade's light view is the light's rotation about the world origin, and its box lies in that fixed
-    # light space, with edges on a grid of powers of two (_round_out): a small move of the camera then leaves a
+    # light space, with edges on a grid of powers of two (_grid_box): a small move of the camera then leaves a
     # cascade's matrix the same bit for bit until an edge of its slice crosses a grid line, so the shadow pass
     # keeps that layer's map instead of drawing it again (passes/shadow_pass.py), and the map does not shimmer.
+    # (All cascades at once, as (n, ...) arrays: this runs every frame of a moving camera.)
     view = np.eye(4)
     view[:3, :3] = rot
-    ls_scene = scene_corners @ rot.T
-    for c in range(n):
-        # Cascade c > 0 also serves the blend band before its slice (select_cascade), so it is fitted from the
-        # band's start: blend_cascade_shadow may then take the next map in the band without testing that it
-        # covers the point.
-        fit_near = nears[c] * (1.0 - config.blend_width) if c > 0 else nears[c]
-        corners = _slice_corners(camera, fit_near, splits[c], basis=basis)
-        ls = corners @ rot.T
-        if config.fit == CascadeFit.STABLE:
-            # Bounding sphere of the slice: rotation-invariant radius, rounded up so float noise never changes it.
-            center = corners.mean(axis=0)
-            radius = float(np.max(np.linalg.norm(corners - center, axis=1)))
-            # Quantum: 1/64 m, or 1/64 of the largest power of two <= radius when that is finer, so a
-            # micrometre scene's cascade is not rounded up to centimetres (same result as before for r >= 1 m).
-            quantum = min(1.0 / 64.0, 2.0 ** (math.floor(math.log2(radius)) - 6))
-            radius = math.ceil(radius / quantum) * quantum
-            mid = rot[:2] @ center
-            lo_xy, hi_xy = mid - radius, mid + radius
-        else:
-            lo_xy, hi_xy = ls[:, :2].min(axis=0), ls[:, :2].max(axis=0)
-        zmin, zmax = float(ls[:, 2].min()), float(ls[:, 2].max())
-        if scene_ok:
-            if config.fit != CascadeFit.STABLE and config.clip_to_scene:
-                s_lo, s_hi = ls_scene[:, :2].min(axis=0), ls_scene[:, :2].max(axis=0)
-                c_lo, c_hi = np.maximum(lo_xy, s_lo), np.minimum(hi_xy, s_hi)
-                if np.all(c_hi > c_lo):  # the slice sees part of the scene: spend texels only there
-                    lo_xy, hi_xy = c_lo, c_hi
-            zmin = min(zmin, float(ls_scene[:, 2].min()))
-            zmax = max(zmax, float(ls_scene[:, 2].max()))
-        # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the
-        # slice's own light-space size when that is smaller, so the floors scale with the scene (a micrometre
-        # scene's cascade is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale.
-        # (A power of two, so that it does not change as the slice moves: the matrices stay the same, see above.)
-        floor = min(1e-3, 2.0 ** math.floor(math.log2(max(1e-3 * float(np.max(ls.max(axis=0) - ls.min(axis=0))),
-                                                             1e-300))))
-        span = np.maximum(hi_xy - lo_xy, floor)
-        mid = (hi_xy + lo_xy) / 2.0
-        lo_xy, hi_xy = mid - span / 2.0, mid + span / 2.0
-        if zmax - zmin < floor:
-            zmid = (zmax + zmin) / 2.0
-            zmin, zmax = zmid - floor / 2.0, zmid + floor / 2.0
-        if config.fit != CascadeFit.STABLE:
-            lo_xy, hi_xy = _grid_box(lo_xy, hi_xy)
-        (zmin,), (zmax,) = _round_out(np.array([zmin]), np.array([zmax]))
-        # A little margin toward the light so casters exactly on the boundary are not clipped (0.1 mm, or a
-        # tenth of the floor when that is smaller: relative for tiny scenes, as above).
-        zmax += 1e-3 * (zmax - zmin) + min(1e-4, 0.1 * floor)
-        wx, wy = float(hi_xy[0] - lo_xy[0]), float(hi_xy[1] - lo_xy[1])
-        dz = zmax - zmin
-        proj = np.array(
-            [
-                [2.0 / wx, 0.0, 0.0, -(hi_xy[0] + lo_xy[0]) / wx],
-                [0.0, 2.0 / wy, 0.0, -(hi_xy[1] + lo_xy[1]) / wy],
-                [0.0, 0.0, 1.0 / dz, -zmin / dz],
-                [0.0, 0.0, 0.0, 1.0],
-            ]
-        )
-        vp = proj @ view
-        # Texel snapping: put the world origin on a texel corner so translation moves the grid by whole texels
-        # (set, not nudged, so the same box gives the same bits).
-        half = res / 2.0
-        for axis in (0, 1):
-            vp[axis, 3] = round(vp[axis, 3] * half) / half
-        views.append(view)
-        projs.append(proj)
-        vps.append(vp)
-        wx_l.append(wx)
-        wy_l.append(wy)
-        dr_l.append(dz)
-
-    wx_a, wy_a, dr_a = np.array(wx_l), np.array(wy_l), np.array(dr_l)
+    # Cascade c > 0 also serves the blend band before its slice (select_cascade), so it is fitted from the band's
+    # start: blend_cascade_shadow may then take the next map in the band without testing that it covers the point.
+    fit_near = np.where(np.arange(n) > 0, nears * (1.0 - config.blend_width), nears)
+    corners = _slices_corners(camera, fit_near, splits)  # (n, 8, 3)
+    ls = corners @ rot.T
+    ls_lo, ls_hi = ls.min(axis=1), ls.max(axis=1)  # (n, 3)
+    if config.fit == CascadeFit.STABLE:
+        # Bounding sphere of the slice: rotation-invariant radius, rounded up so float noise never changes it.
+        # Quantum: 1/64 m, or 1/64 of the largest power of two <= radius when that is finer, so a micrometre
+        # scene's cascade is not rounded up to centimetres (same result as before for r >= 1 m).
+        center = corners.mean(axis=1)
+        radius = np.max(np.linalg.norm(corners - center[:, None, :], axis=2), axis=1)
+        quantum = np.minimum(1.0 / 64.0, 2.0 ** (np.floor(np.log2(radius)) - 6))
+        radius = (np.ceil(radius / quantum) * quantum)[:, None]
+        mid = np.array([rot[:2] @ c for c in center])  # (as a matrix product it rounds differently)
+        lo_xy, hi_xy = mid - radius, mid + radius
+    else:
+        lo_xy, hi_xy = ls_lo[:, :2], ls_hi[:, :2]
+    zmin, zmax = ls_lo[:, 2], ls_hi[:, 2]
+    if scene_ok:
+        ls_scene = scene_corners @ rot.T
+        s_lo, s_hi = ls_scene.min(axis=0), ls_scene.max(axis=0)
+        if config.fit != CascadeFit.STABLE and config.clip_to_scene:
+            c_lo, c_hi = np.maximum(lo_xy, s_lo[:2]), np.minimum(hi_xy, s_hi[:2])
+            sees = np.all(c_hi > c_lo, axis=1)[:, None]  # the slice sees part of the scene: spend texels only there
+            lo_xy, hi_xy = np.where(sees, c_lo, lo_xy), np.where(sees, c_hi, hi_xy)
+        zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
+    # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the slice's
+    # own light-space size when that is smaller, so the floors scale with the scene (a micrometre scene's cascade
+    # is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale. (A power of two, so
+    # that it does not change as the slice moves: the matrices stay the same, see above.)
+    floor = np.minimum(1e-3, 2.0 ** np.floor(np.log2(np.maximum(1e-3 * np.max(ls_hi - ls_lo, axis=1), 1e-300))))
+    span = np.maximum(hi_xy - lo_xy, floor[:, None])
+    mid = (hi_xy + lo_xy) / 2.0
+    lo_xy, hi_xy = mid - span / 2.0, mid + span / 2.0
+    thin = zmax - zmin < floor
+    zmid = (zmax + zmin) / 2.0
+    zmin, zmax = np.where(thin, zmid - floor / 2.0, zmin), np.where(thin, zmid + floor / 2.0, zmax)
+    if config.fit != CascadeFit.STABLE:
+        lo_xy, hi_xy = _grid_box(lo_xy, hi_xy)
+    zmin, zmax = _round_out(zmin[:, None], zmax[:, None])
+    zmin, zmax = zmin[:, 0], zmax[:, 0]
+    # A little margin toward the light so casters exactly on the boundary are not clipped (0.1 mm, or a tenth of
+    # the floor when that is smaller: relative for tiny scenes, as above).
+    zmax = zmax + (1e-3 * (zmax - zmin) + np.minimum(1e-4, 0.1 * floor))
+    wx_a, wy_a = hi_xy[:, 0] - lo_xy[:, 0], hi_xy[:, 1] - lo_xy[:, 1]
+    dr_a = zmax - zmin
+    projs = np.zeros((n, 4, 4))
+    projs[:, 0, 0], projs[:, 0, 3] = 2.0 / wx_a, -(hi_xy[:, 0] + lo_xy[:, 0]) / wx_a
+    projs[:, 1, 1], projs[:, 1, 3] = 2.0 / wy_a, -(hi_xy[:, 1] + lo_xy[:, 1]) / wy_a
+    projs[:, 2, 2], projs[:, 2, 3] = 1.0 / dr_a, -zmin / dr_a
+    projs[:, 3, 3] = 1.0
+    vps = projs @ view
+    # Texel snapping: put the world origin on a texel corner so translation moves the grid by whole texels (set, not
+    # nudged, so the same box gives the same bits).
+    half = res / 2.0
+    vps[:, :2, 3] = np.round(vps[:, :2, 3] * half) / half
     return ShadowCascades(
         count=n,
         max_distance=float(shadow_far),
         near=nears,
         splits=splits,
-        view=np.array(views),
-        projection=np.array(projs),
-        view_proj=np.array(vps),
+        view=np.repeat(view[None], n, axis=0),
+        projection=projs,
+        view_proj=vps,
         width_x=wx_a,
         width_y=wy_a,
         depth_range=dr_a,
@@ -525,26 +536,29 @@ def compute_shadow_cascades(
 BOX_GRID_BITS = 6
 
 
-def _grid_quantum(lo: np.ndarray, hi: np.ndarray) -> float:
-    span = float(np.max(hi - lo))
-    return 2.0 ** (math.floor(math.log2(span)) - BOX_GRID_BITS) if span > 0.0 else 0.0
+def _grid_quantum(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(n, 1) per box (rows of ``lo``/``hi``): 2**(floor(log2(its largest side)) - BOX_GRID_BITS), 0 if it has none."""
+    span = np.max(hi - lo, axis=1, keepdims=True)
+    return np.where(span > 0.0, 2.0 ** (np.floor(np.log2(np.where(span > 0.0, span, 1.0))) - BOX_GRID_BITS), 0.0)
 
 
 def _round_out(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``lo`` and ``hi`` rounded outward to multiples of the box's grid quantum."""
+    """Boxes (rows of ``lo``/``hi``) rounded outward to multiples of their grid quantum."""
     q = _grid_quantum(lo, hi)
-    return (np.floor(lo / q) * q, np.ceil(hi / q) * q) if q > 0.0 else (lo, hi)
+    ok = q > 0.0
+    qs = np.where(ok, q, 1.0)
+    return np.where(ok, np.floor(lo / qs) * qs, lo), np.where(ok, np.ceil(hi / qs) * qs, hi)
 
 
 def _grid_box(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A box holding ``lo`` .. ``hi`` whose corner lies on the grid and whose size is a whole number of quanta plus
-    one, a function of the size alone: a translated slice gets a box of the same size (the same texels), and with
-    the texel snapping its texel grid stays where it was in the world (no shimmer while the camera translates)."""
+    """Boxes (rows) holding ``lo`` .. ``hi`` whose corner lies on the grid and whose size is a whole number of quanta
+    plus one, a function of the size alone: a translated slice gets a box of the same size (the same texels), and
+    with the texel snapping its texel grid stays where it was in the world (no shimmer while the camera translates)."""
     q = _grid_quantum(lo, hi)
-    if q <= 0.0:
-        return lo, hi
-    corner = np.floor(lo / q) * q
-    return corner, corner + (np.ceil((hi - lo) / q) + 1.0) * q
+    ok = q > 0.0
+    qs = np.where(ok, q, 1.0)
+    corner = np.floor(lo / qs) * qs
+    return np.where(ok, corner, lo), np.where(ok, corner + (np.ceil((hi - lo) / qs) + 1.0) * qs, hi)
 
 
 def select_cascade(view_depth, splits, count: int, blend_width: float) -> tuple[np.ndarray, np.ndarray]:
@@ -576,18 +590,27 @@ def distance_fade(view_depth, max_distance: float, fade_width: float) -> np.ndar
 
 
 def frustum_planes(view_proj: np.ndarray) -> np.ndarray:
-    """Gribb-Hartmann planes (6, 4) of a clip volume with z in [0, 1]; inside means n.p + d >= 0."""
+    """Gribb-Hartmann planes (6, 4) of a clip volume with z in [0, 1]; inside means n.p + d >= 0. For a stack of
+    matrices (..., 4, 4), the planes of each (..., 6, 4)."""
     m = np.asarray(view_proj, dtype=np.float64)
-    r0, r1, r2, r3 = m[0], m[1], m[2], m[3]
-    return np.stack([r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2])
+    r0, r1, r2, r3 = m[..., 0, :], m[..., 1, :], m[..., 2, :], m[..., 3, :]
+    return np.stack([r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2], axis=-2)
 
 
 def aabbs_outside_planes(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """For boxes (K, 3) lo/hi: True where a box lies fully outside any plane (p-vertex test)."""
-    n = planes[:, :3]  # (P, 3)
-    p = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])  # (K, P, 3)
-    dist = np.einsum("kpi,pi->kp", p, n) + planes[None, :, 3]
-    return np.any(dist < 0, axis=1)
+    return np.any(box_plane_distances(planes, lo, hi) < 0, axis=1)
+
+
+def box_plane_distances(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(K, P): the signed distance n.p + d of each box's (``lo``/``hi`` (K, 3)) corner farthest along each plane's
+    normal (its p-vertex): below 0 where the whole box lies outside the plane. As two matrix products, the
+    positive and negative parts of the normals against hi and lo (no (K, P, 3) temporaries: this runs every
+    frame)."""
+    planes = np.asarray(planes, np.float64)
+    n = planes[:, :3]
+    return (np.asarray(hi, np.float64) @ np.maximum(n, 0.0).T + np.asarray(lo, np.float64) @ np.minimum(n, 0.0).T
+            + planes[:, 3])
 
 
 # A slice's frustum is widened by this share of its half-extent before the receiver test: a sub-pixel jitter of the
@@ -608,13 +631,12 @@ def slices_with_receivers(camera, depth_ranges: np.ndarray, lo: np.ndarray, hi: 
     point whose view depth lies in each cascade's range (``cascade_depth_ranges``). A cascade that holds none
     serves no pixel: its map need not be drawn. Conservative (a separating-axis test on the box's axes and the
     slice frustum's six planes, the frustum widened by SLICE_TEST_MARGIN): False only where no pixel can read it."""
-    out = np.zeros(len(depth_ranges), dtype=bool)
     if len(lo) == 0:
-        return out
+        return np.zeros(len(depth_ranges), dtype=bool)
     lo = np.asarray(lo, np.float64)
     hi = np.asarray(hi, np.float64)
     pos = camera.position
-    basis = fwd, rgt, up = _view_basis(camera)
+    fwd, rgt, up = _view_basis(camera)
     axes = np.stack([rgt, up])  # frustum side planes through the eye
     tan_half = math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN)
     half = np.array([tan_half * camera.aspect, tan_half])
@@ -628,13 +650,10 @@ def slices_with_receivers(camera, depth_ranges: np.ndarray, lo: np.ndarray, hi: 
     farthest = np.where(fwd >= 0, hi, lo) @ fwd - eye  # (K,) planar depths
     nearest = np.where(fwd >= 0, lo, hi) @ fwd - eye
     apart = apart_side[None, :] | (farthest[None, :] < ranges[:, :1]) | (nearest[None, :] > ranges[:, 1:])
-    for c, (start, end) in enumerate(ranges):
-        if np.all(apart[c]):
-            continue
-        corners = _slice_corners(camera, float(start), float(end), tan_half, basis)
-        boxed = np.any((lo > corners.max(axis=0)) | (hi < corners.min(axis=0)), axis=1)
-        out[c] = not bool(np.all(apart[c] | boxed))
-    return out
+    corners = _slices_corners(camera, ranges[:, 0], ranges[:, 1], tan_half)  # (n, 8, 3)
+    c_lo, c_hi = corners.min(axis=1)[:, None, :], corners.max(axis=1)[:, None, :]
+    boxed = np.any((lo[None] > c_hi) | (hi[None] < c_lo), axis=2)  # (n, K): apart on a world axis
+    return ~np.all(apart | boxed, axis=1)
 
 
 # ---- the shadow frame: everything the passes need about shadows for one view ------------------------------

@@ -91,6 +91,18 @@ def test_matrices_cached_until_an_input_changes():
         cam.view[0, 0] = 5.0  # cached matrices are read-only
 
 
+def test_basis_is_forward_right_up_and_follows_every_change():
+    cam = wc.Camera(yaw=0.4, pitch=-0.2)
+    for change in (lambda c: setattr(c, "yaw", -1.1), lambda c: setattr(c, "pitch", 0.7),
+                   lambda c: c.look_at((3.0, -2.0, 1.0))):
+        b = cam.basis()
+        assert cam.basis() is b  # kept while nothing changes
+        np.testing.assert_array_equal(b, np.stack([cam.forward(), cam.right(), cam.up()]))
+        np.testing.assert_allclose(b @ b.T, np.eye(3), atol=1e-12)  # orthonormal rows
+        change(cam)
+        np.testing.assert_array_equal(cam.basis(), np.stack([cam.forward(), cam.right(), cam.up()]))
+
+
 def test_focus_on_frames_the_whole_box():
     box = wc.AABB(np.array([-3.0, 0.0, -1.0]), np.array([5.0, 2.0, 4.0]))
     for yaw, pitch in ((0.0, -0.6), (1.2, -0.3), (-2.5, 0.4)):

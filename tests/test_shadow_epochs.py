@@ -14,6 +14,7 @@ import pytest
 from conftest import translate
 
 import wgpu_csm as wc
+from wgpu_csm.passes.coarse_max import COARSE_BLOCK, COARSE_LEVELS, coarse_max_levels
 from wgpu_csm.shadow_epochs import (
     EPOCHS,
     depth_of_stored,
@@ -178,6 +179,16 @@ def test_a_frame_that_fails_midway_leaves_maps_that_the_next_frame_redraws(monke
     assert np.array_equal(again.visibility, before.visibility)
 
 
+def _coarse_level(r, layer: int, level: int) -> np.ndarray:
+    """Level ``level`` of shadow layer ``layer`` in renderer ``r``'s coarse bounds (passes/coarse_max.py), read back."""
+    coarse = r.shadow_pass.coarse
+    size = coarse.resolution // COARSE_BLOCK
+    data = r.device.queue.read_texture({"texture": coarse.texture, "origin": (0, 0, layer * COARSE_LEVELS + level)},
+                                       {"bytes_per_row": size * 4, "rows_per_image": size}, (size, size, 1))
+    n = size >> level
+    return np.frombuffer(data, np.float32).reshape(size, size)[:n, :n]
+
+
 def _mixed_scene() -> wc.Scene:
     """Opaque and alpha-masked casters (the masked pipeline has a fragment stage and discards)."""
     scene = _caster_scene()
@@ -224,13 +235,16 @@ def test_an_accumulation_with_a_jittered_light_wraps_the_epochs_within_one_rende
     assert np.array_equal(f.visibility.view(np.uint8), want.visibility.view(np.uint8))
 
 
-def test_a_walking_camera_redraws_only_the_layers_whose_box_moved():
+@pytest.mark.parametrize(("mode", "lights"), [("pcf", 1), ("pcss", 1), ("hard", 2)])
+def test_a_walking_camera_redraws_only_the_layers_whose_box_moved(mode, lights):
     # A camera walking 2 cm a frame: a layer whose box stayed on its grid (compute_shadow_cascades) keeps its map
     # and epoch while the others are drawn again; every frame renders the bytes of a fresh renderer, whose maps were
-    # all drawn for that very view, and every layer it reads holds the same map.
+    # all drawn for that very view, and every layer it reads holds the same map. PCSS also reads the layers'
+    # coarse bounds (kept with their maps); two lights make eight layers in two slots.
     scene = _caster_scene()
-    cfg = wc.ShadowConfig(resolution=512)
-    sun = wc.DirectionalLight(direction=wc.sun_direction(0.6, math.radians(35)))
+    cfg = wc.ShadowConfig(resolution=512, shadow_mode=mode)
+    suns = [wc.DirectionalLight(direction=wc.sun_direction(0.6, math.radians(35))),
+            wc.DirectionalLight(direction=wc.sun_direction(2.2, math.radians(55)), intensity=1.5)][:lights]
     base = wc.Camera(position=(2.5, 1.6, 5.5), aspect=W / H)
     base.look_at((0.0, 0.5, 0.0))
     used = wc.Renderer(W, H)
@@ -238,16 +252,32 @@ def test_a_walking_camera_redraws_only_the_layers_whose_box_moved():
     for i in range(10):
         cam = base.copy()
         cam.position = base.position + (0.02 * i, 0.0, -0.01 * i)
-        f = used.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        f = used.render(scene, cam, suns, shadows=cfg, outputs=OUTPUTS, frame_index=0)
         drawn.append(f.timings["shadow_maps_drawn"])
         fresh = wc.Renderer(W, H)
-        want = fresh.render(scene, cam, [sun], shadows=cfg, outputs=OUTPUTS, frame_index=0)
+        want = fresh.render(scene, cam, suns, shadows=cfg, outputs=OUTPUTS, frame_index=0)
         for name in OUTPUTS:
             a, b = getattr(f, name), getattr(want, name)
             assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), (i, name, drawn)
         for layer, epoch in enumerate(fresh.shadow_pass.layer_epochs):
             if epoch is not None:
                 assert np.array_equal(used.shadow_map_layer(layer), fresh.shadow_map_layer(layer)), (i, layer)
+        if mode == "pcss":
+            # The image is the same with or without the coarse bounds (their test only skips work), so they are
+            # judged directly: for every layer in use, what the texture holds is the bounds of this frame's casters
+            # under this frame's matrix, whether the layer was drawn now or kept.
+            assert used.shadow_pass.coarse.valid
+            sg = used._scene_gpu(scene)
+            plan = used._plan(scene, sg, cam, suns, cfg, ("color",), None, 0, None, True)
+            for layer, draws in enumerate(plan.draws.layers):
+                if layer in plan.idle_layers:
+                    continue
+                inst = np.concatenate([plan.draws.ids[d.first:d.first + d.count] for d in draws]
+                                      or [np.zeros(0, np.int64)])
+                want_levels = coarse_max_levels(plan.shadow.layer_view_proj[layer], sg.instance_lo[inst],
+                                                sg.instance_hi[inst], cfg.resolution)
+                for k, want_level in enumerate(want_levels):
+                    assert np.array_equal(_coarse_level(used, layer, k), want_level), (i, layer, k, drawn)
         fresh.release()
     layers = used.shadow_pass.layers
     assert drawn[0] == layers, drawn

@@ -79,7 +79,7 @@ class CoarseMax:
         size = resolution // COARSE_BLOCK  # >= 32: resolutions are >= 512, so every level has >= 4 x 4 blocks
         self.texture = self.device.create_texture(
             label="coarse_max", size=(size, size, layers * COARSE_LEVELS), format="r32float",
-            usage=TU.TEXTURE_BINDING | TU.COPY_DST)
+            usage=TU.TEXTURE_BINDING | TU.COPY_DST | TU.COPY_SRC)  # (COPY_SRC: tests read the bounds back)
         self.view = self.texture.create_view(dimension="2d-array")
         self.resolution = resolution
         self._layer_ok = [False] * layers

@@ -2,8 +2,8 @@
 shadow layer's (lavapipe runs both sides of the `if` on the caster view and loads both matrices), and opaque casters
 get an entry point with the clip position alone (no uv or material varyings for a pipeline without a fragment
 stage). No measurable gain: ``ab_variants.py benchmarks/variants/caster_vertex_stage.py --configs
-pcf_redrawn,hard_redrawn,off --rounds 4 --frames 8`` measured 0.98-1.01x (PCF, maps redrawn), 0.96-1.03x (hard), 0.98-1.00x
-(shadows off, whose depth prepass uses the same pipelines) of the current wall time; at N=1000 (``--n 1000
+pcf_redrawn,hard_redrawn,off --rounds 4 --frames 8`` measured 0.98-1.01x (PCF, maps redrawn), 0.96-1.03x (hard),
+0.98-1.00x (shadows off, whose depth prepass uses the same pipelines) of the current wall time; at N=1000 (``--n 1000
 --rounds 3 --frames 5``) 0.91-1.00x wall, 0.95-1.03x CPU for PCF with the maps redrawn. Not adopted."""
 
 W = "wgsl/shadow_depth.wgsl"

@@ -24,7 +24,8 @@ NEW_FN = '''fn sample_shadow_pcf(p: ShadowProj) -> f32 {
         let row = r00 + dv * f32(j);
         var acc = 0.0;
         for (var i = -r; i <= r + 1; i++) {
-            let d = max(textureLoad(shadow_map, vec2i(clamp(b.x + i, 0, last), y), p.layer, 0) * p.depth_scale - 1.0, 0.0);
+            let stored = textureLoad(shadow_map, vec2i(clamp(b.x + i, 0, last), y), p.layer, 0);
+            let d = max(stored * p.depth_scale - 1.0, 0.0);
             let wx = select(select(1.0, f.x, i == r + 1), 1.0 - f.x, i == -r);
             acc += select(0.0, wx, row + du * f32(i) >= d);
         }

@@ -551,3 +551,26 @@ def test_a_still_view_keeps_its_fit_and_any_change_fits_again(renderers):
         fresh = wc.Renderer(W, H).render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
         np.testing.assert_array_equal(f.visibility, fresh.visibility)
         assert not frame().timings["depth_fit_run"]
+
+
+def test_a_resize_fits_again_and_the_maps_follow(renderers):
+    # The depth fit reads the camera's depth prepass, which a resize rebuilds at the new size: the fit runs again,
+    # and the maps drawn under the old fit must be drawn again under the new one (their key holds the image size).
+    # Judge: a fresh renderer at the new size. The small first size makes the two fits differ.
+    scene, _ = scene_and_camera()
+    light = sun()
+    cfg = CFG.replace()
+    for i in range(3):
+        a = 0.9 * i
+        cam = wc.Camera(position=(9.0 * math.cos(a), 2.0 + i, 9.0 * math.sin(a)), aspect=1.5)
+        cam.look_at((0.0, 0.5, 0.0))
+        r = wc.Renderer(24, 16)  # its own: the shared renderers keep their size
+        r.render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
+        r.resize(192, 128)
+        f = r.render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
+        r.release()
+        assert f.timings["depth_fit_run"]
+        want = renderers(192, 128).render(scene, cam, [light], shadows=cfg, outputs=("visibility",))
+        for got_c, want_c in zip(f.cascades, want.cascades, strict=True):
+            np.testing.assert_array_equal(got_c.view_proj, want_c.view_proj)
+        assert np.array_equal(f.visibility.view(np.uint8), want.visibility.view(np.uint8)), (i, f.timings)

@@ -351,7 +351,7 @@ def light_rotation(light_dir) -> np.ndarray:
         if len(_ROTATIONS) >= 64:
             _ROTATIONS.clear()
         _ROTATIONS[key] = rot
-    return rot
+    return rot.view()  # a view of a read-only array cannot be made writeable: the kept one stays as it is
 
 
 _ROTATIONS: dict[bytes, np.ndarray] = {}  # light_rotation's results (read-only) by the direction's bytes
@@ -482,8 +482,8 @@ def compute_shadow_cascades(
         zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
     # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the slice's
     # own light-space size when that is smaller, so the floors scale with the scene (a micrometre scene's cascade
-    # is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale. (A power of two, so
-    # that it does not change as the slice moves: the matrices stay the same, see above.)
+    # is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale. (Below a millimetre a
+    # power of two, so that it does not change as the slice moves: the matrices stay the same, see above.)
     floor = np.minimum(1e-3, 2.0 ** np.floor(np.log2(np.maximum(1e-3 * np.max(ls_hi - ls_lo, axis=1), 1e-300))))
     span = np.maximum(hi_xy - lo_xy, floor[:, None])
     mid = (hi_xy + lo_xy) / 2.0
@@ -553,7 +553,8 @@ def _round_out(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _grid_box(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Boxes (rows) holding ``lo`` .. ``hi`` whose corner lies on the grid and whose size is a whole number of quanta
     plus one, a function of the size alone: a translated slice gets a box of the same size (the same texels), and
-    with the texel snapping its texel grid stays where it was in the world (no shimmer while the camera translates)."""
+    with the texel snapping its texel grid stays where it was in the world (no shimmer while the camera translates).
+    (The snapping then moves the box by up to half a texel, as it did the ungridded box: tests allow that slack.)"""
     q = _grid_quantum(lo, hi)
     ok = q > 0.0
     qs = np.where(ok, q, 1.0)

@@ -1,13 +1,14 @@
 """Depth epochs of the shadow maps: a layer is redrawn over its last map without clearing it first.
 
 Clearing a 2048 x 2048 depth32float layer is a 16 MB memset on lavapipe; on this project's 2-core machine the three
-clears of the matched benchmark's moving frame cost ~8 ms of its ~47. So each redraw of the maps stores its depths
-one binade higher than the last: in epoch ``e`` (0 .. EPOCHS - 1) the caster pass's viewport maps the reverse-Z light
-depth ``d`` (1 nearest the light, 0 at the far end of the cascade's range) to ``2**(e - EPOCHS) * (1 + d)``, in
-``[2**(e - EPOCHS), 2**(e - EPOCHS + 1)]``. Everything drawn in an earlier epoch is smaller, so it loses every depth
-test (``greater``) against what is drawn now, and it converts (``depth_of_stored``) to a depth below 0, which reads
-as nothing drawn, exactly as a cleared texel does. After the last epoch the layers are cleared and epoch 0 starts
-again: one clear per EPOCHS redraws.
+clears of the matched benchmark's moving frame cost ~8 ms of its ~47. So each redraw of a layer stores its depths
+one binade higher than its last (each layer has its own epoch: the shadow pass draws again only the layers that
+changed, and ShadowData.layer_depth_scale tells the forward pass each layer's): in epoch ``e`` (0 .. EPOCHS - 1)
+the caster pass's viewport maps the reverse-Z light depth ``d`` (1 nearest the light, 0 at the far end of the
+cascade's range) to ``2**(e - EPOCHS) * (1 + d)``, in ``[2**(e - EPOCHS), 2**(e - EPOCHS + 1)]``. Everything
+drawn in an earlier epoch is smaller, so it loses every depth test (``greater``) against what is drawn now, and it
+converts (``depth_of_stored``) to a depth below 0, which reads as nothing drawn, exactly as a cleared texel does.
+After the last epoch the layer is cleared and epoch 0 starts again: one clear per EPOCHS redraws of the layer.
 
 The epochs differ by powers of two, which scale every step of float arithmetic exactly: the rasteriser's
 interpolation, the slope bias (a multiple of the stored depth's slope) and the conversion back. With the bias clamp
@@ -58,7 +59,7 @@ def viewport_depth_range(epoch: int) -> tuple[float, float]:
 
 
 def depth_scale(epoch: int) -> float:
-    """The factor that takes a value stored in ``epoch`` back to ``1 + d`` (FrameUniforms.shadow_depth_scale)."""
+    """The factor that takes a value stored in ``epoch`` back to ``1 + d`` (ShadowData.layer_depth_scale[layer])."""
     return 2.0 ** (EPOCHS - _check(epoch))
 
 

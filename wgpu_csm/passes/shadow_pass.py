@@ -78,11 +78,12 @@ class ShadowPass:
         # A layer's map depends only on the scene, its matrix (relative to the render origin), its casters and the
         # caster settings: when none changed since it was drawn (a still camera and sun, a small move that leaves
         # the cascade's box where it was, compute_shadow_cascades), the map on the GPU is still right and is not
-        # drawn again. With the depth fit the GPU makes every layer's matrix; its key holds what they depend on
-        # (docs/design.md).
+        # drawn again. With the depth fit the GPU makes every layer's matrix from the camera's depth prepass: its key
+        # holds what the fit's inputs depend on beyond the scene (docs/design.md), and the image size the prepass has.
         coarse = self.coarse.enabled and shadow.shadow_mode == "pcss"  # PCSS reads the maps' bounds too
+        fitted = None if shadow.depth_fit is None else (shadow.depth_fit.key, plan.size)
         common = (scene_gpu, self.texture, plan.scene_version, plan.origin.tobytes(), config.slope_bias,
-                  config.caster_cull.value, None if shadow.depth_fit is None else shadow.depth_fit.key, coarse)
+                  config.caster_cull.value, fitted, coarse)
         ids, lists = plan.draws.ids, plan.draws.layers
         scales = []
         for layer in range(shadow.layers):

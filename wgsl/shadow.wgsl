@@ -163,6 +163,46 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
 // (1 - f at the first texel of a row, f at the last, 1 between). So the kernel gathers those texels once,
 // 2x2 at a time, (r+1)^2 gathers instead of (2r+1)^2 (r = 1: 4 instead of 9), with the same sum.
 fn sample_shadow_pcf(p: ShadowProj) -> f32 {
+    if (PCF_RADIUS == 1) {
+        return sample_shadow_pcf_r1(p);  // the default radius: a pipeline constant, so only one path compiles
+    }
+    return sample_shadow_pcf_loop(p);
+}
+
+// One 2 x 2 quad of the PCF kernel: texels gathered around a texel whose receiver-plane depth is rk, weighted by w
+// (gather order, as in sample_shadow_pcf_loop).
+fn pcf_quad(p: ShadowProj, stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -> f32 {
+    let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= map_depth(stored, p.depth_scale));
+    return dot(lit, w);
+}
+
+// sample_shadow_pcf_loop at r = 1, the same arithmetic in the same order (the same image bit for bit), with the four
+// gathers at one UV and constant texel offsets: the sampler's coordinate arithmetic is shared between them (a
+// gather's offset must be a constant expression, which the loop's is not). Measured on the matched benchmark: a few
+// per cent of the frame's CPU time at most, within the noise of each run (benchmarks/variants/pcf_gather_offsets.py).
+fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
+    let res = f32(shadow.resolution);
+    let st = p.uv * res - 0.5;
+    let base = floor(st);
+    let f = st - base;
+    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);  // receiver plane at texel `base`
+    let du = p.dz_duv.x * shadow.texel_size;
+    let dv = p.dz_duv.y * shadow.texel_size;
+    let uv = (base + 1.0) / res;
+    let g00 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, -1));
+    let g10 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(1, -1));
+    let g01 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, 1));
+    let g11 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(1, 1));
+    let ax = 1.0 - f.x;
+    let ay = 1.0 - f.y;
+    var sum = pcf_quad(p, g00, r00 - du - dv, du, dv, vec4f(ax, 1.0, ay, ax * ay));
+    sum += pcf_quad(p, g10, r00 + du - dv, du, dv, vec4f(1.0, f.x, f.x * ay, ay));
+    sum += pcf_quad(p, g01, r00 - du + dv, du, dv, vec4f(ax * f.y, f.y, 1.0, ax));
+    sum += pcf_quad(p, g11, r00 + du + dv, du, dv, vec4f(f.y, f.x * f.y, f.x, 1.0));
+    return sum / 9.0;
+}
+
+fn sample_shadow_pcf_loop(p: ShadowProj) -> f32 {
     let r = PCF_RADIUS;
     let res = f32(shadow.resolution);
     let st = p.uv * res - 0.5;

@@ -169,6 +169,28 @@ fn sample_shadow_pcf(p: ShadowProj) -> f32 {
     return sample_shadow_pcf_loop(p);
 }
 
+// Where the PCF kernel sits: the texel `base` whose 2 x 2 quad (base, base + 1) holds the UV, the UV's bilinear
+// fraction in it, and the receiver plane's depth at base's centre (r00) with its steps per texel along u and v.
+struct PcfFootprint {
+    base: vec2f,
+    f: vec2f,
+    r00: f32,
+    du: f32,
+    dv: f32,
+}
+
+fn pcf_footprint(p: ShadowProj) -> PcfFootprint {
+    let res = f32(shadow.resolution);
+    let st = p.uv * res - 0.5;
+    var fp: PcfFootprint;
+    fp.base = floor(st);
+    fp.f = st - fp.base;
+    fp.r00 = p.depth + dot(p.dz_duv, (fp.base + 0.5) / res - p.uv);
+    fp.du = p.dz_duv.x * shadow.texel_size;
+    fp.dv = p.dz_duv.y * shadow.texel_size;
+    return fp;
+}
+
 // One 2 x 2 quad of the PCF kernel: texels gathered around a texel whose receiver-plane depth is rk, weighted by w
 // (gather order, as in sample_shadow_pcf_loop).
 fn pcf_quad(p: ShadowProj, stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -> f32 {
@@ -181,14 +203,12 @@ fn pcf_quad(p: ShadowProj, stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -
 // gather's offset must be a constant expression, which the loop's is not). Measured on the matched benchmark: a few
 // per cent of the frame's CPU time at most, within the noise of each run (benchmarks/variants/pcf_gather_offsets.py).
 fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
-    let res = f32(shadow.resolution);
-    let st = p.uv * res - 0.5;
-    let base = floor(st);
-    let f = st - base;
-    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);  // receiver plane at texel `base`
-    let du = p.dz_duv.x * shadow.texel_size;
-    let dv = p.dz_duv.y * shadow.texel_size;
-    let uv = (base + 1.0) / res;
+    let fp = pcf_footprint(p);
+    let f = fp.f;
+    let r00 = fp.r00;
+    let du = fp.du;
+    let dv = fp.dv;
+    let uv = (fp.base + 1.0) / f32(shadow.resolution);
     let g00 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, -1));
     let g10 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(1, -1));
     let g01 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, 1));
@@ -205,12 +225,12 @@ fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
 fn sample_shadow_pcf_loop(p: ShadowProj) -> f32 {
     let r = PCF_RADIUS;
     let res = f32(shadow.resolution);
-    let st = p.uv * res - 0.5;
-    let base = floor(st);
-    let f = st - base;
-    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);  // receiver plane at texel `base`
-    let du = p.dz_duv.x * shadow.texel_size;
-    let dv = p.dz_duv.y * shadow.texel_size;
+    let fp = pcf_footprint(p);
+    let base = fp.base;
+    let f = fp.f;
+    let r00 = fp.r00;
+    let du = fp.du;
+    let dv = fp.dv;
     var sum = 0.0;
     for (var by = 0; by <= r; by++) {
         for (var bx = 0; bx <= r; bx++) {

@@ -399,17 +399,9 @@ def _view_basis(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return camera.forward(), camera.right(), camera.up()
 
 
-def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None,
-                   basis: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """(8, 3) world corners of the view frustum between planar depths c_near and c_far (``basis``: the camera's
-    _view_basis, when the caller has it)."""
-    fwd, rgt, up = _view_basis(camera) if basis is None else basis
-    if tan_half is None:
-        tan_half = math.tan(camera.fov / 2.0)
-    dist = np.where(_CORNER_FAR > 0, c_far, c_near)[:, None]
-    h = dist * tan_half
-    return (camera.position + fwd * dist + rgt * (_CORNER_SX[:, None] * h * camera.aspect)
-            + up * (_CORNER_SY[:, None] * h))
+def _slice_corners(camera, c_near: float, c_far: float, tan_half: float | None = None) -> np.ndarray:
+    """(8, 3) world corners of the view frustum between planar depths c_near and c_far."""
+    return _slices_corners(camera, [c_near], [c_far], tan_half)[0]
 
 
 def _slices_corners(camera, c_near: np.ndarray, c_far: np.ndarray, tan_half: float | None = None) -> np.ndarray:
@@ -786,14 +778,10 @@ def slice_planes(camera, cascades: ShadowCascades, light_dir, margin_texels: flo
     cascades at once: this runs every frame of a moving camera.)"""
     to_scene = np.asarray(light_dir, np.float64)
     to_scene = to_scene / np.linalg.norm(to_scene)
-    fwd, rgt, up = _view_basis(camera)
     n_c = cascades.count
     near = np.asarray(cascades.near[:n_c], np.float64) * np.where(np.arange(n_c) > 0, 1.0 - blend_width, 1.0)
-    dist = np.where(_CORNER_FAR[None, :] > 0, np.asarray(cascades.splits[:n_c], np.float64)[:, None],
-                    near[:, None])[..., None]  # (C, 8, 1)
-    h = dist * (math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN))
-    corners = (camera.position + fwd * dist + rgt * (_CORNER_SX[None, :, None] * h * camera.aspect)
-               + up * (_CORNER_SY[None, :, None] * h))  # (C, 8, 3), as _slice_corners
+    corners = _slices_corners(camera, near, cascades.splits[:n_c],
+                              math.tan(camera.fov / 2.0) * (1.0 + SLICE_TEST_MARGIN))  # (C, 8, 3)
     centre = corners.mean(axis=1, keepdims=True)
     faces = np.array(_SLICE_FACES)
     a, b, e = corners[:, faces[:, 0]], corners[:, faces[:, 1]], corners[:, faces[:, 2]]  # (C, 6, 3) each

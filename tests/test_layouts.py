@@ -191,6 +191,30 @@ def test_cascade_params_are_packed_per_layer_like_the_matrices():
     assert len({sc.texel_world_size[0] for sc in shadow.cascades}) == 2, "the two slots must differ to test the order"
 
 
+def test_layer_depth_scale_holds_each_epoch_factor_and_its_exact_inverse():
+    """layer_depth_scale[layer]: x the factor a layer's stored values are taken back with (its depth epoch), y its
+    inverse, exact (the forward pass compares raw texels with (d + 1) * y: shadow.wgsl, stored_depth); 1 and 1 for
+    layers without a factor; a factor that is not positive and finite is refused (an inverse would be inf)."""
+    import wgpu_csm as wc
+    from wgpu_csm.shadow import plan_shadows
+    from wgpu_csm.shadow_epochs import EPOCHS, depth_scale, viewport_depth_range
+
+    cam = wc.Camera(position=(0, 3, 8), pitch=-0.3)
+    box = wc.AABB(np.array([-10.0, 0.0, -10.0]), np.array([10.0, 3.0, 10.0]))
+    shadow = plan_shadows(cam, [wc.DirectionalLight(direction=(0.3, -1, 0.2))], wc.ShadowConfig(), box)
+    scales = [depth_scale(e) for e in (0, 7, EPOCHS - 1)]
+    record = np.zeros(1, layouts.SHADOW_UNIFORMS)
+    layouts.pack_shadow_data(record, shadow, np.zeros(3), scales)
+    lanes = record[0]["layer_depth_scale"]
+    np.testing.assert_array_equal(lanes[:3, 0], np.float32(scales))
+    np.testing.assert_array_equal(lanes[:3, 1], np.float32([viewport_depth_range(e)[0] for e in (0, 7, EPOCHS - 1)]))
+    assert (lanes[:3, 0].astype(np.float64) * lanes[:3, 1] == 1.0).all()
+    assert (lanes[3:, :2] == 1.0).all()
+    for bad in (0.0, -2.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="layer_depth_scales"):
+            layouts.pack_shadow_data(record, shadow, np.zeros(3), [1.0, bad])
+
+
 def assert_light_space_form(sd, slot: int, layer: int, pts: np.ndarray) -> None:
     """A ShadowData record's light_rotation[slot] (columns, as WGSL's mat3x3f) and cascade_xy / cascade_offset[layer]
     give the NDC of its view_proj[layer] (column-major) at ``pts`` (render-origin relative), within 1e-5 of the NDC

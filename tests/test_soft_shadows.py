@@ -40,7 +40,7 @@ def test_blocker_search_literals_are_the_poisson_points():
     text = (shader_dir() / "shadow.wgsl").read_text()
     body = text[text.index("fn pcss_blocker_search"):]
     body = body[:body.index("\n}\n")]
-    taps = re.findall(r"blocker_tap\(acc, p, rotate_sample\(vec2f\(([-0-9.e]+), ([-0-9.e]+)\), rot\)", body)
+    taps = re.findall(r"blocker_tap\(acc, p, f, disk_offset\(vec2f\(([-0-9.e]+), ([-0-9.e]+)\), axes\)", body)
     got = np.array([[np.float32(x), np.float32(y)] for x, y in taps], dtype=np.float32)
     want = BLOCKER_SAMPLES.astype(np.float32)
     assert got.shape == want.shape == (32, 2)

@@ -200,7 +200,8 @@ def pack_frame_uniforms(out: np.ndarray, camera, origin: np.ndarray, *, exposure
 def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray, layer_depth_scales=()) -> None:
     """Fill one SHADOW_UNIFORMS record from a ``ShadowFrame`` (or None: no shadows). Layer matrices map
     positions relative to ``origin``, like the frame's. ``layer_depth_scales``: per layer, the factor its stored
-    depths are taken back with (the depth epoch it was drawn in, ``ShadowPass.prepare``); 1 where not given."""
+    depths are taken back with (the depth epoch it was drawn in, ``ShadowPass.prepare``), and its inverse; 1 where
+    not given."""
     out[0] = 0  # no layer or slot of an earlier frame stays behind
     sd = out[0]
     if shadow is None:
@@ -234,8 +235,11 @@ def pack_shadow_data(out: np.ndarray, shadow, origin: np.ndarray, layer_depth_sc
     sd["fade_width"] = config.distance_fade_width
     sd["max_distance"] = first.max_distance
     sd["blocker_samples"], sd["pcf_samples"] = config.pcss_samples
-    sd["layer_depth_scale"][:, 0] = 1.0
+    sd["layer_depth_scale"][:, :2] = 1.0
     scales = np.asarray(layer_depth_scales, np.float64).reshape(-1)
+    if np.any(scales <= 0) or not np.all(np.isfinite(scales)):
+        raise ValueError(f"layer_depth_scales must be positive and finite, got {scales}")
     sd["layer_depth_scale"][:len(scales), 0] = scales
+    sd["layer_depth_scale"][:len(scales), 1] = 1.0 / scales  # powers of two: exact (shadow.wgsl, stored_depth)
     sd["flags"] = (SHADOW_FLAG_BLOCKER_EARLY_OUT if config.pcss_blocker_early_out else 0) | (
         0 if config.receiver_plane_bias else SHADOW_FLAG_RECEIVER_PLANE_OFF)

@@ -69,7 +69,7 @@ def stored_clamp_exponent(clamp_exponent: int, epoch: int) -> int:
 
 
 def depth_of_stored(stored, epoch: int) -> np.ndarray:
-    """Reverse-Z light depth ``d`` of stored shadow-map values drawn in ``epoch`` (shadow.wgsl's map_depth): texels
+    """Reverse-Z light depth ``d`` of stored shadow-map values drawn in ``epoch`` (as shadow.wgsl reads them): texels
     holding nothing drawn in this epoch (cleared, or an earlier epoch's) read 0, as an empty texel of a cleared map."""
     d = np.asarray(stored, np.float32) * np.float32(depth_scale(epoch)) - np.float32(1.0)
     return np.maximum(d, np.float32(0.0))

@@ -43,7 +43,9 @@ struct ShadowProj {
     depth: f32,         // receiver's reverse-Z light depth (1 nearest the light)
     dz_duv: vec2f,      // receiver-plane depth gradient per unit UV
     layer: i32,
-    depth_scale: f32,   // the layer's depth epoch (map_depth)
+    stored_scale: f32,  // the layer's depth epoch: its stored values / stored_scale - 1 are depths
+    stored_depth: f32,  // `depth` and `dz_duv` in the layer's stored values, (depth + 1) * stored_scale: what the
+    stored_dz_duv: vec2f,  // filters compare the raw texels with
     inside: bool,       // the receiver projects inside this cascade's map
 }
 
@@ -89,7 +91,6 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
     out.uv = vec2f(ndc.x * 0.5 + 0.5, 0.5 - ndc.y * 0.5);
     out.depth = ndc.z;
     out.layer = layer;
-    out.depth_scale = shadow.layer_depth_scale[layer].x;
     out.inside = ndc_inside(ndc);
     // Receiver plane in shadow NDC: n_q_i = dot(row_i, n) / |row_i|^2 (rows are orthogonal); in light space the rows
     // are (xy.xy, 0), (xy.zw, 0) and (0, 0, o.z). A receiver along the light's rays (n_ls.z ~ 0) keeps a tiny n_ls.z
@@ -104,6 +105,9 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
     if ((shadow.flags & SHADOW_FLAG_RECEIVER_PLANE_OFF) != 0u) {
         out.dz_duv = vec2f(0.0);
     }
+    out.stored_scale = shadow.layer_depth_scale[layer].y;  // one lane: each costs (cascade_layer)
+    out.stored_depth = (out.depth + 1.0) * out.stored_scale;
+    out.stored_dz_duv = out.dz_duv * out.stored_scale;
     return out;
 }
 
@@ -111,40 +115,69 @@ fn ndc_inside(ndc: vec3f) -> bool {
     return all(abs(ndc.xy) <= vec2f(1.0)) && ndc.z <= 1.0;
 }
 
-// Stored shadow-map values as reverse-Z light depth. The maps of epoch e hold 2^(e - EPOCHS) * (1 + d)
-// (shadow_epochs.py), and `scale` is the layer's 2^(EPOCHS - e): what a texel holds from an earlier epoch, or a
-// clear, comes out below 0 and reads 0, nothing drawn, as in a cleared map.
-fn map_depth(stored: vec4f, scale: f32) -> vec4f {
-    return max(stored * scale - 1.0, vec4f(0.0));
-}
+// Stored shadow-map values and reverse-Z light depth. The maps of epoch e hold 2^(e - EPOCHS) * (1 + d)
+// (shadow_epochs.py), and ShadowData.layer_depth_scale[layer] is x = 2^(EPOCHS - e), y = its inverse: a texel's
+// depth is max(stored * x - 1, 0) (what a texel holds from an earlier epoch, or a clear, comes out below 0 and reads
+// 0, nothing drawn, as in a cleared map). The filters compare the raw texels with the receiver taken the other way,
+// into stored values (ShadowProj.stored_depth = (d + 1) * y, exact but for the `+ 1`, y a power of two), which
+// spares a multiply and a max at every texel. For every receiver at or above the bottom of the cascade's depth
+// range (d >= 0; the range reaches the bottom of the scene) the outcome is the same: an earlier epoch's texel or a
+// cleared one holds at most y, below (d + 1) * y, so it reads as nothing drawn.
 
 // The four texels around a UV (textureGather) and the receiver plane's depth at each texel's centre.
 // Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).
 struct TexelQuad {
-    stored: vec4f,      // shadow-map depths
-    receiver: vec4f,    // receiver-plane depths at the same texel centres
+    stored: vec4f,      // shadow-map texels as stored
+    receiver: vec4f,    // receiver-plane depths at the same texel centres, in stored values
     frac: vec2f,        // bilinear weights of the UV inside the quad
 }
 
-fn texel_quad(p: ShadowProj, uv: vec2f) -> TexelQuad {
-    let res = f32(shadow.resolution);
-    let st = uv * res - 0.5;
+// What every tap of a PCSS pixel shares, in texel units (st: texel coordinates minus 1/2, so that floor(st) is the
+// quad's first texel): the receiver's st, and the receiver plane in stored values as k + dot(g, texel) at a texel's
+// centre, with the steps to the quad's other texels in gather order. The 41 taps of PCSS medium then need no
+// division and no per-tap plane arithmetic beyond one dot product (on lavapipe every instruction runs at every pixel).
+struct TapFrame {
+    st: vec2f,
+    k: f32,
+    g: vec2f,
+    steps: vec4f,
+}
+
+fn tap_frame(p: ShadowProj) -> TapFrame {
+    var f: TapFrame;
+    f.st = p.uv * f32(shadow.resolution) - 0.5;
+    f.g = p.stored_dz_duv * shadow.texel_size;
+    f.k = p.stored_depth - dot(f.g, f.st);
+    f.steps = vec4f(f.g.y, f.g.x + f.g.y, f.g.x, 0.0);
+    return f;
+}
+
+// The 2 x 2 texels around st + offset (offset in texels) and the receiver plane at their centres.
+fn texel_quad(p: ShadowProj, f: TapFrame, offset: vec2f) -> TexelQuad {
+    let st = f.st + offset;
     let base = floor(st);
     var q: TexelQuad;
     q.frac = st - base;
-    q.stored = map_depth(textureGather(shadow_map, shadow_gather, (base + 1.0) / res, p.layer), p.depth_scale);
-    let r00 = p.depth + dot(p.dz_duv, (base + 0.5) / res - p.uv);
-    let du = p.dz_duv.x * shadow.texel_size;
-    let dv = p.dz_duv.y * shadow.texel_size;
-    q.receiver = vec4f(r00 + dv, r00 + du + dv, r00 + du, r00);
+    q.stored = textureGather(shadow_map, shadow_gather, (base + 1.0) * shadow.texel_size, p.layer);
+    q.receiver = vec4f(f.k + dot(f.g, base)) + f.steps;
     return q;
+}
+
+// A point s of a Poisson disk rotated by the pixel's rotation (cos, sin) and scaled by a radius (rx, ry) in texels,
+// with `axes` = (cos rx, sin rx, sin ry, cos ry) made once per pixel (disk_axes).
+fn disk_axes(rot: vec2f, radius: vec2f) -> vec4f {
+    return vec4f(rot.x * radius.x, rot.y * radius.x, rot.y * radius.y, rot.x * radius.y);
+}
+
+fn disk_offset(s: vec2f, axes: vec4f) -> vec2f {
+    return vec2f(s.x * axes.x - s.y * axes.y, s.x * axes.z + s.y * axes.w);
 }
 
 // Bilinear 2x2 comparison where each of the four texels is compared with the receiver plane at that
 // texel's own centre (textureGather + ALU compares): a planar receiver never shadows itself, whatever its
 // slope, so no slope-proportional bias (and none of its light leaking) is needed.
-fn shadow_tap(p: ShadowProj, offset: vec2f) -> f32 {
-    let q = texel_quad(p, p.uv + offset);
+fn shadow_tap(p: ShadowProj, f: TapFrame, offset: vec2f) -> f32 {
+    let q = texel_quad(p, f, offset);
     let lit = select(vec4f(0.0), vec4f(1.0), q.receiver >= q.stored);
     return mix(mix(lit.w, lit.z, q.frac.x), mix(lit.x, lit.y, q.frac.x), q.frac.y);
 }
@@ -153,9 +186,9 @@ fn sample_shadow_hard(p: ShadowProj) -> f32 {
     // The nearest texel, compared with the receiver plane at that texel's centre.
     let res = f32(shadow.resolution);
     let texel = floor(p.uv * res);
-    let centre = (texel + 0.5) / res;
-    let d = map_depth(textureGather(shadow_map, shadow_gather, (texel + 1.0) / res, p.layer), p.depth_scale).w;
-    return select(0.0, 1.0, p.depth + dot(p.dz_duv, centre - p.uv) >= d);
+    let centre = (texel + 0.5) * shadow.texel_size;
+    let stored = textureGather(shadow_map, shadow_gather, (texel + 1.0) * shadow.texel_size, p.layer).w;
+    return select(0.0, 1.0, p.stored_depth + dot(p.stored_dz_duv, centre - p.uv) >= stored);
 }
 
 // (2r+1)^2 grid of bilinear 2x2 comparison taps with box weights, receiver plane per texel.
@@ -185,16 +218,16 @@ fn pcf_footprint(p: ShadowProj) -> PcfFootprint {
     var fp: PcfFootprint;
     fp.base = floor(st);
     fp.f = st - fp.base;
-    fp.r00 = p.depth + dot(p.dz_duv, (fp.base + 0.5) / res - p.uv);
-    fp.du = p.dz_duv.x * shadow.texel_size;
-    fp.dv = p.dz_duv.y * shadow.texel_size;
+    fp.r00 = p.stored_depth + dot(p.stored_dz_duv, (fp.base + 0.5) * shadow.texel_size - p.uv);
+    fp.du = p.stored_dz_duv.x * shadow.texel_size;
+    fp.dv = p.stored_dz_duv.y * shadow.texel_size;
     return fp;
 }
 
 // One 2 x 2 quad of the PCF kernel: texels gathered around a texel whose receiver-plane depth is rk, weighted by w
 // (gather order, as in sample_shadow_pcf_loop).
 fn pcf_quad(p: ShadowProj, stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -> f32 {
-    let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= map_depth(stored, p.depth_scale));
+    let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
     return dot(lit, w);
 }
 
@@ -208,7 +241,7 @@ fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
     let r00 = fp.r00;
     let du = fp.du;
     let dv = fp.dv;
-    let uv = (fp.base + 1.0) / f32(shadow.resolution);
+    let uv = (fp.base + 1.0) * shadow.texel_size;
     let g00 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, -1));
     let g10 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(1, -1));
     let g01 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(-1, 1));
@@ -224,7 +257,6 @@ fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
 
 fn sample_shadow_pcf_loop(p: ShadowProj) -> f32 {
     let r = PCF_RADIUS;
-    let res = f32(shadow.resolution);
     let fp = pcf_footprint(p);
     let base = fp.base;
     let f = fp.f;
@@ -237,8 +269,8 @@ fn sample_shadow_pcf_loop(p: ShadowProj) -> f32 {
             // Texels base + (k, l) + {0, 1}^2; gather order x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0).
             let k = f32(2 * bx - r);
             let l = f32(2 * by - r);
-            let uv = (base + vec2f(k, l) + 1.0) / res;
-            let stored = map_depth(textureGather(shadow_map, shadow_gather, uv, p.layer), p.depth_scale);
+            let uv = (base + vec2f(k, l) + 1.0) * shadow.texel_size;
+            let stored = textureGather(shadow_map, shadow_gather, uv, p.layer);
             let rk = r00 + du * k + dv * l;
             let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
             let wx0 = select(1.0, 1.0 - f.x, bx == 0);
@@ -249,10 +281,6 @@ fn sample_shadow_pcf_loop(p: ShadowProj) -> f32 {
         }
     }
     return sum / f32((2 * r + 1) * (2 * r + 1));
-}
-
-fn rotate_sample(s: vec2f, rot: vec2f) -> vec2f {
-    return vec2f(s.x * rot.x - s.y * rot.y, s.x * rot.y + s.y * rot.x);
 }
 
 // Interleaved gradient noise (Jimenez 2014).
@@ -275,8 +303,8 @@ struct BlockerResult {
 // Step 1: blockers are texels closer to the light (larger reverse-Z depth) than the receiver plane there,
 // searched over an ellipse that covers the widest penumbra this receiver can have.
 // One tap: (sum of the blockers' depths, count of blockers) accumulated over the 2x2 texels around uv.
-fn blocker_tap(acc: vec2f, p: ShadowProj, offset: vec2f) -> vec2f {
-    let q = texel_quad(p, p.uv + offset);
+fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
+    let q = texel_quad(p, f, offset);
     let is_blocker = q.stored > q.receiver;
     return acc + vec2f(dot(select(vec4f(0.0), q.stored, is_blocker), vec4f(1.0)),
                        dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0)));
@@ -288,46 +316,48 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, offset: vec2f) -> vec2f {
 // the matched benchmark), and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost
 // even at a constant index, literals do not. PCSS_BLOCKER_SAMPLES is 16 (low, medium) or 32 (high), a pipeline
 // constant, so the second half is compiled only where it is used.
-fn pcss_blocker_search(p: ShadowProj, radius: vec2f, rot: vec2f) -> BlockerResult {
+// `radius` in UV units.
+fn pcss_blocker_search(p: ShadowProj, f: TapFrame, radius: vec2f, rot: vec2f) -> BlockerResult {
+    let axes = disk_axes(rot, radius * f32(shadow.resolution));
     var acc = vec2f(0.0);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.10124547, -0.121491194), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.0739937127, 0.466621548), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.0698414892, -0.819647253), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.229741335, -0.184818164), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.15226005, 0.0813271105), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.139177203, 0.69712621), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.439728528, 0.0740031376), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.434337497, -0.59690237), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0294079036, -0.0750595406), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.287074536, -0.784683108), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.211805046, 0.332593024), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.559328139, -0.154099241), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.259665817, 0.171143323), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(0.446755469, -0.635716558), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.961019874, -0.222613052), rot) * radius);
-    acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.536912978, 0.51358068), rot) * radius);
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.10124547, -0.121491194), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.0739937127, 0.466621548), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.0698414892, -0.819647253), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.229741335, -0.184818164), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.15226005, 0.0813271105), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.139177203, 0.69712621), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.439728528, 0.0740031376), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.434337497, -0.59690237), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0294079036, -0.0750595406), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.287074536, -0.784683108), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.211805046, 0.332593024), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.559328139, -0.154099241), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.259665817, 0.171143323), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.446755469, -0.635716558), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.961019874, -0.222613052), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.536912978, 0.51358068), axes));
     if (PCSS_BLOCKER_SAMPLES > 16u) {
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0744645372, 0.532769203), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.423107475, 0.231885657), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.397489071, -0.454790741), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.103045158, 0.962307811), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.406000406, 0.751192689), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.318875402, 0.527042627), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.798267186, -0.0526233502), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.775006235, -0.289792359), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.0235181358, 0.177615151), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.206849903, 0.474293143), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.235673979, 0.942001879), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.400053561, -0.393236607), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(0.582072139, -0.346473545), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.474948227, -0.192784324), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.816835284, -0.480211437), rot) * radius);
-        acc = blocker_tap(acc, p, rotate_sample(vec2f(-0.377836823, 0.276694953), rot) * radius);
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0744645372, 0.532769203), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.423107475, 0.231885657), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.397489071, -0.454790741), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.103045158, 0.962307811), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.406000406, 0.751192689), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.318875402, 0.527042627), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.798267186, -0.0526233502), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.775006235, -0.289792359), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0235181358, 0.177615151), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.206849903, 0.474293143), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.235673979, 0.942001879), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.400053561, -0.393236607), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.582072139, -0.346473545), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.474948227, -0.192784324), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.816835284, -0.480211437), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.377836823, 0.276694953), axes));
     }
     var r: BlockerResult;
     r.count = acc.y;
     r.total = 4.0 * select(16.0, 32.0, PCSS_BLOCKER_SAMPLES > 16u);
-    r.avg_depth = acc.x / max(acc.y, 1.0);
+    r.avg_depth = acc.x / max(acc.y, 1.0) / p.stored_scale - 1.0;  // acc.x sums stored values (/ 2^k: exact)
     return r;
 }
 
@@ -374,7 +404,8 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
     if (pcss_region_unblocked(p, search * aniso)) {
         return 1.0;
     }
-    let blockers = pcss_blocker_search(p, search * aniso, rot);
+    let frame = tap_frame(p);
+    let blockers = pcss_blocker_search(p, frame, search * aniso, rot);
     if (blockers.count < 0.5) {
         return 1.0;
     }
@@ -387,9 +418,10 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
     let radius = clamp(0.5 * separation * scale, texel, MAX_PENUMBRA_TEXELS * texel);
     // Step 3: variable-width PCF over the Poisson disk.
     let n = min(PCSS_FILTER_SAMPLES, 49u);
+    let axes = disk_axes(rot, radius * aniso * f32(shadow.resolution));
     var sum = 0.0;
     for (var i = 0u; i < n; i++) {
-        sum += shadow_tap(p, rotate_sample(poisson[POISSON_FILTER_BASE + i], rot) * (radius * aniso));
+        sum += shadow_tap(p, frame, disk_offset(poisson[POISSON_FILTER_BASE + i], axes));
     }
     return sum / f32(n);
 }

@@ -56,9 +56,10 @@ struct ShadowData {
     blocker_samples: u32,                   // 2032
     pcf_samples: u32,                       // 2036
     flags: u32,                             // 2040  SHADOW_FLAG_* in shadow.wgsl
-    // [layer].x: the depth epoch the layer was drawn in, as d = stored * scale - 1 (shadow_epochs.py). Per layer:
-    // the shadow pass draws again only the layers whose matrix or casters changed. (x alone: a uniform array's
-    // stride is 16 bytes, and a pixel reads one lane.)
+    // [layer].x: the depth epoch the layer was drawn in, as d = stored * scale - 1 (shadow_epochs.py); .y its
+    // inverse 1 / scale, which takes a receiver's depth into stored values (shadow.wgsl, stored_depth). Per layer:
+    // the shadow pass draws again only the layers whose matrix or casters changed. (A uniform array's stride is 16
+    // bytes; a pixel reads the lanes it uses.)
     layer_depth_scale: array<vec4f, 16>,    // 2048
 }
 

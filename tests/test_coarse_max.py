@@ -74,6 +74,7 @@ def test_the_blocker_search_test_changes_no_pixel(renderers, sun, diameter):
     shadows = wc.ShadowConfig(shadow_mode="pcss", resolution=1024, max_distance=30.0,
                               light_angular_diameter=diameter)
     coarse = r.shadow_pass.coarse
+    default = coarse.enabled
     try:
         coarse.enabled = True
         on = r.render(scene, cam, light, shadows=shadows, outputs=("color", "visibility"), frame_index=0)
@@ -82,7 +83,23 @@ def test_the_blocker_search_test_changes_no_pixel(renderers, sun, diameter):
         off = r.render(scene, cam, light, shadows=shadows, outputs=("color", "visibility"), frame_index=0)
         assert not coarse.valid
     finally:
-        coarse.enabled = True
+        coarse.enabled = default
     np.testing.assert_array_equal(on.visibility, off.visibility)
     np.testing.assert_array_equal(on.color, off.color)
     assert 0.02 < float((on.visibility[0] < 0.5).mean()) < 0.9  # shadows in view, and lit ground too
+
+
+def test_the_bounds_follow_the_adapter(renderers):
+    # Built on a GPU, where the test skips blocker searches; off on a CPU adapter (lavapipe runs every branch at
+    # every pixel, so there the test only costs: coarse_max.py), where the forward pass binds the map that never
+    # passes and compiles the test out.
+    r = renderers(W, H)
+    fresh = wc.Renderer(W, H)
+    try:
+        assert fresh.shadow_pass.coarse.enabled is (not fresh.context.is_cpu)
+        shadows = wc.ShadowConfig(shadow_mode="pcss", resolution=512, max_distance=30.0)
+        fresh.render(_scene(), _camera(), [wc.DirectionalLight(direction=(-0.4, -1.0, -0.3))], shadows=shadows)
+        assert fresh.shadow_pass.coarse.valid is fresh.shadow_pass.coarse.enabled
+    finally:
+        fresh.release()
+    assert r.shadow_pass.coarse.enabled is (not r.context.is_cpu), "a test left the shared renderer's bounds on"

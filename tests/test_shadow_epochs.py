@@ -248,6 +248,7 @@ def test_a_walking_camera_redraws_only_the_layers_whose_box_moved(mode, lights):
     base = wc.Camera(position=(2.5, 1.6, 5.5), aspect=W / H)
     base.look_at((0.0, 0.5, 0.0))
     used = wc.Renderer(W, H)
+    used.shadow_pass.coarse.enabled = True  # the bounds on, as on a GPU (the fresh renderer's follow the adapter)
     drawn = []
     for i in range(10):
         cam = base.copy()

@@ -117,7 +117,8 @@ class Renderer(RenderSettings):
         self.frame_data = FrameData(dev)
         self.targets = RenderTargets(dev, self.width, self.height)
         casters = CasterPipelines(dev, self.material_layout, self.frame_data)
-        self.shadow_pass = ShadowPass(dev, casters)
+        # PCSS's coarse bounds skip blocker searches on a GPU; on a CPU adapter every branch runs (coarse_max.py).
+        self.shadow_pass = ShadowPass(dev, casters, coarse_bounds=not self.context.is_cpu)
         self.accumulate_pass = AccumulatePass(dev, self.targets)
         self.environment_pass = EnvironmentPass(dev, self.frame_data)
         self.forward_pass = ForwardPass(dev, self.material_layout, self.frame_data, self.targets, self.shadow_pass,

@@ -22,6 +22,11 @@ override SHADOW_FILTER: u32 = SHADOW_MODE_PCF;
 override PCF_RADIUS: i32 = 1;
 override PCSS_BLOCKER_SAMPLES: u32 = 16u;
 override PCSS_FILTER_SAMPLES: u32 = 25u;
+// Whether PCSS tests the frame's coarse bounds before its blocker search (pcss_region_unblocked): on where the
+// frame binds bounds (passes/coarse_max.py), which it does on GPUs; compiled out otherwise. A GPU skips the search
+// for a group of pixels that all pass; lavapipe runs every instruction at every pixel whatever the branches, so there
+// the test only costs (measured: the PCSS frame 0.88-0.96x without it, the same pixels).
+override PCSS_COARSE_TEST: bool = true;
 // Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
 // ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
@@ -400,8 +405,7 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
     let aniso = vec2f(1.0, params.z);
     // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
     let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
-    // lavapipe skips the search for a block of pixels that all pass this test (an `if` all its pixels skip).
-    if (pcss_region_unblocked(p, search * aniso)) {
+    if (PCSS_COARSE_TEST && pcss_region_unblocked(p, search * aniso)) {
         return 1.0;
     }
     let frame = tap_frame(p);

@@ -6,8 +6,13 @@ not mips: on Mesa 22.3 lavapipe's ``textureLoad`` read mip 0 whatever level it w
 ``COARSE_BLOCK << L`` texels of the layer an upper bound of the depth stored there (reverse-Z: the caster nearest
 the light). Before its 16 to 32 blocker taps, a PCSS pixel reads the 2 x 2 blocks of the level that covers its whole
 search region; when even that bound lies below the lowest point of the receiver's plane over the region, no texel
-can be a blocker and the pixel is lit: the answer the search would give, without it. lavapipe skips the search for a
-group of pixels that all pass.
+can be a blocker and the pixel is lit: the answer the search would give, without it. A GPU skips the search for a
+group of pixels that all pass. Mesa 22.3's lavapipe runs every instruction at every pixel whatever the branches
+(measured: PCSS returning before its search at every pixel still cost 0.89-0.93x the full frame, and the frame
+without the test was 0.88-0.96x the frame with it), so the renderer leaves the bounds off on CPU adapters
+(``ShadowPass(coarse_bounds=...)``) and the forward pass then compiles the test out (``PCSS_COARSE_TEST``). When
+the bounds were added (0cbe9d9) they measured faster on lavapipe, with the blocker search then a loop reading the
+Poisson buffer; its taps are literals now.
 
 The bound comes from the CPU, not from reading the map back: every caster drawn into a layer lies inside its
 instance's world box, so its texels lie inside the box's light-space rectangle and none is nearer the light than
@@ -15,8 +20,9 @@ the box's nearest corner (slope bias only pushes depths away from the light; alp
 Each drawn caster raises the blocks its rectangle touches to that corner's depth; coarser levels are maxima of
 2 x 2. A GPU reduction of the 2048^2 maps cost more (~14 ms a frame on lavapipe) than the search it saves.
 Built when the shadow pass draws a PCSS frame's layers; not for the depth fit, whose matrices the GPU makes, nor
-above MAX_CASTERS casters in a layer (the loop is per caster). Then, and with ``enabled = False`` (tests, A/B
-timing), the forward pass binds a 1 x 1 map holding depth 1, which never passes the test.
+above MAX_CASTERS casters in a layer (the loop is per caster). Then, and with ``enabled = False`` (CPU adapters,
+tests, A/B timing), the forward pass binds a 1 x 1 map holding depth 1, which never passes the test, and compiles the
+test out.
 """
 
 from __future__ import annotations

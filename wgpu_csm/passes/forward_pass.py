@@ -285,6 +285,9 @@ class ForwardPass:
         material_bound = False
         if draws:
             constants = shading_constants(plan)
+            if plan.shadow is not None and plan.shadow.shadow_mode == "pcss":  # the test only where bounds are bound
+                constants += (("PCSS_COARSE_TEST", int(self.shadow_pass.coarse.bound_view(plan) is not
+                                                       self.shadow_pass.coarse.never_view)),)
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:

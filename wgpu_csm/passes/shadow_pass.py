@@ -28,7 +28,9 @@ __all__ = ["ShadowPass"]
 
 
 class ShadowPass:
-    def __init__(self, device, casters: CasterPipelines) -> None:
+    def __init__(self, device, casters: CasterPipelines, coarse_bounds: bool = True) -> None:
+        """``coarse_bounds``: build PCSS's coarse bounds (coarse_max.py; the renderer turns them off on CPU adapters,
+        where the test they serve only costs)."""
         self.device = device
         self.casters = casters
         self.texture: wgpu.GPUTexture | None = None
@@ -44,6 +46,7 @@ class ShadowPass:
         self._layer_keys: list[tuple | None] = []
         self._pending: list[tuple[int, tuple, int]] = []  # (layer, key, epoch) of the redraws prepare() decided on
         self.coarse = CoarseMax(device)  # PCSS's coarse depth bounds of the layers (coarse_max.py)
+        self.coarse.enabled = bool(coarse_bounds)
 
     def _ensure_map(self, resolution: int, layers: int) -> None:
         """(Re)create the shadow map only when its resolution or layer count changes."""

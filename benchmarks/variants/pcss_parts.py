@@ -1,0 +1,26 @@
+"""PCSS's parts, each cut to one tap (``ab_variants.py benchmarks/variants/pcss_parts.py --configs pcss,pcf``): the
+25-tap filter, the 16-tap blocker search, both. Measured (Mesa 22.3.6, 2 cores, 3 rounds x 8 frames, CPU ms; PCF
+85 in the same run): PCSS 138, without the filter 126, without the search 105, without both 93. So a blocker tap
+costs ~2 ms of CPU a frame and a filter tap ~0.5 ms. Not their memory locality: the search's radius forced to 2
+texels changed the frame by 3-4 %, the filter's forced to 1 texel and one search rotation for every pixel (instead
+of one per pixel) by at most 3 %. lavapipe runs all 41 taps whatever PCSS's early returns decide (docs/design.md),
+which keeps the PCSS frame at ~1.6x the PCF one there."""
+
+S = "wgsl/shadow.wgsl"
+FILTER = """    for (var i = 0u; i < n; i++) {
+        sum += shadow_tap(p, frame, disk_offset(poisson[POISSON_FILTER_BASE + i], axes));
+    }"""
+SEARCH = "    let blockers = pcss_blocker_search(p, frame, search * aniso, rot);"
+ONE_BLOCKER_TAP = """    var blockers: BlockerResult;
+    let acc1 = blocker_tap(vec2f(0.0), p, frame, disk_offset(vec2f(0.1, 0.2),
+                                                             disk_axes(rot, search * aniso * f32(shadow.resolution))));
+    blockers.count = acc1.y;
+    blockers.total = 64.0;
+    blockers.avg_depth = acc1.x / max(acc1.y, 1.0) / p.stored_scale - 1.0;"""
+
+VARIANTS = {
+    "current": [],
+    "filter: 1 tap": [(S, FILTER, FILTER.replace("i < n;", "i < 1u;"))],
+    "search: 1 tap": [(S, SEARCH, ONE_BLOCKER_TAP)],
+    "both: 1 tap": [(S, FILTER, FILTER.replace("i < n;", "i < 1u;")), (S, SEARCH, ONE_BLOCKER_TAP)],
+}

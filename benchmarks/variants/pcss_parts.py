@@ -1,10 +1,11 @@
 """PCSS's parts, each cut to one tap (``ab_variants.py benchmarks/variants/pcss_parts.py --configs pcss,pcf``): the
 25-tap filter, the 16-tap blocker search, both. Measured (Mesa 22.3.6, 2 cores, 3 rounds x 8 frames, CPU ms; PCF
 85 in the same run): PCSS 138, without the filter 126, without the search 105, without both 93. So a blocker tap
-costs ~2 ms of CPU a frame and a filter tap ~0.5 ms. Not their memory locality: the search's radius forced to 2
-texels changed the frame by 3-4 %, the filter's forced to 1 texel and one search rotation for every pixel (instead
-of one per pixel) by at most 3 %. lavapipe runs all 41 taps whatever PCSS's early returns decide (docs/design.md),
-which keeps the PCSS frame at ~1.6x the PCF one there."""
+costs ~2 ms of CPU a frame and a filter tap ~0.5 ms: the 16 blocker taps run at every pixel, the filter's loop
+only in the blocks where some pixel has a penumbra (~10 % here: without the early returns before it, the frame was
+1.62-1.67x; docs/design.md). Not the taps' memory locality: the search's radius forced to 2 texels changed the frame
+by 3-4 %, the filter's forced to 1 texel and one search rotation for every pixel (instead of one per pixel) by at
+most 3 %."""
 
 S = "wgsl/shadow.wgsl"
 FILTER = """    for (var i = 0u; i < n; i++) {

@@ -231,7 +231,7 @@ fn pcf_footprint(p: ShadowProj) -> PcfFootprint {
 
 // One 2 x 2 quad of the PCF kernel: texels gathered around a texel whose receiver-plane depth is rk, weighted by w
 // (gather order, as in sample_shadow_pcf_loop).
-fn pcf_quad(p: ShadowProj, stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -> f32 {
+fn pcf_quad(stored: vec4f, rk: f32, du: f32, dv: f32, w: vec4f) -> f32 {
     let lit = select(vec4f(0.0), vec4f(1.0), vec4f(rk + dv, rk + du + dv, rk + du, rk) >= stored);
     return dot(lit, w);
 }
@@ -253,10 +253,10 @@ fn sample_shadow_pcf_r1(p: ShadowProj) -> f32 {
     let g11 = textureGather(shadow_map, shadow_gather, uv, p.layer, vec2i(1, 1));
     let ax = 1.0 - f.x;
     let ay = 1.0 - f.y;
-    var sum = pcf_quad(p, g00, r00 - du - dv, du, dv, vec4f(ax, 1.0, ay, ax * ay));
-    sum += pcf_quad(p, g10, r00 + du - dv, du, dv, vec4f(1.0, f.x, f.x * ay, ay));
-    sum += pcf_quad(p, g01, r00 - du + dv, du, dv, vec4f(ax * f.y, f.y, 1.0, ax));
-    sum += pcf_quad(p, g11, r00 + du + dv, du, dv, vec4f(f.y, f.x * f.y, f.x, 1.0));
+    var sum = pcf_quad(g00, r00 - du - dv, du, dv, vec4f(ax, 1.0, ay, ax * ay));
+    sum += pcf_quad(g10, r00 + du - dv, du, dv, vec4f(1.0, f.x, f.x * ay, ay));
+    sum += pcf_quad(g01, r00 - du + dv, du, dv, vec4f(ax * f.y, f.y, 1.0, ax));
+    sum += pcf_quad(g11, r00 + du + dv, du, dv, vec4f(f.y, f.x * f.y, f.x, 1.0));
     return sum / 9.0;
 }
 

@@ -12,7 +12,7 @@ from reference import RayReference
 
 import wgpu_csm as wc
 from wgpu_csm.light import disc_samples, jittered_light
-from wgpu_csm.poisson import BLOCKER_SAMPLES, FILTER_SAMPLES, poisson_disk
+from wgpu_csm.poisson import BLOCKER_QUAD_TAPS, BLOCKER_SAMPLES, FILTER_SAMPLES, poisson_disk, quad_shares
 
 
 @pytest.mark.parametrize(("points", "n", "seed"), [(BLOCKER_SAMPLES, 32, 42), (FILTER_SAMPLES, 49, 43)])
@@ -30,9 +30,9 @@ def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
 
 
 def test_blocker_search_literals_are_the_poisson_points():
-    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals: in order, and
-    each literal parses to the float32 that the `poisson` buffer holds (bit for bit), so unrolling changed no
-    number."""
+    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals, dealt out to the
+    pixels of a 2 x 2 quad (poisson.BLOCKER_QUAD_TAPS): in that order, and each literal parses to the float32 that
+    the `poisson` buffer holds (bit for bit), so unrolling changed no number."""
     import re
 
     from wgpu_csm.gpu.shaders import shader_dir
@@ -40,11 +40,32 @@ def test_blocker_search_literals_are_the_poisson_points():
     text = (shader_dir() / "shadow.wgsl").read_text()
     body = text[text.index("fn pcss_blocker_search"):]
     body = body[:body.index("\n}\n")]
-    taps = re.findall(r"blocker_tap\(acc, p, f, disk_offset\(vec2f\(([-0-9.e]+), ([-0-9.e]+)\), axes\)", body)
-    got = np.array([[np.float32(x), np.float32(y)] for x, y in taps], dtype=np.float32)
-    want = BLOCKER_SAMPLES.astype(np.float32)
-    assert got.shape == want.shape == (32, 2)
+    taps = re.findall(r"quad_disk_offset\(q, axes,\s*" + r",\s*".join([r"vec2f\(([-0-9.e]+), ([-0-9.e]+)\)"] * 4)
+                      + r"\)\)", body)
+    got = np.array([[float(v) for v in t] for t in taps], dtype=np.float32).reshape(-1, 4, 2)
+    want = BLOCKER_SAMPLES.astype(np.float32)[BLOCKER_QUAD_TAPS]
+    assert got.shape == want.shape == (8, 4, 2)
     np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+def test_the_quad_deal_gives_each_pixel_the_disk_from_centre_to_rim():
+    """poisson.quad_shares against the points themselves: every point goes to exactly one pixel of the quad, the
+    first 16 (the low and medium presets) in the first four taps; each pixel's 4 taps of a 16 take one point from
+    each ring of radii (ranked), and reach three quadrants at least, so that no pixel searches only the disk's
+    centre or one side."""
+    assert sorted(BLOCKER_QUAD_TAPS[:4].ravel()) == list(range(16))
+    assert sorted(BLOCKER_QUAD_TAPS[4:].ravel()) == list(range(16, 32))
+    for block in (slice(0, 16), slice(16, 32)):
+        pts = BLOCKER_SAMPLES[block]
+        taps = quad_shares(pts)
+        ring = np.empty(16, int)
+        ring[np.argsort(np.hypot(pts[:, 0], pts[:, 1]), kind="stable")] = np.arange(16) // 4
+        for j in range(4):
+            mine = taps[:, j]
+            assert sorted(ring[mine]) == [0, 1, 2, 3]
+            assert len({(x > 0, y > 0) for x, y in pts[mine]}) >= 3
+    with pytest.raises(ValueError, match="points must be"):
+        quad_shares(BLOCKER_SAMPLES)
 
 
 def plates_scene(heights) -> wc.Scene:

@@ -5,16 +5,20 @@ The generator is the reference's dart throwing: ``random.Random(seed)``, candida
 radius sqrt(U(0, 1)) (uniform over the unit disc), accepted when at least 0.7 / sqrt(N) from every accepted
 point, at most N * 1000 attempts. Seed 42 gives the 32-point blocker-search set and seed 43 the 49-point
 filter set; the low and medium presets use their first 16 or 25 points.
+
+The blocker search is shared by the four pixels of a 2 x 2 quad (shadow.wgsl, ``pcss_blocker_search``): each pixel
+takes a quarter of the points, so that the quad together takes them all. ``BLOCKER_QUAD_TAPS`` says which.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 
 import numpy as np
 
-__all__ = ["poisson_disk", "BLOCKER_SAMPLES", "FILTER_SAMPLES"]
+__all__ = ["poisson_disk", "quad_shares", "BLOCKER_SAMPLES", "FILTER_SAMPLES", "BLOCKER_QUAD_TAPS"]
 
 
 def poisson_disk(n: int, seed: int, min_dist_factor: float = 0.7) -> np.ndarray:
@@ -39,3 +43,29 @@ def poisson_disk(n: int, seed: int, min_dist_factor: float = 0.7) -> np.ndarray:
 
 BLOCKER_SAMPLES = poisson_disk(32, 42)
 FILTER_SAMPLES = poisson_disk(49, 43)
+
+
+def quad_shares(points: np.ndarray) -> np.ndarray:
+    """Deal 16 disc points out to the four pixels of a 2 x 2 quad, 4 each, so that every pixel reaches from the
+    disc's centre to its rim and round it: (4, 4) indices into ``points``, row k the pixel's k-th tap, column j
+    the pixel at place j of its quad (x + 2 y, x and y its column and row parity). The points are ranked by radius
+    into four rings of 4, and each pixel takes one point of each ring: ring by ring, the way of dealing it (of the
+    24) that leaves the pixels' directions most balanced (the longest of their mean unit vectors the shortest)."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.shape != (16, 2):
+        raise ValueError(f"points must be (16, 2), got {points.shape}")
+    unit = points / np.maximum(np.hypot(points[:, 0], points[:, 1]), 1e-12)[:, None]
+    by_radius = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")
+    taps = np.empty((4, 4), dtype=np.int64)
+    pull = np.zeros((4, 2))  # per pixel: the sum of its points' unit vectors so far
+    for k in range(4):
+        ring = by_radius[4 * k:4 * k + 4]
+        deal = min(itertools.permutations(ring), key=lambda d: np.hypot(*(pull + unit[list(d)]).T).max())
+        taps[k] = deal
+        pull += unit[list(deal)]
+    return taps
+
+
+# Tap k (row) of the quad's pixel j (column), as indices into BLOCKER_SAMPLES: rows 0-3 deal out the first 16 points
+# (the low and medium presets), rows 4-7 the other 16 (high).
+BLOCKER_QUAD_TAPS = np.concatenate([quad_shares(BLOCKER_SAMPLES[:16]), 16 + quad_shares(BLOCKER_SAMPLES[16:])])

@@ -68,7 +68,8 @@ class ShadowMode(str, enum.Enum):
 
 
 class PcssQuality(str, enum.Enum):
-    """PCSS sample-count preset: blocker-search + filter samples = 16+16 / 16+25 / 32+49."""
+    """PCSS sample-count preset: blocker-search + filter samples = 16+16 / 16+25 / 32+49. The blocker search's
+    samples are shared by each 2 x 2 quad of pixels (4 or 8 taps a pixel, shadow.wgsl); the filter's are per pixel."""
 
     LOW = "low"
     MEDIUM = "medium"
@@ -200,7 +201,8 @@ class ShadowConfig:
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
         receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
             off compares every texel with the receiver's own depth, as plain PCF does.
-        pcss_blocker_early_out: PCSS returns 'fully shadowed' when every blocker-search texel is a blocker.
+        pcss_blocker_early_out: PCSS returns 'fully shadowed' when every texel its pixel quad's blocker search
+            read is a blocker.
         contact_shadows: screen-space contact shadows for the primary shadow-casting light (depth prepass +
             ray march), multiplied into its light; off by default. They do not change ``visibility``, which is
             the cascaded maps' answer; the mask is the 'contact' output.

@@ -135,9 +135,10 @@ fn shade(in: VsOut) -> Shaded {
 
     let mat = materials[in.material];
     let base = tex * mat.base_color;
-    if (ALPHA_TESTED && mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff) {
-        discard;
-    }
+    // Alpha-masked pixels are discarded at the end (cut_out): naga writes `discard` as SPIR-V's OpKill, after which
+    // a GPU leaves its quad's derivatives undefined, and PCSS shares its blocker search over each 2 x 2 quad
+    // through derivatives (quad_sum in shadow.wgsl).
+    let cut_out = ALPHA_TESTED && mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff;
 
     let to_camera = frame.camera_pos_exposure.xyz - in.world_pos;
     let v = normalize(to_camera);
@@ -174,14 +175,14 @@ fn shade(in: VsOut) -> Shaded {
                 let r = shadow.light_rotation[s];
                 let q = select(r * in.world_pos, in.light_pos, s == 0u);
                 let n_s = select(light_space_normal(r * dpx, r * dpy, toward_camera), n_light, s == 0u);
-                vis[s] = blend_cascade_shadow(s, q, n_s, in.view_depth, rot, dither);
+                vis[s] = blend_cascade_shadow(s, q, n_s, in.view_depth, rot, dither, in.clip.xy);
                 continuing {
                     s++;
                     break if s >= frame.shadow_light_count;
                 }
             }
         } else {
-            vis[0] = blend_cascade_shadow(0u, in.light_pos, n_light, in.view_depth, rot, dither);
+            vis[0] = blend_cascade_shadow(0u, in.light_pos, n_light, in.view_depth, rot, dither, in.clip.xy);
         }
     }
 
@@ -246,6 +247,9 @@ fn shade(in: VsOut) -> Shaded {
     }
     let alpha = select(1.0, base.a, mat.alpha_mode == ALPHA_BLEND);
 
+    if (cut_out) {
+        discard;
+    }
     var out: Shaded;
     out.color = vec4f(mapped, alpha);
     out.normal = vec4f(n, 0.0);

@@ -299,15 +299,9 @@ fn pcss_rotation(pixel: vec2f, frame_index: u32) -> vec2f {
     return vec2f(cos(angle), sin(angle));
 }
 
-struct BlockerResult {
-    avg_depth: f32,
-    count: f32,
-    total: f32,
-}
-
 // Step 1: blockers are texels closer to the light (larger reverse-Z depth) than the receiver plane there,
 // searched over an ellipse that covers the widest penumbra this receiver can have.
-// One tap: (sum of the blockers' depths, count of blockers) accumulated over the 2x2 texels around uv.
+// One tap: (sum of the blockers' stored values, count of blockers) accumulated over the 2x2 texels around uv.
 fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
     let q = texel_quad(p, f, offset);
     let is_blocker = q.stored > q.receiver;
@@ -315,55 +309,60 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
                        dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0)));
 }
 
-// The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, the same
-// numbers as the first 32 of the `poisson` buffer; tests/test_soft_shadows.py compares them bit for bit):
-// on lavapipe the loop of 16 taps reading poisson[i] ran slower than these literal taps (PCSS frame 0.88-0.97x on
-// the matched benchmark), and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost
-// even at a constant index, literals do not. PCSS_BLOCKER_SAMPLES is 16 (low, medium) or 32 (high), a pipeline
-// constant, so the second half is compiled only where it is used.
-// `radius` in UV units.
-fn pcss_blocker_search(p: ShadowProj, f: TapFrame, radius: vec2f, rot: vec2f) -> BlockerResult {
+// The search is shared by the pixels of a 2 x 2 quad: each takes a quarter of the disk's points, `q` its place in
+// the quad (odd column, odd row), and quad_sum adds up the four results. So the quad searches all 16 (or 32) points
+// at the cost of 4 (or 8) taps a pixel. The average blocker depth it estimates is smooth across a quad (a pixel's
+// taps spread over tens of texels, its neighbour sits one texel away), and a quad reaching over two surfaces
+// shares only which blockers they see, each pixel judging its own taps against its own receiver plane.
+fn quad_disk_offset(q: vec2<bool>, axes: vec4f, a: vec2f, b: vec2f, c: vec2f, d: vec2f) -> vec2f {
+    return disk_offset(select(select(a, b, q.x), select(c, d, q.x), q.y), axes);
+}
+
+// The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, dealt out to the
+// quad's pixels as poisson.BLOCKER_QUAD_TAPS; tests/test_soft_shadows.py compares them bit for bit): on lavapipe
+// the loop of taps reading poisson[i] ran slower than literal taps (PCSS frame 0.88-0.97x on the matched benchmark),
+// and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost even at a constant
+// index, literals do not. PCSS_BLOCKER_SAMPLES is 16 (low, medium) or 32 (high), a pipeline constant, so the second
+// half is compiled only where it is used. `radius` in UV units. Returns this pixel's (sum of the blockers' stored
+// values, count of blocker texels).
+fn pcss_blocker_search(p: ShadowProj, f: TapFrame, radius: vec2f, rot: vec2f, q: vec2<bool>) -> vec2f {
     let axes = disk_axes(rot, radius * f32(shadow.resolution));
     var acc = vec2f(0.0);
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.10124547, -0.121491194), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.0739937127, 0.466621548), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.0698414892, -0.819647253), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.229741335, -0.184818164), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.15226005, 0.0813271105), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.139177203, 0.69712621), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.439728528, 0.0740031376), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.434337497, -0.59690237), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0294079036, -0.0750595406), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.287074536, -0.784683108), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.211805046, 0.332593024), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.559328139, -0.154099241), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.259665817, 0.171143323), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.446755469, -0.635716558), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.961019874, -0.222613052), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.536912978, 0.51358068), axes));
+    acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+        vec2f(0.029407904, -0.07505954), vec2f(-0.10124547, -0.121491194),
+        vec2f(-0.15226005, 0.08132711), vec2f(0.22974133, -0.18481816)));
+    acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+        vec2f(-0.07399371, 0.46662155), vec2f(0.25966582, 0.17114332),
+        vec2f(0.43972853, 0.07400314), vec2f(-0.21180505, 0.33259302)));
+    acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+        vec2f(0.1391772, 0.6971262), vec2f(-0.4343375, -0.5969024),
+        vec2f(0.55932814, -0.15409924), vec2f(-0.536913, 0.5135807)));
+    acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+        vec2f(-0.06984149, -0.81964725), vec2f(0.44675547, -0.63571656),
+        vec2f(0.28707454, -0.7846831), vec2f(-0.9610199, -0.22261305)));
     if (PCSS_BLOCKER_SAMPLES > 16u) {
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0744645372, 0.532769203), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.423107475, 0.231885657), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.397489071, -0.454790741), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.103045158, 0.962307811), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.406000406, 0.751192689), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.318875402, 0.527042627), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.798267186, -0.0526233502), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.775006235, -0.289792359), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.0235181358, 0.177615151), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.206849903, 0.474293143), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.235673979, 0.942001879), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.400053561, -0.393236607), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.582072139, -0.346473545), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.474948227, -0.192784324), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.816835284, -0.480211437), axes));
-        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.377836823, 0.276694953), axes));
+        acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+            vec2f(0.023518136, 0.17761515), vec2f(-0.37783682, 0.27669495),
+            vec2f(0.42310748, 0.23188566), vec2f(-0.47494823, -0.19278432)));
+        acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+            vec2f(0.40005356, -0.3932366), vec2f(-0.39748907, -0.45479074),
+            vec2f(-0.2068499, 0.47429314), vec2f(0.07446454, 0.5327692)));
+        acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+            vec2f(-0.77500623, -0.28979236), vec2f(0.3188754, 0.5270426),
+            vec2f(0.58207214, -0.34647354), vec2f(0.7982672, -0.05262335)));
+        acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
+            vec2f(-0.10304516, 0.9623078), vec2f(0.4060004, 0.7511927),
+            vec2f(-0.8168353, -0.48021144), vec2f(0.23567398, 0.9420019)));
     }
-    var r: BlockerResult;
-    r.count = acc.y;
-    r.total = 4.0 * select(16.0, 32.0, PCSS_BLOCKER_SAMPLES > 16u);
-    r.avg_depth = acc.x / max(acc.y, 1.0) / p.stored_scale - 1.0;  // acc.x sums stored values (/ 2^k: exact)
-    return r;
+    return acc;
+}
+
+// The sum of v over the pixel's 2 x 2 quad, from fine derivatives: dpdxFine(v) is v(right) - v(left) at both pixels
+// of a row's pair, so the other pixel holds v + d (this one on the left) or v - d (on the right); then the same down
+// the quad's columns. Derivatives: called in uniform control flow.
+fn quad_sum(v: vec3f, q: vec2<bool>) -> vec3f {
+    let row = 2.0 * v + select(1.0, -1.0, q.x) * dpdxFine(v);
+    return 2.0 * row + select(1.0, -1.0, q.y) * dpdyFine(row);
 }
 
 // The coarse max-depth bounds (passes/coarse_max.py): level L of layer l is array layer l * COARSE_LEVELS + L of
@@ -398,28 +397,38 @@ fn pcss_region_unblocked(p: ShadowProj, radius_uv: vec2f) -> bool {
 }
 
 // PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
-fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
+// `valid`: the pixel has a lookup (inside the cascade's box, short of max_distance). The blocker search is shared
+// over the pixel's 2 x 2 quad (pcss_blocker_search), so everything up to quad_sum runs at every pixel in uniform
+// control flow; a pixel without a lookup adds nothing to its quad's sums.
+fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> f32 {
     let texel = shadow.texel_size;
     let params = shadow.cascade_params[p.layer];
     let scale = params.y;
     let aniso = vec2f(1.0, params.z);
     // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
     let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
-    if (PCSS_COARSE_TEST && pcss_region_unblocked(p, search * aniso)) {
-        return 1.0;
-    }
     let frame = tap_frame(p);
-    let blockers = pcss_blocker_search(p, frame, search * aniso, rot);
-    if (blockers.count < 0.5) {
-        return 1.0;
-    }
-    if ((shadow.flags & SHADOW_FLAG_BLOCKER_EARLY_OUT) != 0u && blockers.count >= blockers.total) {
-        return 0.0;
+    var acc = vec2f(0.0);
+    // A region the coarse bounds prove free of blockers would find none: its pixel adds nothing (the same sums).
+    if (!(PCSS_COARSE_TEST && pcss_region_unblocked(p, search * aniso))) {
+        acc = pcss_blocker_search(p, frame, search * aniso, rot, q);
     }
     // Step 2: a directional light's penumbra is d * 2 tan(theta / 2) wide for a blocker d metres above the
-    // receiver; pcss_scale maps the NDC depth separation to that width in U. The filter radius is half of it.
-    let separation = max(blockers.avg_depth - p.depth, 0.0);
-    let radius = clamp(0.5 * separation * scale, texel, MAX_PENUMBRA_TEXELS * texel);
+    // receiver; pcss_scale maps the NDC depth separation to that width in U, and U spans `width` metres. The quad
+    // adds up the penumbrae of its blockers in metres (its pixels may read different cascades: the blend band's
+    // dither), their count and the texels its pixels read.
+    let width = params.x * f32(shadow.resolution);
+    let above = acc.x / p.stored_scale - acc.y * (1.0 + p.depth);  // the blockers' depths above the receiver, summed
+    let taps = 4.0 * f32(PCSS_BLOCKER_SAMPLES / 4u);
+    let quad = quad_sum(select(vec3f(0.0), vec3f(above * scale * width, acc.y, taps), valid), q);
+    if (!valid || quad.y < 0.5) {
+        return 1.0;
+    }
+    if ((shadow.flags & SHADOW_FLAG_BLOCKER_EARLY_OUT) != 0u && quad.y >= quad.z) {
+        return 0.0;
+    }
+    // The filter radius is half the average penumbra.
+    let radius = clamp(0.5 * max(quad.x / quad.y, 0.0) / width, texel, MAX_PENUMBRA_TEXELS * texel);
     // Step 3: variable-width PCF over the Poisson disk.
     let n = min(PCSS_FILTER_SAMPLES, 49u);
     let axes = disk_axes(rot, radius * aniso * f32(shadow.resolution));
@@ -430,12 +439,9 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f) -> f32 {
     return sum / f32(n);
 }
 
-fn sample_projected(p: ShadowProj, rot: vec2f) -> f32 {
+fn sample_projected(p: ShadowProj) -> f32 {
     if (SHADOW_FILTER == SHADOW_MODE_HARD) {
         return sample_shadow_hard(p);
-    }
-    if (SHADOW_FILTER == SHADOW_MODE_PCSS) {
-        return sample_shadow_pcss(p, rot);
     }
     return sample_shadow_pcf(p);
 }
@@ -473,29 +479,34 @@ fn shadow_distance_fade(view_depth: f32) -> f32 {
 // The forward pass's entry point, once per shadow slot: 1 = lit, 0 = shadowed. `light_pos` and `n_ls` are the
 // receiver's position and geometric normal in the slot's light space (light_rotation[slot]).
 // `rot` is the per-pixel Poisson rotation (pcss_rotation), used by PCSS; `dither` a per-pixel threshold in
-// [0, 1) (cascade_dither).
+// [0, 1) (cascade_dither); `pixel` the fragment's framebuffer position, which places it in its 2 x 2 quad (PCSS).
 //
 // One filter evaluation per pixel: lavapipe runs both sides of a per-pixel branch, so blending two filtered
 // lookups in the band before a split cost two lookups at every pixel. Instead a pixel of the band takes the
 // next cascade when its blend factor exceeds the pixel's dither threshold: over the band the share of pixels
 // on the next map follows the blend ramp.
-fn blend_cascade_shadow(slot: u32, light_pos: vec3f, n_ls: vec3f, view_depth: f32, rot: vec2f, dither: f32) -> f32 {
+fn blend_cascade_shadow(slot: u32, light_pos: vec3f, n_ls: vec3f, view_depth: f32, rot: vec2f, dither: f32,
+                        pixel: vec2f) -> f32 {
     let fade = shadow_distance_fade(view_depth);
-    if (fade <= 0.0) {
-        return 1.0;
-    }
     let sel = select_cascade(view_depth);
-    var c = sel.index;
     // Every fit covers the blend band before a slice with the next cascade (compute_shadow_cascades, the depth
     // fit), so a pixel of the band takes the next map without testing it (select_cascade never blends the last).
-    if (sel.blend > dither) {
-        c = c + 1u;
+    let c = select(sel.index, sel.index + 1u, sel.blend > dither);
+    if (SHADOW_FILTER == SHADOW_MODE_PCSS) {
+        // No return before PCSS's quad-shared blocker search (derivatives: uniform control flow).
+        let p = project_to_cascade(slot, c, light_pos, n_ls, receiver_lift(n_ls));
+        let q = (vec2u(pixel) & vec2u(1u)) == vec2u(1u);
+        let pcss = sample_shadow_pcss(p, rot, q, fade > 0.0 && p.inside);
+        return select(1.0, mix(1.0, pcss, fade), fade > 0.0);
+    }
+    if (fade <= 0.0) {
+        return 1.0;
     }
     let p = project_to_cascade(slot, c, light_pos, n_ls, receiver_lift(n_ls));
     if (!p.inside) {
         return 1.0;  // outside this cascade's box there are no casters (clip_to_scene) or no map
     }
-    return mix(1.0, sample_projected(p, rot), fade);
+    return mix(1.0, sample_projected(p), fade);
 }
 
 // Per-pixel threshold for the cascade blend: interleaved gradient noise, the same every frame (hard and PCF

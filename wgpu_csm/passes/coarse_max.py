@@ -4,10 +4,11 @@ in ``wgsl/shadow.wgsl``).
 Level L of shadow layer l, array layer ``l * COARSE_LEVELS + L`` of an ``r32float`` array texture (levels as layers,
 not mips: on Mesa 22.3 lavapipe's ``textureLoad`` read mip 0 whatever level it was given), holds for each block of
 ``COARSE_BLOCK << L`` texels of the layer an upper bound of the depth stored there (reverse-Z: the caster nearest
-the light). Before its 16 to 32 blocker taps, a PCSS pixel reads the 2 x 2 blocks of the level that covers its whole
-search region; when even that bound lies below the lowest point of the receiver's plane over the region, no texel
-can be a blocker and the pixel is lit: the answer the search would give, without it. A GPU skips the search for a
-group of pixels that all pass. Mesa 22.3's lavapipe runs every instruction at every pixel whatever the branches
+the light). Before its share of the blocker search (4 or 8 taps: the search is shared by each 2 x 2 pixel quad), a
+PCSS pixel reads the 2 x 2 blocks of the level that covers its whole search region; when even that bound lies below
+the lowest point of the receiver's plane over the region, no texel can be a blocker and the pixel adds no blocker
+to its quad: the answer its taps would give, without them. A GPU skips the taps for a group of pixels that all
+pass. Mesa 22.3's lavapipe runs every instruction at every pixel whatever the branches
 (measured: PCSS returning before its search at every pixel still cost 0.89-0.93x the full frame, and the frame
 without the test was 0.88-0.96x the frame with it), so the renderer leaves the bounds off on CPU adapters
 (``ShadowPass(coarse_bounds=...)``) and the forward pass then compiles the test out (``PCSS_COARSE_TEST``). When

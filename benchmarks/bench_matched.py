@@ -20,9 +20,13 @@ Matched work:
   every cascade (checked with ``compute_shadow_cascades``), so every layer is drawn every frame as pygfx's map is:
   those rows are the matched work for the shadow maps. The 'still camera' row keeps every map.
 
-Configurations are interleaved over rounds (A B C ... A B C ...), so machine drift spreads evenly; each
-round's value is the median of ``--frames`` frames after 2 warm-up frames, and ratios are taken within a round.
-The table prints the median over rounds and the min-max range of ms and of each ratio.
+Configurations are interleaved frame by frame (A B C ... A B C ...: each round times ``--frames`` frames of every
+configuration in turn, after warm-up frames), so that the machine's drift, which on this shared 2-core machine moves
+a frame's time by 20-50 % within a minute, falls on every configuration alike; each of ours renders with its own
+Renderer, so that its maps stay as its own previous frame left them. A round's value is the median of its frames,
+and ratios are taken within a round. ``--blocks`` times each configuration's frames in one block instead (A A A ...
+B B B ...), as rounds of this script did before. The table prints the median over rounds and the min-max range of
+ms and of each ratio.
 
 Time to first image: a fresh interpreter (subprocess) builds the N=100 scene and renders + reads back one
 frame; from just before the process is spawned to the image in numpy, ours (PCF, 4 cascades) and pygfx
@@ -330,7 +334,25 @@ def fmt_ms(values) -> str:
     return f"{statistics.median(values):.0f} ({lo:.0f}-{hi:.0f})"
 
 
-def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) -> tuple[dict, dict]:
+def measure_interleaved(runners, frames: int) -> dict[str, tuple[float, float]]:
+    """Per runner, (median wall ms, median process CPU ms) of ``frames`` frames timed in turn with the others'."""
+    for _, fn in runners:  # a warm-up frame each, right before the timed ones
+        fn()
+        if hasattr(fn, "maps_drawn"):
+            fn.maps_drawn.clear()
+    wall: dict[str, list[float]] = {name: [] for name, _ in runners}
+    cpu: dict[str, list[float]] = {name: [] for name, _ in runners}
+    for _ in range(frames):
+        for name, fn in runners:
+            t, c = time.perf_counter(), time.process_time()
+            fn()
+            wall[name].append(time.perf_counter() - t)
+            cpu[name].append(time.process_time() - c)
+    return {name: (1e3 * statistics.median(wall[name]), 1e3 * statistics.median(cpu[name])) for name, _ in runners}
+
+
+def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str],
+              interleave: bool = True) -> tuple[dict, dict]:
     """Per configuration, the per-round medians: (wall ms, process CPU ms)."""
     a = scene_arrays(n)
     runners: list[tuple[str, object]] = []
@@ -344,8 +366,9 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) 
                         ("pygfx shadows off", pygfx_runner(a, False, w, h))]
     if "ours" in only:
         scene = ours_scene(a)
-        renderer = wc.Renderer(w, h, **MATCHED)
+        shared = wc.Renderer(w, h, **MATCHED)
         for name, cfg, motion in ours_configs():
+            renderer = wc.Renderer(w, h, **MATCHED) if interleave else shared
             runners.append((name, ours_runner(scene, renderer, cfg, motion, w, h)))
     times: dict[str, list[float]] = {name: [] for name, _ in runners}
     cpu: dict[str, list[float]] = {name: [] for name, _ in runners}
@@ -355,10 +378,15 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str]) 
         for _ in range(3 if name.startswith("pygfx") else EPOCHS + 2):
             fn()
     for r in range(rounds):
-        for name, fn in runners:
-            wall, c = measure(fn, frames)
-            times[name].append(wall)
-            cpu[name].append(c)
+        if interleave:
+            for name, (wall, c) in measure_interleaved(runners, frames).items():
+                times[name].append(wall)
+                cpu[name].append(c)
+        else:
+            for name, fn in runners:
+                wall, c = measure(fn, frames)
+                times[name].append(wall)
+                cpu[name].append(c)
         print(f"  N={n} round {r + 1}/{rounds}: " + ", ".join(f"{k} {v[-1]:.0f}" for k, v in times.items()),
               flush=True)
     drawn = {name: statistics.mean(fn.maps_drawn) for name, fn in runners
@@ -423,6 +451,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="ours,pygfx", help="comma list of 'ours', 'pygfx'")
     ap.add_argument("--first-rounds", type=int, default=3, help="fresh processes per renderer for the first image")
     ap.add_argument("--no-first-image", action="store_true")
+    ap.add_argument("--blocks", action="store_true",
+                    help="time each configuration's frames in one block instead of interleaved frame by frame")
     ap.add_argument("--json", help="also write all per-round values to this JSON file")
     ap.add_argument("--first-image-child", choices=("ours", "pygfx"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -431,12 +461,13 @@ def main(argv=None) -> int:
         first_image_child(args.first_image_child, w, h)
         return 0
     only = {s.strip() for s in args.only.split(",") if s.strip()}
-    results: dict = {"size": [w, h], "frames": args.frames, "rounds": args.rounds, "tables": {}}
+    results: dict = {"size": [w, h], "frames": args.frames, "rounds": args.rounds, "interleaved": not args.blocks,
+                     "tables": {}}
 
     from wgpu_csm.renderer import Renderer
 
     print(f"device: {Renderer(64, 64).adapter_summary}; {w}x{h}; {args.rounds} rounds x {args.frames} frames, "
-          f"render + readback to numpy")
+          f"render + readback to numpy; configurations {'in blocks' if args.blocks else 'interleaved frame by frame'}")
     if not args.no_first_image:
         firsts: dict[str, list[float]] = {k: [] for k in ("ours", "pygfx") if k in only}
         for _ in range(args.first_rounds):
@@ -447,7 +478,7 @@ def main(argv=None) -> int:
             print(f"  {who:6s} {statistics.median(v):.2f} s ({min(v):.2f}-{max(v):.2f})")
         results["first_image_s"] = firsts
     for n in args.n:
-        times, cpu = run_table(n, args.rounds, args.frames, w, h, only)
+        times, cpu = run_table(n, args.rounds, args.frames, w, h, only, interleave=not args.blocks)
         print_table(n, times, cpu)
         results["tables"][str(n)] = {"wall_ms": times, "cpu_ms": cpu}
     if args.json:

@@ -4,12 +4,15 @@ plane and lift, no texel read), one gather (the hard filter's), one gather at a 
 every pixel reading the same texels) and the full four-gather kernel. Measured (Mesa 22.3.6, 2 cores, still camera,
 4 rounds x 8 frames, CPU ms): no lookup 59, setup 74-76, one gather 85-86, PCF 91 (wall 35 / 43-44 / 48-50 / 52);
 the fixed UV took the gather back to the setup's cost (76 against 86): the first gather's cost is its memory
-traffic (every pixel reads its own texels at 1-4 texels per pixel), not its instructions."""
+traffic (every pixel reads its own texels at 1-4 texels per pixel), not its instructions. A later run with the maps
+redrawn (``--configs off,pcf_redrawn,hard_redrawn``, 5 rounds x 8 frames, wall ms): the shadow-free frame 24; PCF
+with the maps redrawn 43, no lookup 32 (the maps and the shadows' planning: 1.33x the shadow-free frame), setup
+only 36 (1.50x), one gather 41, one gather at a fixed UV 38."""
 
 S = "wgsl/shadow.wgsl"
 F = "wgsl/forward.wgsl"
-CALL = "            vis[0] = blend_cascade_shadow(0u, in.light_pos, n_light, in.view_depth, rot, dither);"
-SAMPLE = "    return mix(1.0, sample_projected(p, rot), fade);"
+CALL = "            vis[0] = blend_cascade_shadow(0u, in.light_pos, n_light, in.view_depth, rot, dither, in.clip.xy);"
+SAMPLE = "    return mix(1.0, sample_projected(p), fade);"
 HARD = ("    let stored = textureGather(shadow_map, shadow_gather, (texel + 1.0) * shadow.texel_size, "
         "p.layer).w;")
 ONE_GATHER = (S, SAMPLE, "    return mix(1.0, sample_shadow_hard(p), fade);")

@@ -2,7 +2,10 @@
 4 x 4 texel footprint lit: exact (the same image bit for bit), and the test passes for ~29 % of the matched
 scene's pixels, but it was slower: ``ab_variants.py benchmarks/variants/pcf_coarse_skip.py --configs still``
 measured early return 1.05-1.12x and gathers behind an `if` 1.08-1.20x the current frame (medians), the bounds
-alone 0.96-1.01x: the test's four loads and arithmetic cost more than the masked gathers save on lavapipe."""
+alone 0.96-1.01x: the test's four loads and arithmetic cost more than the masked gathers save on lavapipe.
+Measured on 17d4c1d's code, whose PCF loop it patches: 'gathers behind an if' quotes ``map_depth``, which 56a5d55
+removed (the filters compare stored values), so that variant no longer applies (ab_variants says which); run it on
+17d4c1d to repeat the measurement."""
 
 S = "wgsl/shadow.wgsl"
 BOUNDS_FOR_PCF = [

@@ -419,8 +419,8 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     // dither), their count and the texels its pixels read.
     let width = params.x * f32(shadow.resolution);
     let above = acc.x / p.stored_scale - acc.y * (1.0 + p.depth);  // the blockers' depths above the receiver, summed
-    let taps = 4.0 * f32(PCSS_BLOCKER_SAMPLES / 4u);
-    let quad = quad_sum(select(vec3f(0.0), vec3f(above * scale * width, acc.y, taps), valid), q);
+    let texels_read = 4.0 * select(4.0, 8.0, PCSS_BLOCKER_SAMPLES > 16u);  // 4 or 8 taps of 2 x 2 texels
+    let quad = quad_sum(select(vec3f(0.0), vec3f(above * scale * width, acc.y, texels_read), valid), q);
     if (!valid || quad.y < 0.5) {
         return 1.0;
     }

@@ -312,8 +312,10 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
 // The search is shared by the pixels of a 2 x 2 quad: each takes a quarter of the disk's points, `q` its place in
 // the quad (odd column, odd row), and quad_sum adds up the four results. So the quad searches all 16 (or 32) points
 // at the cost of 4 (or 8) taps a pixel. The average blocker depth it estimates is smooth across a quad (a pixel's
-// taps spread over tens of texels, its neighbour sits one texel away), and a quad reaching over two surfaces
-// shares only which blockers they see, each pixel judging its own taps against its own receiver plane.
+// taps spread over tens of texels, its neighbour sits one texel away). A quad never mixes two surfaces: its pixels
+// outside the triangle being shaded run as helper invocations on that triangle's own plane (so at a silhouette the
+// quad shares the search of the surface's own extension), and each pixel judges its taps against its own receiver
+// plane.
 fn quad_disk_offset(q: vec2<bool>, axes: vec4f, a: vec2f, b: vec2f, c: vec2f, d: vec2f) -> vec2f {
     return disk_offset(select(select(a, b, q.x), select(c, d, q.x), q.y), axes);
 }

@@ -191,6 +191,30 @@ def test_cascade_params_are_packed_per_layer_like_the_matrices():
     assert len({sc.texel_world_size[0] for sc in shadow.cascades}) == 2, "the two slots must differ to test the order"
 
 
+def test_pcss_finds_each_cascades_width_in_metres_from_two_lanes():
+    """shadow.wgsl's PCSS adds a quad's penumbrae in metres (its pixels may read different cascades) and takes a
+    cascade's U extent from lanes the lookup already reads: width_x = texel_world_size * resolution * min(uv_scale_y,
+    1), since texel_world_size is max(width_x, width_y) / resolution. Checked against the cascades' own width_x, on
+    a view whose cascades are wider than tall and taller than wide."""
+    import wgpu_csm as wc
+    from wgpu_csm.shadow import plan_shadows
+
+    cam = wc.Camera(position=(0, 3, 8), pitch=-0.3)
+    box = wc.AABB(np.array([-50.0, 0.0, -50.0]), np.array([50.0, 3.0, 50.0]))
+    config = wc.ShadowConfig(cascade_count=4, max_distance=60.0, resolution=2048)
+    lights = [wc.DirectionalLight(direction=(1.0, -0.5, 0.0)), wc.DirectionalLight(direction=(0.0, -0.5, 1.0))]
+    shadow = plan_shadows(cam, lights, config, box)
+    record = np.zeros(1, layouts.SHADOW_UNIFORMS)
+    layouts.pack_shadow_data(record, shadow, np.zeros(3))
+    params = record[0]["cascade_params"][:8].astype(np.float64)
+    width = params[:, layouts.CASCADE_PARAM_TEXEL_WORLD_SIZE] * 2048 * np.minimum(
+        params[:, layouts.CASCADE_PARAM_UV_SCALE_Y], 1.0)
+    width_x = np.concatenate([sc.width_x for sc in shadow.cascades])
+    width_y = np.concatenate([sc.width_y for sc in shadow.cascades])
+    np.testing.assert_allclose(width, width_x, rtol=1e-6)  # float32 lanes
+    assert (width_y > width_x).any() and (width_y < width_x).any(), (width_x, width_y)
+
+
 def test_layer_depth_scale_holds_each_epoch_factor_and_its_exact_inverse():
     """layer_depth_scale[layer]: x the factor a layer's stored values are taken back with (its depth epoch), y its
     inverse, exact (the forward pass compares raw texels with (d + 1) * y: shadow.wgsl, stored_depth); 1 and 1 for

@@ -30,22 +30,30 @@ def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
 
 
 def test_blocker_search_literals_are_the_poisson_points():
-    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals, dealt out to the
-    pixels of a 2 x 2 quad (poisson.BLOCKER_QUAD_TAPS): in that order, and each literal parses to the float32 that
-    the `poisson` buffer holds (bit for bit), so unrolling changed no number."""
+    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals, in the order of
+    poisson.BLOCKER_QUAD_TAPS: the innermost ring (row 0) as every pixel's own taps, the outer rings dealt out to the
+    pixels of a 2 x 2 quad (rows 1-7, one point per quad place). Each literal parses to the float32 that the `poisson`
+    buffer holds (bit for bit), so unrolling changed no number."""
     import re
 
     from wgpu_csm.gpu.shaders import shader_dir
 
     text = (shader_dir() / "shadow.wgsl").read_text()
-    body = text[text.index("fn pcss_blocker_search"):]
-    body = body[:body.index("\n}\n")]
-    taps = re.findall(r"quad_disk_offset\(q, axes,\s*" + r",\s*".join([r"vec2f\(([-0-9.e]+), ([-0-9.e]+)\)"] * 4)
-                      + r"\)\)", body)
-    got = np.array([[float(v) for v in t] for t in taps], dtype=np.float32).reshape(-1, 4, 2)
-    want = BLOCKER_SAMPLES.astype(np.float32)[BLOCKER_QUAD_TAPS]
-    assert got.shape == want.shape == (8, 4, 2)
-    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+    def body(name):
+        b = text[text.index(f"fn {name}"):]
+        return b[:b.index("\n}\n")]
+
+    point = r"vec2f\(([-0-9.e]+), ([-0-9.e]+)\)"
+    core = re.findall(r"blocker_tap\(acc, p, f, disk_offset\(" + point + r", axes\)\)", body("pcss_blocker_core"))
+    shares = re.findall(r"quad_disk_offset\(q, axes,\s*" + r",\s*".join([point] * 4) + r"\)\)",
+                        body("pcss_blocker_share"))
+    want = BLOCKER_SAMPLES.astype(np.float32)
+    got_core = np.array([[float(v) for v in t] for t in core], dtype=np.float32)
+    got_shares = np.array([[float(v) for v in t] for t in shares], dtype=np.float32).reshape(-1, 4, 2)
+    assert got_core.shape == (4, 2) and got_shares.shape == (7, 4, 2)
+    np.testing.assert_array_equal(got_core.view(np.uint32), want[BLOCKER_QUAD_TAPS[0]].view(np.uint32))
+    np.testing.assert_array_equal(got_shares.view(np.uint32), want[BLOCKER_QUAD_TAPS[1:]].view(np.uint32))
 
 
 def test_the_quad_deal_gives_each_pixel_the_disk_from_centre_to_rim():
@@ -193,6 +201,49 @@ def test_accumulated_pcss_is_closest_to_the_ray_traced_soft_shadow(renderers):
     # jittered hard shadows accumulated 0.010. The bound leaves room for rasterisation differences.
     assert errors["pcss_acc"] < 0.02, errors
     assert errors["hard_jitter_acc"] < errors["pcf"], errors
+
+
+def poles_scene() -> wc.Scene:
+    """Twelve 10 cm poles 1.5 m tall in a diagonal row 1-23 m from the camera: thin casters whose soft shadows are
+    a pixel or two wide far away, where a pixel covers several shadow texels."""
+    s = wc.Scene()
+    s.add(wc.plane(60.0), wc.Material())
+    for i in range(12):
+        s.add(wc.box((0.1, 1.5, 0.1)), wc.Material(), translate(-3.0 + 0.6 * i, 0.75, -1.0 - 2.0 * i))
+    return s
+
+
+def test_quad_shared_and_per_pixel_blocker_searches_against_the_ray_traced_area_light(renderers):
+    """PCSS shares its blocker search over each 2 x 2 pixel quad where the backend has fine derivatives, and searches
+    per pixel elsewhere (GpuContext.fine_derivatives, ForwardPass.quad_shared_search). Both judged against the
+    ray-traced area light on thin casters, accumulated over 16 frames: the shared search must be as good as the
+    per-pixel one (it takes the innermost ring at every pixel; dealt out like the outer rings, these far poles'
+    blockers were missed and the error was 1.6x the per-pixel search's)."""
+    W, H = 256, 192
+    r = renderers(W, H)
+    s = poles_scene()
+    cam = wc.Camera(position=(0.0, 2.0, 4.0), aspect=W / H)
+    cam.look_at((0.0, 0.0, -10.0))
+    direction = wc.sun_direction(math.radians(70), math.radians(35))
+    ref = soft_reference(s, cam, W, H, direction, 0.1)
+    ok = ~np.isnan(ref) & (ref < 0.999)
+    assert ok.sum() > 500
+    cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.1, pcss_quality="medium", cascade_count=1,
+                          max_distance=30.0)
+    assert r.forward_pass.quad_shared_search is r.context.fine_derivatives is True  # lavapipe: Vulkan
+    errors = {}
+    try:
+        for shared in (True, False):
+            r.forward_pass.quad_shared_search = shared
+            v = r.render(s, cam, [wc.DirectionalLight(direction=direction)], shadows=cfg, outputs=("visibility",),
+                         accumulate=16, seed=1).visibility[0]
+            errors[shared] = float(np.abs(v[ok] - ref[ok]).mean())
+    finally:
+        r.forward_pass.quad_shared_search = r.context.fine_derivatives
+    # Measured on lavapipe: shared 0.018, per pixel 0.031 (the search of the code before the sharing). The bounds
+    # leave room for rasterisation differences; the per-pixel search is the reference the sharing must not lose to.
+    assert errors[True] < 0.03 and errors[False] < 0.045, errors
+    assert errors[True] <= errors[False] * 1.1, errors
 
 
 def test_receiver_plane_bias_removes_acne_on_grazing_surfaces(renderers):

@@ -6,8 +6,9 @@ radius sqrt(U(0, 1)) (uniform over the unit disc), accepted when at least 0.7 / 
 point, at most N * 1000 attempts. Seed 42 gives the 32-point blocker-search set and seed 43 the 49-point
 filter set; the low and medium presets use their first 16 or 25 points.
 
-The blocker search is shared by the four pixels of a 2 x 2 quad (shadow.wgsl, ``pcss_blocker_search``): each pixel
-takes a quarter of the points, so that the quad together takes them all. ``BLOCKER_QUAD_TAPS`` says which.
+The blocker search is shared by the four pixels of a 2 x 2 quad (shadow.wgsl, ``pcss_blocker_share``): each pixel
+takes the innermost ring and a quarter of the other points, so that the quad together takes them all.
+``BLOCKER_QUAD_TAPS`` says which.
 """
 
 from __future__ import annotations
@@ -67,5 +68,6 @@ def quad_shares(points: np.ndarray) -> np.ndarray:
 
 
 # Tap k (row) of the quad's pixel j (column), as indices into BLOCKER_SAMPLES: rows 0-3 deal out the first 16 points
-# (the low and medium presets), rows 4-7 the other 16 (high).
+# (the low and medium presets), rows 4-7 the other 16 (high). shadow.wgsl has every pixel take row 0 itself (the
+# innermost ring: a pixel in a thin caster's shadow finds its blockers there) and deals out rows 1-7.
 BLOCKER_QUAD_TAPS = np.concatenate([quad_shares(BLOCKER_SAMPLES[:16]), 16 + quad_shares(BLOCKER_SAMPLES[16:])])

@@ -128,7 +128,8 @@ fn light_space_normal(dlx: vec3f, dly: vec3f, toward_camera: f32) -> vec3f {
 }
 
 fn shade(in: VsOut) -> Shaded {
-    // Everything that needs derivatives or implicit LOD comes first, in uniform control flow.
+    // Everything that needs implicit LOD comes first; every derivative (here, the light-space normal's below and
+    // PCSS's quad_sum in shadow.wgsl) is taken in uniform control flow, before the alpha mask's discard.
     let tex = textureSample(base_color_tex, base_color_sampler, in.uv);
     let dpx = dpdx(in.world_pos);
     let dpy = dpdy(in.world_pos);

@@ -27,6 +27,10 @@ override PCSS_FILTER_SAMPLES: u32 = 25u;
 // for a group of pixels that all pass; lavapipe runs every instruction at every pixel whatever the branches, so there
 // the test only costs (measured: the PCSS frame 0.88-0.96x without it, the same pixels).
 override PCSS_COARSE_TEST: bool = true;
+// Whether PCSS shares its blocker search over each 2 x 2 pixel quad (pcss_blocker_share, quad_sum): on where the
+// backend's dpdxFine / dpdyFine are fine derivatives (Vulkan, D3D12: GpuContext.fine_derivatives); off, each pixel
+// takes every quad place's share of the points itself (the whole disk, as a search per pixel would).
+override PCSS_QUAD_SHARED: bool = true;
 // Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
 // ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
@@ -309,10 +313,10 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
                        dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0)));
 }
 
-// The search is shared by the pixels of a 2 x 2 quad: each takes a quarter of the disk's points, `q` its place in
-// the quad (odd column, odd row), and quad_sum adds up the four results. So the quad searches all 16 (or 32) points
-// at the cost of 4 (or 8) taps a pixel. The average blocker depth it estimates is smooth across a quad (a pixel's
-// taps spread over tens of texels, its neighbour sits one texel away). A quad never mixes two surfaces: its pixels
+// The search is shared by the pixels of a 2 x 2 quad: each takes the disk's innermost ring and a quarter of its
+// outer rings (`q`: its place in the quad, odd column, odd row), and quad_sum adds up the four results. So the quad
+// searches all 16 (or 32) points at 7 (or 11) taps a pixel instead of 16 (or 32). The average blocker depth it
+// estimates is smooth across a quad (a pixel's taps spread over tens of texels). A quad never mixes two surfaces: its pixels
 // outside the triangle being shaded run as helper invocations on that triangle's own plane (so at a silhouette the
 // quad shares the search of the surface's own extension), and each pixel judges its taps against its own receiver
 // plane.
@@ -320,19 +324,32 @@ fn quad_disk_offset(q: vec2<bool>, axes: vec4f, a: vec2f, b: vec2f, c: vec2f, d:
     return disk_offset(select(select(a, b, q.x), select(c, d, q.x), q.y), axes);
 }
 
-// The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, dealt out to the
-// quad's pixels as poisson.BLOCKER_QUAD_TAPS; tests/test_soft_shadows.py compares them bit for bit): on lavapipe
-// the loop of taps reading poisson[i] ran slower than literal taps (PCSS frame 0.88-0.97x on the matched benchmark),
-// and the same taps unrolled but still reading poisson[k] gained nothing: buffer reads cost even at a constant
-// index, literals do not. PCSS_BLOCKER_SAMPLES is 16 (low, medium) or 32 (high), a pipeline constant, so the second
-// half is compiled only where it is used. `radius` in UV units. Returns this pixel's (sum of the blockers' stored
-// values, count of blocker texels).
-fn pcss_blocker_search(p: ShadowProj, f: TapFrame, radius: vec2f, rot: vec2f, q: vec2<bool>) -> vec2f {
-    let axes = disk_axes(rot, radius * f32(shadow.resolution));
+// The taps are written out with the disk's points as literals (poisson.BLOCKER_SAMPLES as float32, in the order of
+// poisson.BLOCKER_QUAD_TAPS; tests/test_soft_shadows.py compares them bit for bit): on lavapipe the loop of taps
+// reading poisson[i] ran slower than literal taps (PCSS frame 0.88-0.97x on the matched benchmark), and the same taps
+// unrolled but still reading poisson[k] gained nothing: buffer reads cost even at a constant index, literals do not.
+// `axes` from disk_axes (the search radius in texels). Each returns (sum of the blockers' stored values, count of
+// blocker texels).
+//
+// The innermost ring (BLOCKER_QUAD_TAPS[0], the 4 points nearest the centre) is taken by every pixel itself: a pixel
+// in a thin caster's shadow has its blockers at the centre of its search, and where a pixel covers several texels
+// (far away, grazing) its neighbours' centres lie off the caster. (Dealt out as the outer rings are, one point a
+// pixel, a 10 cm pole's shadow 15-25 m away missed its blockers: 1.6x the error of a search per pixel against the
+// ray-traced area light.)
+fn pcss_blocker_core(p: ShadowProj, f: TapFrame, axes: vec4f) -> vec2f {
     var acc = vec2f(0.0);
-    acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
-        vec2f(0.029407904, -0.07505954), vec2f(-0.10124547, -0.121491194),
-        vec2f(-0.15226005, 0.08132711), vec2f(0.22974133, -0.18481816)));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.029407904, -0.07505954), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.10124547, -0.121491194), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.15226005, 0.08132711), axes));
+    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.22974133, -0.18481816), axes));
+    return acc;
+}
+
+// The outer rings, dealt out to the quad's pixels (BLOCKER_QUAD_TAPS[1:4], and [4:8] for PCSS_BLOCKER_SAMPLES 32,
+// a pipeline constant, so the second half is compiled only where it is used): 3 (or 7) taps a pixel, the quad
+// taking each point once.
+fn pcss_blocker_share(p: ShadowProj, f: TapFrame, axes: vec4f, q: vec2<bool>) -> vec2f {
+    var acc = vec2f(0.0);
     acc = blocker_tap(acc, p, f, quad_disk_offset(q, axes,
         vec2f(-0.07399371, 0.46662155), vec2f(0.25966582, 0.17114332),
         vec2f(0.43972853, 0.07400314), vec2f(-0.21180505, 0.33259302)));
@@ -357,6 +374,13 @@ fn pcss_blocker_search(p: ShadowProj, f: TapFrame, radius: vec2f, rot: vec2f, q:
             vec2f(-0.8168353, -0.48021144), vec2f(0.23567398, 0.9420019)));
     }
     return acc;
+}
+
+// The value of v at the first pixel of this pixel's 2 x 2 quad (even column and row), from fine derivatives as
+// quad_sum. Derivatives: called in uniform control flow.
+fn quad_first(v: vec2f, q: vec2<bool>) -> vec2f {
+    let row = v - select(vec2f(0.0), dpdxFine(v), q.x);
+    return row - select(vec2f(0.0), dpdyFine(row), q.y);
 }
 
 // The sum of v over the pixel's 2 x 2 quad, from fine derivatives: dpdxFine(v) is v(right) - v(left) at both pixels
@@ -400,7 +424,7 @@ fn pcss_region_unblocked(p: ShadowProj, radius_uv: vec2f) -> bool {
 
 // PCSS (spec "Shadow Sampling and Filtering"): blocker search, penumbra from the blocker-receiver separation, variable-width PCF.
 // `valid`: the pixel has a lookup (inside the cascade's box, short of max_distance). The blocker search is shared
-// over the pixel's 2 x 2 quad (pcss_blocker_search), so everything up to quad_sum runs at every pixel in uniform
+// over the pixel's 2 x 2 quad (pcss_blocker_share), so everything up to quad_sum runs at every pixel in uniform
 // control flow; a pixel without a lookup adds nothing to its quad's sums.
 fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> f32 {
     let texel = shadow.texel_size;
@@ -410,19 +434,41 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     // Widest possible penumbra: a blocker at the top of the depth range (depth 1).
     let search = clamp(0.5 * (1.0 - p.depth) * scale, 2.0 * texel, MAX_PENUMBRA_TEXELS * texel);
     let frame = tap_frame(p);
+    let radius_texels = search * aniso * f32(shadow.resolution);
+    // The quad's pixels turn their shares of the outer rings by one rotation (its first pixel's), so that together
+    // they take the Poisson disk itself; each turns its own innermost ring by its own rotation.
+    var share_axes = disk_axes(rot, radius_texels);
+    if (PCSS_QUAD_SHARED) {
+        share_axes = disk_axes(quad_first(rot, q), radius_texels);
+    }
     var acc = vec2f(0.0);
     // A region the coarse bounds prove free of blockers would find none: its pixel adds nothing (the same sums).
     if (!(PCSS_COARSE_TEST && pcss_region_unblocked(p, search * aniso))) {
-        acc = pcss_blocker_search(p, frame, search * aniso, rot, q);
+        acc = pcss_blocker_core(p, frame, disk_axes(rot, radius_texels));
+        if (PCSS_QUAD_SHARED) {
+            acc += pcss_blocker_share(p, frame, share_axes, q);
+        } else {
+            acc += pcss_blocker_share(p, frame, share_axes, vec2<bool>(false, false))
+                + pcss_blocker_share(p, frame, share_axes, vec2<bool>(true, false))
+                + pcss_blocker_share(p, frame, share_axes, vec2<bool>(false, true))
+                + pcss_blocker_share(p, frame, share_axes, vec2<bool>(true, true));
+        }
     }
     // Step 2: a directional light's penumbra is d * 2 tan(theta / 2) wide for a blocker d metres above the
-    // receiver; pcss_scale maps the NDC depth separation to that width in U, and U spans `width` metres. The quad
-    // adds up the penumbrae of its blockers in metres (its pixels may read different cascades: the blend band's
-    // dither), their count and the texels its pixels read.
-    let width = params.x * f32(shadow.resolution);
+    // receiver; pcss_scale maps the NDC depth separation to that width in U, and U spans `width` metres (lane x is
+    // max(width_x, width_y) / resolution and lane z width_x / width_y). The quad adds up the penumbrae of its
+    // blockers in metres (its pixels may read different cascades: the blend band's dither), their count and the
+    // texels its pixels' taps cover.
+    let width = params.x * f32(shadow.resolution) * min(params.z, 1.0);
     let above = acc.x / p.stored_scale - acc.y * (1.0 + p.depth);  // the blockers' depths above the receiver, summed
-    let texels_read = 4.0 * select(4.0, 8.0, PCSS_BLOCKER_SAMPLES > 16u);  // 4 or 8 taps of 2 x 2 texels
-    let quad = quad_sum(select(vec3f(0.0), vec3f(above * scale * width, acc.y, texels_read), valid), q);
+    // Taps of 2 x 2 texels a pixel: the 4 of the innermost ring and its share of the outer rings' 12 (or 28).
+    let outer = select(12.0, 28.0, PCSS_BLOCKER_SAMPLES > 16u);
+    let texels = 4.0 * (4.0 + select(outer, 0.25 * outer, PCSS_QUAD_SHARED));
+    let mine = select(vec3f(0.0), vec3f(above * scale * width, acc.y, texels), valid);
+    var quad = mine;
+    if (PCSS_QUAD_SHARED) {
+        quad = quad_sum(mine, q);
+    }
     if (!valid || quad.y < 0.5) {
         return 1.0;
     }

@@ -5,17 +5,22 @@ costs ~2 ms of CPU a frame and a filter tap ~0.5 ms: the 16 blocker taps run at 
 only in the blocks where some pixel has a penumbra (~10 % here: without the early returns before it, the frame was
 1.62-1.67x; docs/design.md). Not the taps' memory locality: the search's radius forced to 2 texels changed the frame
 by 3-4 %, the filter's forced to 1 texel and one search rotation for every pixel (instead of one per pixel) by at
-most 3 %. Since the search is shared by each 2 x 2 pixel quad (4 taps a pixel; 5 rounds x 8 frames, CPU time): the
-filter cut to one tap 0.90-0.96x, the search cut to one tap 0.92-1.04x, both 0.82-0.96x: what PCSS costs over PCF
-now is mostly its filter where there is a penumbra."""
+most 3 %. With the search shared by each 2 x 2 pixel quad at 4 taps a pixel (an intermediate form, before every
+pixel took the innermost ring itself; 5 rounds x 8 frames, CPU time): the filter cut to one tap 0.90-0.96x, the
+search cut to one tap 0.92-1.04x, both 0.82-0.96x."""
 
 S = "wgsl/shadow.wgsl"
 FILTER = """    for (var i = 0u; i < n; i++) {
         sum += shadow_tap(p, frame, disk_offset(poisson[POISSON_FILTER_BASE + i], axes));
     }"""
-SEARCH = "        acc = pcss_blocker_search(p, frame, search * aniso, rot, q);"
-ONE_BLOCKER_TAP = """        let axes1 = disk_axes(rot, search * aniso * f32(shadow.resolution));
-        acc = blocker_tap(vec2f(0.0), p, frame, disk_offset(vec2f(0.1, 0.2), axes1));"""
+SEARCH = """        acc = pcss_blocker_core(p, frame, disk_axes(rot, radius_texels));
+        if (PCSS_QUAD_SHARED) {
+            acc += pcss_blocker_share(p, frame, share_axes, q);
+        } else {"""
+ONE_BLOCKER_TAP = """        let one = disk_offset(vec2f(0.1, 0.2), disk_axes(rot, radius_texels));
+        acc = blocker_tap(vec2f(0.0), p, frame, one);
+        if (false) {
+        } else if (false) {"""
 
 VARIANTS = {
     "current": [],

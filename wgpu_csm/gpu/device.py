@@ -48,6 +48,13 @@ class GpuContext:
     def is_cpu(self) -> bool:
         return self.adapter.info.get("adapter_type") == "CPU"
 
+    @property
+    def fine_derivatives(self) -> bool:
+        """Whether WGSL's dpdxFine / dpdyFine are fine derivatives here (PCSS's quad-shared blocker search needs
+        them): SPIR-V (Vulkan) and D3D12 have them; naga writes plain dfdx for Metal and dFdx where GL lacks
+        derivative control, which a driver may compute per quad."""
+        return self.adapter.info.get("backend_type") in ("Vulkan", "D3D12")
+
     def summary(self) -> str:
         i = self.adapter.info
         return f"{i.get('device')} ({i.get('adapter_type')}, {i.get('backend_type')}, {i.get('description')})"

@@ -104,6 +104,9 @@ class ForwardPass:
         self.targets = targets
         self.shadow_pass = shadow_pass
         self.environment = environment  # EnvironmentPass: group 2
+        # PCSS shares its blocker search over each 2 x 2 pixel quad (shadow.wgsl) where the backend has fine
+        # derivatives; the renderer sets this from its adapter (GpuContext.fine_derivatives).
+        self.quad_shared_search = True
         self.material_layout = material_layout
         self.msaa = MultisampleTargets(device)
         self._dummy_material = None
@@ -287,7 +290,8 @@ class ForwardPass:
             constants = shading_constants(plan)
             if plan.shadow is not None and plan.shadow.shadow_mode == "pcss":  # the test only where bounds are bound
                 constants += (("PCSS_COARSE_TEST", int(self.shadow_pass.coarse.bound_view(plan) is not
-                                                       self.shadow_pass.coarse.never_view)),)
+                                                       self.shadow_pass.coarse.never_view)),
+                              ("PCSS_QUAD_SHARED", int(self.quad_shared_search)))
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:

@@ -158,17 +158,22 @@ def test_every_cascade_count_renders_correct_shadows(renderers, ref, count):
     assert f.cascade.max() <= count - 1 and (count == 1 or f.cascade.max() >= 1)
 
 
-def test_two_lights_each_match_their_own_reference(renderers, ref):
+@pytest.mark.parametrize("mode", ["pcf", "pcss"])
+def test_two_lights_each_match_their_own_reference(renderers, ref, mode):
+    # Two shadow-casting lights take the slot loop (forward.wgsl, SHADOW_SLOT_LOOP); PCSS's quad-shared blocker
+    # search runs inside it, once per slot.
     r = renderers(W, H)
     d1 = wc.sun_direction(math.radians(60), math.radians(35))
     d2 = wc.sun_direction(math.radians(250), math.radians(25))
     a, b = wc.DirectionalLight(direction=d1), wc.DirectionalLight(direction=d2, color=(0.4, 0.5, 1.0))
-    f = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",))
+    r.shadows = wc.ShadowConfig(shadow_mode=mode)
+    # The same frame_index both times: PCSS turns its Poisson disks by it.
+    f = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",), frame_index=0)
     for plane, d in zip(f.visibility, (d1, d2), strict=True):
         c = compare(plane, ref.visibility(d))
         assert c["wrong_rate"] < 0.01 and c["iou"] > 0.95, c
     b.cast_shadows = False
-    g = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",))
+    g = r.render(caster_scene(), view_camera(), [a, b], outputs=("visibility",), frame_index=0)
     assert np.all(g.visibility[1] == 1.0), "a light without shadows is fully visible"
     np.testing.assert_array_equal(g.visibility[0], f.visibility[0])
     assert g.cascades[1] is None

@@ -30,10 +30,11 @@ def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
 
 
 def test_blocker_search_literals_are_the_poisson_points():
-    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals, in the order of
-    poisson.BLOCKER_QUAD_TAPS: the innermost ring (row 0) as every pixel's own taps, the outer rings dealt out to the
-    pixels of a 2 x 2 quad (rows 1-7, one point per quad place). Each literal parses to the float32 that the `poisson`
-    buffer holds (bit for bit), so unrolling changed no number."""
+    """shadow.wgsl writes the blocker search's 32 taps out with the disk's points as literals: the innermost ring
+    (poisson.BLOCKER_QUAD_TAPS row 0) nearest the centre first, of which every pixel takes the first two and a search
+    per pixel all four; then the outer rings dealt out to the pixels of a 2 x 2 quad (rows 1-7, one point per quad
+    place). Each literal parses to the float32 that the `poisson` buffer holds (bit for bit), so unrolling changed no
+    number."""
     import re
 
     from wgpu_csm.gpu.shaders import shader_dir
@@ -52,7 +53,9 @@ def test_blocker_search_literals_are_the_poisson_points():
     got_core = np.array([[float(v) for v in t] for t in core], dtype=np.float32)
     got_shares = np.array([[float(v) for v in t] for t in shares], dtype=np.float32).reshape(-1, 4, 2)
     assert got_core.shape == (4, 2) and got_shares.shape == (7, 4, 2)
-    np.testing.assert_array_equal(got_core.view(np.uint32), want[BLOCKER_QUAD_TAPS[0]].view(np.uint32))
+    ring = BLOCKER_QUAD_TAPS[0]
+    ring = ring[np.argsort(np.hypot(BLOCKER_SAMPLES[ring, 0], BLOCKER_SAMPLES[ring, 1]), kind="stable")]
+    np.testing.assert_array_equal(got_core.view(np.uint32), want[ring].view(np.uint32))
     np.testing.assert_array_equal(got_shares.view(np.uint32), want[BLOCKER_QUAD_TAPS[1:]].view(np.uint32))
 
 
@@ -217,8 +220,8 @@ def test_quad_shared_and_per_pixel_blocker_searches_against_the_ray_traced_area_
     """PCSS shares its blocker search over each 2 x 2 pixel quad where the backend has fine derivatives, and searches
     per pixel elsewhere (GpuContext.fine_derivatives, ForwardPass.quad_shared_search). Both judged against the
     ray-traced area light on thin casters, accumulated over 16 frames: the shared search must be as good as the
-    per-pixel one (it takes the innermost ring at every pixel; dealt out like the outer rings, these far poles'
-    blockers were missed and the error was 1.6x the per-pixel search's)."""
+    per-pixel one (it takes the disk's two points nearest the centre at every pixel; dealt out like the outer rings,
+    these far poles' blockers were missed and the error was 1.6x the per-pixel search's)."""
     W, H = 256, 192
     r = renderers(W, H)
     s = poles_scene()
@@ -240,7 +243,7 @@ def test_quad_shared_and_per_pixel_blocker_searches_against_the_ray_traced_area_
             errors[shared] = float(np.abs(v[ok] - ref[ok]).mean())
     finally:
         r.forward_pass.quad_shared_search = r.context.fine_derivatives
-    # Measured on lavapipe: shared 0.018, per pixel 0.031 (the search of the code before the sharing). The bounds
+    # Measured on lavapipe: shared 0.021, per pixel 0.031 (the search of the code before the sharing). The bounds
     # leave room for rasterisation differences; the per-pixel search is the reference the sharing must not lose to.
     assert errors[True] < 0.03 and errors[False] < 0.045, errors
     assert errors[True] <= errors[False] * 1.1, errors

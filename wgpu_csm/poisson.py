@@ -7,7 +7,7 @@ point, at most N * 1000 attempts. Seed 42 gives the 32-point blocker-search set 
 filter set; the low and medium presets use their first 16 or 25 points.
 
 The blocker search is shared by the four pixels of a 2 x 2 quad (shadow.wgsl, ``pcss_blocker_share``): each pixel
-takes the innermost ring and a quarter of the other points, so that the quad together takes them all.
+takes the two points nearest the centre and a quarter of the outer rings, so that the quad together takes the disk.
 ``BLOCKER_QUAD_TAPS`` says which.
 """
 
@@ -68,6 +68,7 @@ def quad_shares(points: np.ndarray) -> np.ndarray:
 
 
 # Tap k (row) of the quad's pixel j (column), as indices into BLOCKER_SAMPLES: rows 0-3 deal out the first 16 points
-# (the low and medium presets), rows 4-7 the other 16 (high). shadow.wgsl has every pixel take row 0 itself (the
-# innermost ring: a pixel in a thin caster's shadow finds its blockers there) and deals out rows 1-7.
+# (the low and medium presets), rows 4-7 the other 16 (high). shadow.wgsl has every pixel take the two points of row
+# 0 (the innermost ring) nearest the centre itself (a pixel in a thin caster's shadow finds its blockers there),
+# deals out rows 1-7, and takes the ring's other two only where it searches per pixel.
 BLOCKER_QUAD_TAPS = np.concatenate([quad_shares(BLOCKER_SAMPLES[:16]), 16 + quad_shares(BLOCKER_SAMPLES[16:])])

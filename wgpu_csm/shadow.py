@@ -69,7 +69,7 @@ class ShadowMode(str, enum.Enum):
 
 class PcssQuality(str, enum.Enum):
     """PCSS sample-count preset: blocker-search + filter samples = 16+16 / 16+25 / 32+49. The blocker search's
-    samples are shared by each 2 x 2 quad of pixels (7 or 11 taps a pixel, shadow.wgsl); the filter's are per pixel."""
+    samples are shared by each 2 x 2 quad of pixels (5 or 9 taps a pixel, shadow.wgsl); the filter's are per pixel."""
 
     LOW = "low"
     MEDIUM = "medium"

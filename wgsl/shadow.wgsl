@@ -313,9 +313,9 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
                        dot(select(vec4f(0.0), vec4f(1.0), is_blocker), vec4f(1.0)));
 }
 
-// The search is shared by the pixels of a 2 x 2 quad: each takes the disk's innermost ring and a quarter of its
-// outer rings (`q`: its place in the quad, odd column, odd row), and quad_sum adds up the four results. So the quad
-// searches all 16 (or 32) points at 7 (or 11) taps a pixel instead of 16 (or 32). The average blocker depth it
+// The search is shared by the pixels of a 2 x 2 quad: each takes the disk's two points nearest the centre and a
+// quarter of its outer rings (`q`: its place in the quad, odd column, odd row), and quad_sum adds up the four
+// results. So the quad searches the disk at 5 (or 9) taps a pixel instead of 16 (or 32). The average blocker depth it
 // estimates is smooth across a quad (a pixel's taps spread over tens of texels). A quad never mixes two surfaces: its pixels
 // outside the triangle being shaded run as helper invocations on that triangle's own plane (so at a silhouette the
 // quad shares the search of the surface's own extension), and each pixel judges its taps against its own receiver
@@ -331,17 +331,20 @@ fn quad_disk_offset(q: vec2<bool>, axes: vec4f, a: vec2f, b: vec2f, c: vec2f, d:
 // `axes` from disk_axes (the search radius in texels). Each returns (sum of the blockers' stored values, count of
 // blocker texels).
 //
-// The innermost ring (BLOCKER_QUAD_TAPS[0], the 4 points nearest the centre) is taken by every pixel itself: a pixel
-// in a thin caster's shadow has its blockers at the centre of its search, and where a pixel covers several texels
-// (far away, grazing) its neighbours' centres lie off the caster. (Dealt out as the outer rings are, one point a
-// pixel, a 10 cm pole's shadow 15-25 m away missed its blockers: 1.6x the error of a search per pixel against the
-// ray-traced area light.)
+// The two points nearest the centre (of the innermost ring, BLOCKER_QUAD_TAPS[0]) are taken by every pixel itself:
+// a pixel in a thin caster's shadow has its blockers at the centre of its search, and where a pixel covers several
+// texels (far away, grazing) its neighbours' centres lie off the caster. (With every point dealt out, one a pixel, a
+// 10 cm pole's shadow 15-25 m away missed its blockers: 1.6x the error of the search per pixel against the
+// ray-traced area light; with these two at every pixel, 0.67x.) The ring's other two points only without the
+// sharing: the quad's pixels already hold four searches of the disk's centre.
 fn pcss_blocker_core(p: ShadowProj, f: TapFrame, axes: vec4f) -> vec2f {
     var acc = vec2f(0.0);
     acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.029407904, -0.07505954), axes));
     acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.10124547, -0.121491194), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.15226005, 0.08132711), axes));
-    acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.22974133, -0.18481816), axes));
+    if (!PCSS_QUAD_SHARED) {
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(-0.15226005, 0.08132711), axes));
+        acc = blocker_tap(acc, p, f, disk_offset(vec2f(0.22974133, -0.18481816), axes));
+    }
     return acc;
 }
 
@@ -436,7 +439,7 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     let frame = tap_frame(p);
     let radius_texels = search * aniso * f32(shadow.resolution);
     // The quad's pixels turn their shares of the outer rings by one rotation (its first pixel's), so that together
-    // they take the Poisson disk itself; each turns its own innermost ring by its own rotation.
+    // they take the Poisson disk's outer rings themselves; each turns its own centre points by its own rotation.
     var share_axes = disk_axes(rot, radius_texels);
     if (PCSS_QUAD_SHARED) {
         share_axes = disk_axes(quad_first(rot, q), radius_texels);
@@ -461,9 +464,10 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     // texels its pixels' taps cover.
     let width = params.x * f32(shadow.resolution) * min(params.z, 1.0);
     let above = acc.x / p.stored_scale - acc.y * (1.0 + p.depth);  // the blockers' depths above the receiver, summed
-    // Taps of 2 x 2 texels a pixel: the 4 of the innermost ring and its share of the outer rings' 12 (or 28).
+    // Taps of 2 x 2 texels a pixel: the centre's 2 and a share of the outer rings' 12 (or 28) with the sharing;
+    // the whole disk, 16 (or 32), without.
     let outer = select(12.0, 28.0, PCSS_BLOCKER_SAMPLES > 16u);
-    let texels = 4.0 * (4.0 + select(outer, 0.25 * outer, PCSS_QUAD_SHARED));
+    let texels = 4.0 * select(4.0 + outer, 2.0 + 0.25 * outer, PCSS_QUAD_SHARED);
     let mine = select(vec3f(0.0), vec3f(above * scale * width, acc.y, texels), valid);
     var quad = mine;
     if (PCSS_QUAD_SHARED) {

@@ -4,7 +4,7 @@ in ``wgsl/shadow.wgsl``).
 Level L of shadow layer l, array layer ``l * COARSE_LEVELS + L`` of an ``r32float`` array texture (levels as layers,
 not mips: on Mesa 22.3 lavapipe's ``textureLoad`` read mip 0 whatever level it was given), holds for each block of
 ``COARSE_BLOCK << L`` texels of the layer an upper bound of the depth stored there (reverse-Z: the caster nearest
-the light). Before its share of the blocker search (7 or 11 taps: the search is shared by each 2 x 2 pixel quad), a
+the light). Before its share of the blocker search (5 or 9 taps: the search is shared by each 2 x 2 pixel quad), a
 PCSS pixel reads the 2 x 2 blocks of the level that covers its whole search region; when even that bound lies below
 the lowest point of the receiver's plane over the region, no texel can be a blocker and the pixel adds no blocker
 to its quad: the answer its taps would give, without them. A GPU skips the taps for a group of pixels that all

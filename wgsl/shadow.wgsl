@@ -315,11 +315,11 @@ fn blocker_tap(acc: vec2f, p: ShadowProj, f: TapFrame, offset: vec2f) -> vec2f {
 
 // The search is shared by the pixels of a 2 x 2 quad: each takes the disk's two points nearest the centre and a
 // quarter of its outer rings (`q`: its place in the quad, odd column, odd row), and quad_sum adds up the four
-// results. So the quad searches the disk at 5 (or 9) taps a pixel instead of 16 (or 32). The average blocker depth it
-// estimates is smooth across a quad (a pixel's taps spread over tens of texels). A quad never mixes two surfaces: its pixels
-// outside the triangle being shaded run as helper invocations on that triangle's own plane (so at a silhouette the
-// quad shares the search of the surface's own extension), and each pixel judges its taps against its own receiver
-// plane.
+// results. So the quad searches the disk at 5 (or 9) taps a pixel instead of 16 (or 32). The average blocker depth
+// it estimates is smooth across a quad (a pixel's taps spread over tens of texels). A quad never mixes two surfaces:
+// its pixels outside the triangle being shaded run as helper invocations on that triangle's own plane (so at a
+// silhouette the quad shares the search of the surface's own extension), and each pixel judges its taps against its
+// own receiver plane.
 fn quad_disk_offset(q: vec2<bool>, axes: vec4f, a: vec2f, b: vec2f, c: vec2f, d: vec2f) -> vec2f {
     return disk_offset(select(select(a, b, q.x), select(c, d, q.x), q.y), axes);
 }

@@ -366,7 +366,7 @@ def run_table(n: int, rounds: int, frames: int, w: int, h: int, only: set[str],
                         ("pygfx shadows off", pygfx_runner(a, False, w, h))]
     if "ours" in only:
         scene = ours_scene(a)
-        shared = wc.Renderer(w, h, **MATCHED)
+        shared = None if interleave else wc.Renderer(w, h, **MATCHED)
         for name, cfg, motion in ours_configs():
             renderer = wc.Renderer(w, h, **MATCHED) if interleave else shared
             runners.append((name, ours_runner(scene, renderer, cfg, motion, w, h)))

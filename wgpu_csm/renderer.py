@@ -122,8 +122,7 @@ class Renderer(RenderSettings):
         self.accumulate_pass = AccumulatePass(dev, self.targets)
         self.environment_pass = EnvironmentPass(dev, self.frame_data)
         self.forward_pass = ForwardPass(dev, self.material_layout, self.frame_data, self.targets, self.shadow_pass,
-                                        self.environment_pass)
-        self.forward_pass.quad_shared_search = self.context.fine_derivatives
+                                        self.environment_pass, quad_shared_search=self.context.fine_derivatives)
         self.depth_fit_pass = DepthFitPass(dev, self.frame_data, self.targets)
         # The frame, in order. Each pass reads the plan and skips itself when the plan does not need it. The depth
         # fit reads the prepass and writes the cascades the shadow pass draws with.

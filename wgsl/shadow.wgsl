@@ -440,14 +440,15 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     let radius_texels = search * aniso * f32(shadow.resolution);
     // The quad's pixels turn their shares of the outer rings by one rotation (its first pixel's), so that together
     // they take the Poisson disk's outer rings themselves; each turns its own centre points by its own rotation.
-    var share_axes = disk_axes(rot, radius_texels);
+    let own_axes = disk_axes(rot, radius_texels);
+    var share_axes = own_axes;
     if (PCSS_QUAD_SHARED) {
         share_axes = disk_axes(quad_first(rot, q), radius_texels);
     }
     var acc = vec2f(0.0);
     // A region the coarse bounds prove free of blockers would find none: its pixel adds nothing (the same sums).
     if (!(PCSS_COARSE_TEST && pcss_region_unblocked(p, search * aniso))) {
-        acc = pcss_blocker_core(p, frame, disk_axes(rot, radius_texels));
+        acc = pcss_blocker_core(p, frame, own_axes);
         if (PCSS_QUAD_SHARED) {
             acc += pcss_blocker_share(p, frame, share_axes, q);
         } else {

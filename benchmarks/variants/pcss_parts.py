@@ -13,11 +13,11 @@ S = "wgsl/shadow.wgsl"
 FILTER = """    for (var i = 0u; i < n; i++) {
         sum += shadow_tap(p, frame, disk_offset(poisson[POISSON_FILTER_BASE + i], axes));
     }"""
-SEARCH = """        acc = pcss_blocker_core(p, frame, disk_axes(rot, radius_texels));
+SEARCH = """        acc = pcss_blocker_core(p, frame, own_axes);
         if (PCSS_QUAD_SHARED) {
             acc += pcss_blocker_share(p, frame, share_axes, q);
         } else {"""
-ONE_BLOCKER_TAP = """        let one = disk_offset(vec2f(0.1, 0.2), disk_axes(rot, radius_texels));
+ONE_BLOCKER_TAP = """        let one = disk_offset(vec2f(0.1, 0.2), own_axes);
         acc = blocker_tap(vec2f(0.0), p, frame, one);
         if (false) {
         } else if (false) {"""

@@ -98,15 +98,16 @@ def background_entry(targets: tuple[str, ...]) -> str:
 
 
 class ForwardPass:
-    def __init__(self, device, material_layout, frame_data, targets, shadow_pass, environment) -> None:
+    def __init__(self, device, material_layout, frame_data, targets, shadow_pass, environment,
+                 quad_shared_search: bool = True) -> None:
         self.device = device
         self.frame_data = frame_data
         self.targets = targets
         self.shadow_pass = shadow_pass
         self.environment = environment  # EnvironmentPass: group 2
         # PCSS shares its blocker search over each 2 x 2 pixel quad (shadow.wgsl) where the backend has fine
-        # derivatives; the renderer sets this from its adapter (GpuContext.fine_derivatives).
-        self.quad_shared_search = True
+        # derivatives: the renderer passes GpuContext.fine_derivatives.
+        self.quad_shared_search = bool(quad_shared_search)
         self.material_layout = material_layout
         self.msaa = MultisampleTargets(device)
         self._dummy_material = None

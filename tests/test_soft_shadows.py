@@ -3,6 +3,7 @@ area-light reference, receiver-plane bias, reproducibility."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -12,13 +13,28 @@ from reference import RayReference
 
 import wgpu_csm as wc
 from wgpu_csm.light import disc_samples, jittered_light
-from wgpu_csm.poisson import BLOCKER_QUAD_TAPS, BLOCKER_SAMPLES, FILTER_SAMPLES, poisson_disk, quad_shares
+from wgpu_csm.poisson import (
+    BLOCKER_QUAD_TAPS,
+    BLOCKER_SAMPLES,
+    FILTER_SAMPLES,
+    SMALL_FILTER_POINTS,
+    SMALL_FILTER_TAPS,
+    half_plane_discrepancy,
+    poisson_disk,
+    quad_shares,
+)
 
 
 @pytest.mark.parametrize(("points", "n", "seed"), [(BLOCKER_SAMPLES, 32, 42), (FILTER_SAMPLES, 49, 43)])
 def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
     assert points.shape == (n, 2)
-    np.testing.assert_array_equal(points, poisson_disk(n, seed))
+    disk = poisson_disk(n, seed)
+    if points is FILTER_SAMPLES:  # the small filter's points first; the first 16, 25 and 49 the same sets
+        for k in (16, 25, 49):
+            assert sorted(map(tuple, points[:k])) == sorted(map(tuple, disk[:k]))
+        np.testing.assert_array_equal(points[:SMALL_FILTER_TAPS], disk[list(SMALL_FILTER_POINTS)])
+        disk = points
+    np.testing.assert_array_equal(points, disk)
     assert np.all(np.hypot(points[:, 0], points[:, 1]) <= 1.0)
     d = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     d[np.diag_indices(n)] = np.inf
@@ -27,6 +43,24 @@ def test_poisson_disks_are_reproducible_and_well_spread(points, n, seed):
     for k in (16, 25):
         prefix = points[: min(k, n)]
         assert len({(x > 0, y > 0) for x, y in prefix}) == 4
+
+
+def test_small_filter_points_are_the_most_even_eight_of_the_first_sixteen():
+    """PCSS filters a small penumbra with the filter disk's first 8 points (shadow.wgsl SMALL_FILTER_TAPS): every
+    8-point subset of seed 43's first 16 searched again by the half-plane discrepancy (the largest error in the
+    share of the disc behind a straight edge), computed here on its own, not with poisson.py's function."""
+    disk = poisson_disk(49, 43)[:16]
+    subsets = np.array(list(itertools.combinations(range(16), SMALL_FILTER_TAPS)))
+    angles = np.linspace(0.0, 2.0 * math.pi, 90, endpoint=False)
+    proj = np.sort(disk[subsets] @ np.stack([np.cos(angles), np.sin(angles)]), axis=1)  # (S, 8, 90)
+    area = (np.arccos(proj) - proj * np.sqrt(1.0 - proj**2)) / math.pi  # of the disc beyond each point's line
+    share = (SMALL_FILTER_TAPS - np.arange(SMALL_FILTER_TAPS))[None, :, None] / SMALL_FILTER_TAPS
+    worst = np.maximum(np.abs(area - share), np.abs(area - share + 1.0 / SMALL_FILTER_TAPS)).max(axis=(1, 2))
+    best = int(np.argmin(worst))
+    assert tuple(subsets[best]) == SMALL_FILTER_POINTS
+    assert half_plane_discrepancy(FILTER_SAMPLES[:SMALL_FILTER_TAPS]) == pytest.approx(worst[best], abs=1e-12)
+    # Against the 8 points that came first before: 0.36 (a quadrant empty); the chosen 0.21.
+    assert worst[best] < 0.22 < 0.35 < half_plane_discrepancy(disk[:8])
 
 
 def test_blocker_search_literals_are_the_poisson_points():
@@ -247,6 +281,48 @@ def test_quad_shared_and_per_pixel_blocker_searches_against_the_ray_traced_area_
     # leave room for rasterisation differences; the per-pixel search is the reference the sharing must not lose to.
     assert errors[True] < 0.03 and errors[False] < 0.045, errors
     assert errors[True] <= errors[False] * 1.1, errors
+
+
+def test_small_penumbra_filter_against_the_ray_traced_area_light(renderers):
+    """PCSS filters a penumbra of at most 1.5 texels with 8 taps (shadow.wgsl SMALL_FILTER_TAPS) instead of the
+    preset's 25: judged against the ray-traced area light on the thin poles with a small sun (0.02 rad over 1024
+    texels: most of their penumbrae 1-3 texels wide), in one frame and over 16, beside the whole disk."""
+    W, H = 256, 192
+    r = renderers(W, H)
+    s = poles_scene()
+    cam = wc.Camera(position=(0.0, 2.0, 4.0), aspect=W / H)
+    cam.look_at((0.0, 0.0, -10.0))
+    direction = wc.sun_direction(math.radians(70), math.radians(35))
+    ref = soft_reference(s, cam, W, H, direction, 0.02)
+    ok = ~np.isnan(ref) & (ref < 0.999)
+    assert ok.sum() > 500
+    cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.02, pcss_quality="medium", cascade_count=1,
+                          max_distance=30.0, resolution=1024)
+    sun = wc.DirectionalLight(direction=direction)
+    vis = {}
+    try:
+        for small in (True, False):
+            r.forward_pass.small_filter = small
+            for acc in (1, 16):
+                vis[small, acc] = r.render(s, cam, [sun], shadows=cfg, outputs=("visibility",), accumulate=acc,
+                                           seed=1).visibility[0]
+    finally:
+        r.forward_pass.small_filter = True
+    errors = {k: float(np.abs(v[ok] - ref[ok]).mean()) for k, v in vis.items()}
+    # The small filter is in use: pixels of the penumbrae change (measured 237 on lavapipe).
+    assert (np.abs(vis[True, 1] - vis[False, 1]) > 1e-6).sum() > 100
+    # Measured on lavapipe: 8 taps 0.0453 (one frame), 0.0454 (16); the whole disk 0.0464, 0.0462. The bound: no
+    # worse than the whole disk by more than 5 % (rasterisation differences between drivers). (This judge alone is
+    # not enough: on thin poles PCSS is brighter than the ray tracer, so a filter too dark can read better.)
+    for acc in (1, 16):
+        assert errors[True, acc] <= 1.05 * errors[False, acc], errors
+    # Both average the same disk, so over 16 rotations they agree at every pixel of the penumbrae: measured mean
+    # 0.0046 and largest 0.0100 over 192 pixels (one frame: 0.031 and 0.26, the 8 taps' noise). Bounds 2-3x.
+    band = np.zeros_like(ok)
+    for small in (True, False):
+        band |= (vis[small, 16] > 0.02) & (vis[small, 16] < 0.98)
+    apart = np.abs(vis[True, 16] - vis[False, 16])[band]
+    assert band.sum() > 100 and apart.mean() < 0.01 and apart.max() < 0.03, (band.sum(), apart.mean(), apart.max())
 
 
 def test_receiver_plane_bias_removes_acne_on_grazing_surfaces(renderers):

@@ -4,7 +4,9 @@ Filtering"), generated reproducibly and uploaded once to a storage buffer.
 The generator is the reference's dart throwing: ``random.Random(seed)``, candidates at angle U(0, 2 pi) and
 radius sqrt(U(0, 1)) (uniform over the unit disc), accepted when at least 0.7 / sqrt(N) from every accepted
 point, at most N * 1000 attempts. Seed 42 gives the 32-point blocker-search set and seed 43 the 49-point
-filter set; the low and medium presets use their first 16 or 25 points.
+filter set; the low and medium presets use their first 16 or 25 points. The filter set's first 16 are reordered so
+that its first 8 are an evenly spread set of their own (``SMALL_FILTER_POINTS``), which PCSS uses alone for small
+penumbrae.
 
 The blocker search is shared by the four pixels of a 2 x 2 quad (shadow.wgsl, ``pcss_blocker_share``): each pixel
 takes the two points nearest the centre and a quarter of the outer rings, so that the quad together takes the disk.
@@ -19,7 +21,8 @@ import random
 
 import numpy as np
 
-__all__ = ["poisson_disk", "quad_shares", "BLOCKER_SAMPLES", "FILTER_SAMPLES", "BLOCKER_QUAD_TAPS"]
+__all__ = ["poisson_disk", "quad_shares", "half_plane_discrepancy", "BLOCKER_SAMPLES", "FILTER_SAMPLES",
+           "BLOCKER_QUAD_TAPS", "SMALL_FILTER_TAPS", "SMALL_FILTER_POINTS"]
 
 
 def poisson_disk(n: int, seed: int, min_dist_factor: float = 0.7) -> np.ndarray:
@@ -42,8 +45,32 @@ def poisson_disk(n: int, seed: int, min_dist_factor: float = 0.7) -> np.ndarray:
     return np.array(points)
 
 
+def half_plane_discrepancy(points: np.ndarray, directions: int = 90) -> float:
+    """The largest difference, over half-planes cutting the unit disc, between the share of ``points`` inside and the
+    share of the disc's area inside: how far a straight shadow edge's coverage from these points can be off (a
+    penumbra is locally such an edge). Half-planes x.u > t, for ``directions`` directions u and every t at which the
+    count changes (either side of each point's projection)."""
+    points = np.asarray(points, dtype=np.float64)
+    k = len(points)
+    angles = np.linspace(0.0, 2.0 * math.pi, directions, endpoint=False)
+    proj = np.sort(points @ np.stack([np.cos(angles), np.sin(angles)]), axis=0)  # (k, directions), ascending
+    t = np.clip(proj, -1.0, 1.0)
+    area = (np.arccos(t) - t * np.sqrt(1.0 - t * t)) / math.pi  # disc area with x.u > t
+    at_or_above = (k - np.arange(k))[:, None] / k
+    return float(np.maximum(np.abs(area - at_or_above), np.abs(area - (at_or_above - 1.0 / k))).max())
+
+
+# The small filter (shadow.wgsl, SMALL_FILTER_TAPS): PCSS filters a penumbra of at most 1.5 texels with the filter
+# disk's first 8 points alone. Seed 43's first 8 points leave a quadrant empty (half-plane discrepancy 0.36); these 8
+# of its first 16, the subset with the least discrepancy of all 12,870 (0.21: one point near the centre, seven
+# around; tests/test_soft_shadows.py searches them again), come first instead. The first 16, 25 and 49 points stay
+# the same sets, so the presets filter with the same disks.
+SMALL_FILTER_TAPS = 8
+SMALL_FILTER_POINTS = (0, 1, 2, 5, 9, 10, 13, 14)
+
 BLOCKER_SAMPLES = poisson_disk(32, 42)
-FILTER_SAMPLES = poisson_disk(49, 43)
+_FILTER_DISK = poisson_disk(49, 43)
+FILTER_SAMPLES = _FILTER_DISK[[*SMALL_FILTER_POINTS, *(i for i in range(49) if i not in SMALL_FILTER_POINTS)]]
 
 
 def quad_shares(points: np.ndarray) -> np.ndarray:

@@ -69,7 +69,8 @@ class ShadowMode(str, enum.Enum):
 
 class PcssQuality(str, enum.Enum):
     """PCSS sample-count preset: blocker-search + filter samples = 16+16 / 16+25 / 32+49. The blocker search's
-    samples are shared by each 2 x 2 quad of pixels (5 or 9 taps a pixel, shadow.wgsl); the filter's are per pixel."""
+    samples are shared by each 2 x 2 quad of pixels (5 or 9 taps a pixel, shadow.wgsl); the filter's are per pixel,
+    8 of them where the filter radius is at most 1.5 texels (poisson.SMALL_FILTER_TAPS)."""
 
     LOW = "low"
     MEDIUM = "medium"

@@ -31,6 +31,13 @@ override PCSS_COARSE_TEST: bool = true;
 // backend's dpdxFine / dpdyFine are fine derivatives (Vulkan, D3D12: GpuContext.fine_derivatives); off, each pixel
 // takes every quad place's share of the points itself (the whole disk, as a search per pixel would).
 override PCSS_QUAD_SHARED: bool = true;
+// Whether PCSS filters a small penumbra with the disk's first SMALL_FILTER_TAPS points alone (sample_shadow_pcss): on
+// by default; off (ForwardPass.small_filter), every pixel takes the preset's whole filter disk.
+override PCSS_SMALL_FILTER: bool = true;
+// The filter radius (texels, the larger axis) up to which the small filter serves, and its tap count (the leading
+// points of the filter disk, ordered so by poisson.py).
+const SMALL_FILTER_MAX_TEXELS: f32 = 1.5;
+const SMALL_FILTER_TAPS: u32 = 8u;
 // Largest receiver slope (light-depth metres per lateral metre) trusted by the receiver plane: surfaces within
 // ~0.6 degrees of the light rays clamp (their N.L is ~0.01, so they are all but unlit anyway).
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
@@ -482,9 +489,15 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     }
     // The filter radius is half the average penumbra.
     let radius = clamp(0.5 * max(quad.x / quad.y, 0.0) / width, texel, MAX_PENUMBRA_TEXELS * texel);
-    // Step 3: variable-width PCF over the Poisson disk.
-    let n = min(PCSS_FILTER_SAMPLES, 49u);
-    let axes = disk_axes(rot, radius * aniso * f32(shadow.resolution));
+    // Step 3: variable-width PCF over the Poisson disk; a radius of at most SMALL_FILTER_MAX_TEXELS takes the
+    // disk's first SMALL_FILTER_TAPS points only (a set of its own, poisson.SMALL_FILTER_TAPS): 8 bilinear taps
+    // cover a disk 3 texels wide as evenly as the preset's 25 or 49 there. The second loop's count is the pixel's;
+    // lavapipe leaves it as soon as no pixel of its group of lanes goes on, so where every penumbra is small (a sun
+    // of the default size, most cascades) the filter costs 8 taps and one masked pass of the loop.
+    let filter_texels = radius * aniso * f32(shadow.resolution);
+    let small = PCSS_SMALL_FILTER && max(filter_texels.x, filter_texels.y) <= SMALL_FILTER_MAX_TEXELS;
+    let n = select(min(PCSS_FILTER_SAMPLES, 49u), SMALL_FILTER_TAPS, small);
+    let axes = disk_axes(rot, filter_texels);
     var sum = 0.0;
     for (var i = 0u; i < n; i++) {
         sum += shadow_tap(p, frame, disk_offset(poisson[POISSON_FILTER_BASE + i], axes));

@@ -108,6 +108,9 @@ class ForwardPass:
         # PCSS shares its blocker search over each 2 x 2 pixel quad (shadow.wgsl) where the backend has fine
         # derivatives: the renderer passes GpuContext.fine_derivatives.
         self.quad_shared_search = bool(quad_shared_search)
+        # PCSS filters a penumbra of at most 1.5 texels with 8 taps (shadow.wgsl, PCSS_SMALL_FILTER); a test turns
+        # it off to compare with the whole disk.
+        self.small_filter = True
         self.material_layout = material_layout
         self.msaa = MultisampleTargets(device)
         self._dummy_material = None
@@ -292,7 +295,8 @@ class ForwardPass:
             if plan.shadow is not None and plan.shadow.shadow_mode == "pcss":  # the test only where bounds are bound
                 constants += (("PCSS_COARSE_TEST", int(self.shadow_pass.coarse.bound_view(plan) is not
                                                        self.shadow_pass.coarse.never_view)),
-                              ("PCSS_QUAD_SHARED", int(self.quad_shared_search)))
+                              ("PCSS_QUAD_SHARED", int(self.quad_shared_search)),
+                              ("PCSS_SMALL_FILTER", int(self.small_filter)))
             current = None
             # Opaque and masked first (draws are sorted by alpha mode), translucent last.
             for d in draws:

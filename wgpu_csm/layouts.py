@@ -14,7 +14,7 @@ from .shadow import MAX_CASCADES, MAX_SHADOW_LIGHTS, cascade_light_space
 
 __all__ = ["FRAME_UNIFORMS", "SHADOW_UNIFORMS", "INSTANCE", "MATERIAL", "CASTER_VIEW", "CONTACT_PARAMS",
            "ACCUM_PARAMS", "IMAGING_PARAMS", "ENV_PRECOMPUTE_PARAMS", "GPU_DIRECTIONAL_LIGHT",
-           "CASTER_VIEW_STRIDE", "CAMERA_VIEW", "MAX_LAYERS",
+           "CASTER_VIEW_STRIDE", "MATERIAL_STRIDE", "CAMERA_VIEW", "MAX_LAYERS",
            "column_major", "translation", "pack_frame_uniforms", "pack_shadow_data"]
 
 MAX_LAYERS = MAX_CASCADES * MAX_SHADOW_LIGHTS
@@ -98,7 +98,8 @@ INSTANCE = _struct(
     128,
 )
 
-# struct Material (storage)
+# struct Material (uniform, one per material at MATERIAL_STRIDE: group 1 of the passes that read a material binds
+# its own record, so a draw's material is uniform for the draw)
 MATERIAL = _struct(
     [
         ("base_color", (F4, 4), 0),
@@ -116,6 +117,7 @@ MATERIAL = _struct(
 # vertex shader projects with, a shadow-map layer of ShadowData.view_proj or CAMERA_VIEW (FrameUniforms.view_proj).
 CASTER_VIEW = _struct([("layer", U4, 0)], 16)
 CASTER_VIEW_STRIDE = 256
+MATERIAL_STRIDE = 256  # WebGPU's default minUniformBufferOffsetAlignment; the renderer asks the device for it
 CAMERA_VIEW = 0xFFFFFFFF
 
 # struct ContactParams (uniform), contact_shadows.wgsl

@@ -134,7 +134,7 @@ fn shade(in: VsOut) -> Shaded {
     let dpx = dpdx(in.world_pos);
     let dpy = dpdy(in.world_pos);
 
-    let mat = materials[in.material];
+    let mat = material;  // uniform for the draw: one material per draw group
     let base = tex * mat.base_color;
     // Alpha-masked pixels are discarded at the end (cut_out): naga writes `discard` as SPIR-V's OpKill, after which
     // a GPU leaves its quad's derivatives undefined, and PCSS shares its blocker search over each 2 x 2 quad

@@ -5,7 +5,6 @@
 @group(0) @binding(1) var<storage, read> lights: array<DirectionalLight>;
 @group(0) @binding(2) var<storage, read> instances: array<Instance>;
 @group(0) @binding(3) var<storage, read> draw_ids: array<u32>;
-@group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<uniform> shadow: ShadowData;
 @group(0) @binding(6) var shadow_map: texture_depth_2d_array;
 @group(0) @binding(7) var shadow_gather: sampler;  // nearest, for textureGather of raw depths
@@ -15,3 +14,4 @@
 
 @group(1) @binding(0) var base_color_tex: texture_2d<f32>;
 @group(1) @binding(1) var base_color_sampler: sampler;
+@group(1) @binding(2) var<uniform> material: Material;  // the draw's material (gpu/resources.py, one record each)

@@ -8,17 +8,16 @@
 @group(0) @binding(0) var<uniform> caster: CasterView;     // dynamic offset: one per caster view
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
 @group(0) @binding(2) var<storage, read> draw_ids: array<u32>;
-@group(0) @binding(3) var<storage, read> materials: array<Material>;
 @group(0) @binding(4) var<uniform> frame: FrameUniforms;
 @group(0) @binding(5) var<uniform> shadow: ShadowData;
 
 @group(1) @binding(0) var base_color_tex: texture_2d<f32>;
 @group(1) @binding(1) var base_color_sampler: sampler;
+@group(1) @binding(2) var<uniform> material: Material;  // the draw's material (one per draw group)
 
 struct VsOut {
     @builtin(position) @invariant clip: vec4f,  // invariant: the forward pass tests equal against it
     @location(0) uv: vec2f,
-    @location(1) @interpolate(flat) material: u32,
 }
 
 @vertex
@@ -31,14 +30,13 @@ fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f, @builtin(instan
     }
     out.clip = view_proj * (inst.model * vec4f(position, 1.0));
     out.uv = uv;
-    out.material = inst.material;
     return out;
 }
 
 @fragment
 fn fs_masked(in: VsOut) {
-    let alpha = textureSample(base_color_tex, base_color_sampler, in.uv).a * materials[in.material].base_color.a;
-    if (alpha < materials[in.material].alpha_cutoff) {
+    let alpha = textureSample(base_color_tex, base_color_sampler, in.uv).a * material.base_color.a;
+    if (alpha < material.alpha_cutoff) {
         discard;
     }
 }

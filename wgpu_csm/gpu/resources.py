@@ -17,7 +17,7 @@ import wgpu
 from PIL import Image
 
 from ..drawlist import DrawGroups, build_groups
-from ..layouts import ALPHA_MODE_CODES, INSTANCE, MATERIAL, MAX_LAYERS, column_major
+from ..layouts import ALPHA_MODE_CODES, INSTANCE, MATERIAL, MATERIAL_STRIDE, MAX_LAYERS, column_major
 from ..scene import Scene
 
 __all__ = ["SceneGpu", "create_buffer", "mip_chain", "fit_texture"]
@@ -73,13 +73,17 @@ class SceneGpu:
             self.meshes.append((vb, ib, len(mesh.indices)))
         white = np.full((1, 1, 4), 255, np.uint8)
         self._white = self._texture(white, "white")
-        self.material_bind_groups = [self._material_bind_group(mat) for mat in scene.materials]
+        # One Material record per material, each at its own aligned offset: a material's bind group (group 1)
+        # binds its record as a uniform, so a draw reads its material at a constant address.
+        align = int(device.limits.get("min-uniform-buffer-offset-alignment", MATERIAL_STRIDE))
+        self.material_stride = -(-MATERIAL.itemsize // align) * align
+        self.material_buffer = create_buffer(
+            device, "materials", max(len(scene.materials), 1) * self.material_stride, BU.UNIFORM | BU.COPY_DST
+        )
+        self.material_bind_groups = [self._material_bind_group(mat, i) for i, mat in enumerate(scene.materials)]
         self._texture_versions = [mat.texture_version for mat in scene.materials]
         k = max(scene.instance_count, 1)
         self.instance_buffer = create_buffer(device, "instances", k * INSTANCE.itemsize, BU.STORAGE | BU.COPY_DST)
-        self.material_buffer = create_buffer(
-            device, "materials", max(len(scene.materials), 1) * MATERIAL.itemsize, BU.STORAGE | BU.COPY_DST
-        )
         # Camera list + one list per shadow layer, each at most every instance.
         self.draw_capacity = k * (1 + MAX_LAYERS)
         self.draw_ids_buffer = create_buffer(device, "draw_ids", self.draw_capacity * 4, BU.STORAGE | BU.COPY_DST)
@@ -98,11 +102,13 @@ class SceneGpu:
         self.group_closed = np.zeros(0, bool)
         self.update(scene)
 
-    def _material_bind_group(self, mat):
+    def _material_bind_group(self, mat, index: int):
         view = self._white if mat.base_color_texture is None else self._texture(mat.base_color_texture, mat.name)
+        record = {"buffer": self.material_buffer, "offset": index * self.material_stride, "size": MATERIAL.itemsize}
         return self.device.create_bind_group(
             layout=self._material_layout,
-            entries=[{"binding": 0, "resource": view}, {"binding": 1, "resource": self._sampler}],
+            entries=[{"binding": 0, "resource": view}, {"binding": 1, "resource": self._sampler},
+                     {"binding": 2, "resource": record}],
         )
 
     def _texture(self, image: np.ndarray, label: str):
@@ -148,7 +154,7 @@ class SceneGpu:
             raise RuntimeError("scene gained instances beyond the uploaded capacity")
         for i, m in enumerate(scene.materials):
             if m.texture_version != self._texture_versions[i]:  # a new image was assigned: upload it
-                self.material_bind_groups[i] = self._material_bind_group(m)
+                self.material_bind_groups[i] = self._material_bind_group(m, i)
                 self._texture_versions[i] = m.texture_version
         mats = np.zeros(max(len(scene.materials), 1), MATERIAL)
         for i, m in enumerate(scene.materials):
@@ -159,7 +165,9 @@ class SceneGpu:
             mats[i]["roughness"] = m.roughness
             mats[i]["alpha_mode"] = ALPHA_MODE_CODES[m.alpha_mode]
             mats[i]["double_sided"] = int(m.double_sided)
-        self.device.queue.write_buffer(self.material_buffer, 0, mats)
+        records = np.zeros((len(mats), self.material_stride), np.uint8)
+        records[:, : MATERIAL.itemsize] = mats.view(np.uint8).reshape(len(mats), MATERIAL.itemsize)
+        self.device.queue.write_buffer(self.material_buffer, 0, records)
         self.material_alpha = mats["alpha_mode"][: len(scene.materials)].astype(np.int64)
         self.material_double_sided = mats["double_sided"][: len(scene.materials)].astype(bool)
         if k:

@@ -18,13 +18,16 @@ def vertex_layout(with_normal: bool) -> dict:
 
 
 def material_bind_group_layout(device) -> wgpu.GPUBindGroupLayout:
-    """Group 1 of every pass that reads a material: base colour texture + its sampler."""
+    """Group 1 of every pass that reads a material: base colour texture, its sampler and the material's record
+    (a uniform, bound per draw: a storage buffer indexed per pixel is read lane by lane on lavapipe, with a branch
+    per lane, which cost 5-10 % of every frame)."""
     return device.create_bind_group_layout(
         label="material",
         entries=[
             {"binding": 0, "visibility": SS.FRAGMENT,
              "texture": {"sample_type": wgpu.TextureSampleType.float, "view_dimension": "2d"}},
             {"binding": 1, "visibility": SS.FRAGMENT, "sampler": {"type": wgpu.SamplerBindingType.filtering}},
+            uniform_entry(2, SS.FRAGMENT),
         ],
     )
 

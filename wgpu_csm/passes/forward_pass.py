@@ -24,7 +24,7 @@ from ..gpu.msaa import COLOUR_TARGETS, MultisampleTargets
 from ..gpu.shaders import create_shader_module
 from ..gpu.targets import DEPTH_FORMAT
 from ..imaging import TONEMAPS
-from ..layouts import ALPHA_MODE_CODES, DEBUG_MODE_CODES, SHADOW_FILTER
+from ..layouts import ALPHA_MODE_CODES, DEBUG_MODE_CODES, MATERIAL, SHADOW_FILTER
 from ..outputs import FORWARD_TARGETS, TARGETS
 from .common import SS, draw_instanced, storage_entry, uniform_entry, vertex_layout
 
@@ -121,7 +121,6 @@ class ForwardPass:
                 storage_entry(1, SS.FRAGMENT),
                 storage_entry(2, SS.VERTEX),
                 storage_entry(3, SS.VERTEX),
-                storage_entry(4, SS.FRAGMENT),
                 uniform_entry(5, SS.VERTEX | SS.FRAGMENT),  # the vertex stage rotates into light space
                 {"binding": 6, "visibility": SS.FRAGMENT,
                  "texture": {"sample_type": wgpu.TextureSampleType.depth, "view_dimension": "2d-array"}},
@@ -208,9 +207,11 @@ class ForwardPass:
         if self._dummy_material is None:
             tex = self.device.create_texture(size=(1, 1, 1), format="rgba8unorm",
                                              usage=wgpu.TextureUsage.TEXTURE_BINDING)
+            record = self.device.create_buffer(size=MATERIAL.itemsize, usage=wgpu.BufferUsage.UNIFORM)
             self._dummy_material = self.device.create_bind_group(layout=self.material_layout, entries=[
                 {"binding": 0, "resource": tex.create_view()},
-                {"binding": 1, "resource": self.frame_data.material_sampler}])
+                {"binding": 1, "resource": self.frame_data.material_sampler},
+                {"binding": 2, "resource": {"buffer": record}}])
         return self._dummy_material
 
     def _bind_group0(self, plan, sg):
@@ -218,7 +219,7 @@ class ForwardPass:
         shadow_view = self.shadow_pass.array_view if plan.shadow is not None else fd.no_shadow_view
         contact_view = self.targets.view("contact")
         coarse_view = self.shadow_pass.coarse.bound_view(plan)
-        key = (sg, sg.instance_buffer, sg.draw_ids_buffer, sg.material_buffer, fd.light_buffer, shadow_view,
+        key = (sg, sg.instance_buffer, sg.draw_ids_buffer, fd.light_buffer, shadow_view,
                contact_view, coarse_view)
         return self._bind_groups.get(key, lambda: self.device.create_bind_group(
             layout=self.layout0,
@@ -227,7 +228,6 @@ class ForwardPass:
                 {"binding": 1, "resource": {"buffer": fd.light_buffer}},
                 {"binding": 2, "resource": {"buffer": sg.instance_buffer}},
                 {"binding": 3, "resource": {"buffer": sg.draw_ids_buffer}},
-                {"binding": 4, "resource": {"buffer": sg.material_buffer}},
                 {"binding": 5, "resource": {"buffer": fd.shadow_buffer}},
                 {"binding": 6, "resource": shadow_view},
                 {"binding": 7, "resource": fd.gather_sampler},

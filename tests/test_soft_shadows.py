@@ -250,21 +250,27 @@ def poles_scene() -> wc.Scene:
     return s
 
 
+def poles_view(renderers, theta: float):
+    """The poles seen from 2 m up at 256 x 192 under a sun of angular diameter ``theta``: (renderer, scene, camera,
+    sun direction, the ray-traced soft visibility, the pixels it does not see fully lit)."""
+    W, H = 256, 192
+    s = poles_scene()
+    cam = wc.Camera(position=(0.0, 2.0, 4.0), aspect=W / H)
+    cam.look_at((0.0, 0.0, -10.0))
+    direction = wc.sun_direction(math.radians(70), math.radians(35))
+    ref = soft_reference(s, cam, W, H, direction, theta)
+    ok = ~np.isnan(ref) & (ref < 0.999)
+    assert ok.sum() > 500
+    return renderers(W, H), s, cam, direction, ref, ok
+
+
 def test_quad_shared_and_per_pixel_blocker_searches_against_the_ray_traced_area_light(renderers):
     """PCSS shares its blocker search over each 2 x 2 pixel quad where the backend has fine derivatives, and searches
     per pixel elsewhere (GpuContext.fine_derivatives, ForwardPass.quad_shared_search). Both judged against the
     ray-traced area light on thin casters, accumulated over 16 frames: the shared search must be as good as the
     per-pixel one (it takes the disk's two points nearest the centre at every pixel; dealt out like the outer rings,
     these far poles' blockers were missed and the error was 1.6x the per-pixel search's)."""
-    W, H = 256, 192
-    r = renderers(W, H)
-    s = poles_scene()
-    cam = wc.Camera(position=(0.0, 2.0, 4.0), aspect=W / H)
-    cam.look_at((0.0, 0.0, -10.0))
-    direction = wc.sun_direction(math.radians(70), math.radians(35))
-    ref = soft_reference(s, cam, W, H, direction, 0.1)
-    ok = ~np.isnan(ref) & (ref < 0.999)
-    assert ok.sum() > 500
+    r, s, cam, direction, ref, ok = poles_view(renderers, 0.1)
     cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.1, pcss_quality="medium", cascade_count=1,
                           max_distance=30.0)
     assert r.forward_pass.quad_shared_search is r.context.fine_derivatives is True  # lavapipe: Vulkan
@@ -287,15 +293,7 @@ def test_small_penumbra_filter_against_the_ray_traced_area_light(renderers):
     """PCSS filters a penumbra of at most 1.5 texels with 8 taps (shadow.wgsl SMALL_FILTER_TAPS) instead of the
     preset's 25: judged against the ray-traced area light on the thin poles with a small sun (0.02 rad over 1024
     texels: most of their penumbrae 1-3 texels wide), in one frame and over 16, beside the whole disk."""
-    W, H = 256, 192
-    r = renderers(W, H)
-    s = poles_scene()
-    cam = wc.Camera(position=(0.0, 2.0, 4.0), aspect=W / H)
-    cam.look_at((0.0, 0.0, -10.0))
-    direction = wc.sun_direction(math.radians(70), math.radians(35))
-    ref = soft_reference(s, cam, W, H, direction, 0.02)
-    ok = ~np.isnan(ref) & (ref < 0.999)
-    assert ok.sum() > 500
+    r, s, cam, direction, ref, ok = poles_view(renderers, 0.02)
     cfg = wc.ShadowConfig(shadow_mode="pcss", light_angular_diameter=0.02, pcss_quality="medium", cascade_count=1,
                           max_distance=30.0, resolution=1024)
     sun = wc.DirectionalLight(direction=direction)

@@ -118,6 +118,28 @@ def test_batch_is_deterministic(tmp_path):
     assert _strip(a) == _strip(b)
 
 
+def test_png_compression_changes_the_bytes_not_the_pixels(tmp_path):
+    """The PNG files' zlib level (render_batch(png_compression=...)): the manifest records it; every level decodes
+    to the same pixels (Pillow's decoder against the frame as rendered by a separate Renderer.render), a higher
+    level gives smaller files; outputs written as npy only record no level."""
+    runs = {level: small_job(tmp_path, f"l{level}", outputs=("color", "depth"), png_compression=level)
+            for level in (0, 3, 9)}
+    cam = camsets.orbit((0, 0.5, 0), 9.0, 4, aspect=SIZE[0] / SIZE[1])[1]
+    sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
+    want = wc.Renderer(*SIZE).render(wc.demo_scene(), cam, [sun], frame_index=1).color
+    sizes = {}
+    for level, m in runs.items():
+        assert m["png_compression"] == level
+        rec = m["frame_records"][1]
+        path = tmp_path / f"l{level}" / rec["files"]["color"]
+        np.testing.assert_array_equal(np.asarray(Image.open(path)), want)
+        sizes[level] = rec["checksums"][rec["files"]["color"]]["bytes"]
+        depth = rec["files"]["depth"]  # npy: the level is the PNGs' alone
+        assert rec["checksums"][depth] == runs[0]["frame_records"][1]["checksums"][depth]
+    assert sizes[0] > sizes[3] > sizes[9], sizes
+    assert small_job(tmp_path, "npy", outputs=("depth",))["png_compression"] is None
+
+
 def test_depth_png16_format_records_its_scale(tmp_path):
     m = small_job(tmp_path, outputs=("depth",), formats={"depth": "png16"}, depth_png_scale=0.001)
     assert m["depth_png_scale_m"] == 0.001
@@ -247,6 +269,7 @@ def test_cli_yaml_camera_file_with_per_frame_lights(tmp_path):
         (["--shadow", "nonsense=1"], "unknown field"),
         (["--out", "/proc/wgpu-csm-cannot-write"], "writable"),
         (["--orbit", "2", "--random", "2"], "one camera set"),
+        (["--png-compression", "10"], "--png-compression: must be an integer in [0, 9], got '10'"),
     ],
 )
 def test_cli_bad_input_is_one_clear_message(tmp_path, args, message):

@@ -40,6 +40,10 @@ __all__ = ["render_batch", "scene_digest", "BatchError", "ResumeError", "BatchWr
            "OUTPUT_FORMATS", "MANIFEST_NAME", "TEMP_PREFIX"]
 
 MANIFEST_NAME = "manifest.json"
+# zlib level of the PNG files (0 none ... 9 smallest). 3 writes a 640x480 frame in about half the time of Pillow's
+# default 6 (measured 16 against 27 ms for the matched no-AA demo frame, 23 against 45 ms for the default image) for
+# files about 1.35x the size; the encoding shares the CPU with the renderer (lavapipe's "GPU" is the same cores).
+PNG_COMPRESSION = 3
 DASK_ADAPTER = "dask workers"  # the manifest's adapter of a job rendered by Dask workers (each has its own)
 MANIFEST_VERSION = 2  # 2: job identity (scene hash, per-frame camera/light hashes) and per-file size + SHA-256
 # Output name -> file formats it can be written in (the first is the default), from the output registry.
@@ -117,11 +121,11 @@ def _atomic_write(path: str, data) -> dict:
     return {"bytes": size, "sha256": digest.hexdigest()}
 
 
-def _png_bytes(array: np.ndarray) -> bytes:
+def _png_bytes(array: np.ndarray, compression: int = PNG_COMPRESSION) -> bytes:
     from PIL import Image
 
     buf = io.BytesIO()
-    Image.fromarray(array).save(buf, format="PNG")
+    Image.fromarray(array).save(buf, format="PNG", compress_level=compression)
     return buf.getvalue()
 
 
@@ -283,6 +287,7 @@ class _Job:
     depth_png_scale: float
     exr_multichannel: bool = False  # every output written as exr goes into one <index>.exr
     image: dict = dataclasses.field(default_factory=dict)  # Renderer image settings (check_image)
+    png_compression: int = PNG_COMPRESSION  # zlib level of the PNG files
 
     def header(self, frames, scene: dict) -> dict:
         from . import __version__
@@ -300,6 +305,7 @@ class _Job:
             "jitter_light": self.jitter_light,
             "depth_png_scale_m": self.depth_png_scale if self.formats.get("depth") == "png16" else None,
             "exr_multichannel": self.exr_multichannel,
+            "png_compression": self.png_compression if self.writes_png else None,
             "image": image_record(self.image),
             "scene": scene,
             "frame_hashes": _frame_hashes(frames),
@@ -308,6 +314,10 @@ class _Job:
 
     def file_format(self, out: str):
         return OUTPUTS[out].file_format(self.formats[out])
+
+    @property
+    def writes_png(self) -> bool:
+        return any(self.file_format(out).extension == "png" for out in self.outputs)
 
     def file_names(self, index: int, light_count: int) -> dict[str, object]:
         names: dict[str, object] = {}
@@ -334,7 +344,7 @@ class _Job:
             files = names[out] if isinstance(names[out], list) else [names[out]]
             for name, item in zip(files, items, strict=True):
                 if fmt.extension == "png":
-                    yield name, _png_bytes(item)
+                    yield name, _png_bytes(item, self.png_compression)
                 elif fmt.extension == "exr":
                     yield name, _exr_bytes(item)
                 else:
@@ -537,7 +547,8 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
                          f"sha256 {str(o.get('sha256'))[:16]}, this job's {n['sha256'][:16]})")
     for key, label in (("frames", "frame count"), ("size", "size"), ("outputs", "outputs"), ("formats", "formats"),
                        ("accumulate", "accumulate"), ("seed", "seed"), ("jitter_light", "jitter_light"),
-                       ("depth_png_scale_m", "depth PNG scale (m)"), ("image", "image settings")):
+                       ("depth_png_scale_m", "depth PNG scale (m)"), ("png_compression", "PNG compression"),
+                       ("image", "image settings")):
         if old.get(key) != header[key]:
             diffs.append(f"{label} was {_fmt(old.get(key))}, this job has {_fmt(header[key])}")
     os_, ns = old.get("shadows"), header["shadows"]
@@ -776,6 +787,7 @@ def render_batch(
     seed: int = 0,
     jitter_light: bool = False,
     depth_png_scale: float = 0.001,
+    png_compression: int = PNG_COMPRESSION,
     progress: bool = True,
     resume: bool = False,
     writers: int = 2,
@@ -801,6 +813,8 @@ def render_batch(
         size: (width, height) in pixels.
         formats: per-output file format, e.g. ``{"depth": "png16"}`` (16-bit PNG in ``depth_png_scale`` metres).
         accumulate, seed, jitter_light: as in ``Renderer.render``; frame i uses seed ``seed + i``.
+        png_compression: zlib level of the PNG files, 0 (none) to 9 (smallest, slowest); default 3, about half
+            the encoding time of Pillow's default 6 for files ~1.35x the size. The pixels are the same at every level.
         progress: show a tqdm progress bar.
         resume: keep the frames of the folder's manifest whose files match their recorded size and SHA-256,
             render the rest. A manifest of another job (scene, cameras, lights, shadows, outputs, formats, size,
@@ -847,6 +861,9 @@ def render_batch(
         raise BatchError(str(exc)) from None
     if not (isinstance(depth_png_scale, (int, float)) and np.isfinite(depth_png_scale) and depth_png_scale > 0):
         raise BatchError(f"depth_png_scale must be a finite number > 0 (metres), got {depth_png_scale!r}")
+    if isinstance(png_compression, (bool, np.bool_)) or not isinstance(png_compression, (int, np.integer)) \
+            or not 0 <= png_compression <= 9:
+        raise BatchError(f"png_compression must be an integer in [0, 9] (zlib level), got {png_compression!r}")
     if isinstance(writers, bool) or not isinstance(writers, int) or not 0 <= writers <= 64:
         raise BatchError(f"writers must be an integer in [0, 64], got {writers!r}")
     if stop is not None and not callable(getattr(stop, "is_set", None)):
@@ -868,7 +885,7 @@ def render_batch(
             raise BatchError("transforms_json holds one set of intrinsics: every camera needs the same fov")
     out_dir = _prepare_dir(out_dir)
     job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
-               float(depth_png_scale), bool(exr_multichannel), image)
+               float(depth_png_scale), bool(exr_multichannel), image, int(png_compression))
     header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
     if {"instance_id", "material_id"} & set(outputs):
         header["ids"] = id_table(scene)

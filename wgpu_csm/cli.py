@@ -344,6 +344,7 @@ def _cmd_render(args) -> int:
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
                                 scene_info=info, exr_multichannel=args.exr_multichannel,
+                                png_compression=args.png_compression,
                                 transforms_json=args.transforms_json, image=_image_settings(args), stop=stop)
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
@@ -423,6 +424,8 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
     p.add_argument("--resume", action="store_true",
                    help="keep the frames of the same job already in --out whose files match their checksums")
+    p.add_argument("--png-compression", type=_int_in(0, 9), default=3, metavar="LEVEL",
+                   help="zlib level of the PNG files, 0 (none) to 9 (smallest, slowest) (default 3)")
     p.add_argument("--exr-multichannel", action="store_true",
                    help="outputs written as exr (--format depth=exr ...) go into one multi-channel <index>.exr")
     p.add_argument("--transforms-json", action="store_true",

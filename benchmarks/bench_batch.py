@@ -16,13 +16,18 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import sys
 import tempfile
 import time
 
-import wgpu_csm as wc
-from wgpu_csm import cameras as camsets
-from wgpu_csm.batch import render_batch
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:  # this checkout's package, not whichever one is installed in the environment
+    sys.path.insert(0, ROOT)
+
+import wgpu_csm as wc  # noqa: E402
+from wgpu_csm import cameras as camsets  # noqa: E402
+from wgpu_csm.batch import render_batch  # noqa: E402
 
 IMAGES = (("defaults", None), ("no AA, hemisphere", {"msaa": 1, "environment": "hemisphere"}))
 

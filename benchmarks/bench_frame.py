@@ -27,8 +27,12 @@ import time
 
 import numpy as np
 
-import wgpu_csm as wc
-from wgpu_csm.shadow_epochs import EPOCHS
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:  # this checkout's package, not whichever one is installed in the environment
+    sys.path.insert(0, ROOT)
+
+import wgpu_csm as wc  # noqa: E402
+from wgpu_csm.shadow_epochs import EPOCHS  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -11,10 +11,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
+import sys
 import time
 
-import wgpu_csm as wc
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:  # this checkout's package, not whichever one is installed in the environment
+    sys.path.insert(0, ROOT)
+
+import wgpu_csm as wc  # noqa: E402
 
 
 def demo_view(w, h):

@@ -490,10 +490,11 @@ fn sample_shadow_pcss(p: ShadowProj, rot: vec2f, q: vec2<bool>, valid: bool) -> 
     // The filter radius is half the average penumbra.
     let radius = clamp(0.5 * max(quad.x / quad.y, 0.0) / width, texel, MAX_PENUMBRA_TEXELS * texel);
     // Step 3: variable-width PCF over the Poisson disk; a radius of at most SMALL_FILTER_MAX_TEXELS takes the
-    // disk's first SMALL_FILTER_TAPS points only (a set of its own, poisson.SMALL_FILTER_TAPS): 8 bilinear taps
-    // cover a disk 3 texels wide as evenly as the preset's 25 or 49 there. The second loop's count is the pixel's;
-    // lavapipe leaves it as soon as no pixel of its group of lanes goes on, so where every penumbra is small (a sun
-    // of the default size, most cascades) the filter costs 8 taps and one masked pass of the loop.
+    // disk's first SMALL_FILTER_TAPS points only (an even set of their own, poisson.SMALL_FILTER_POINTS): 8 bilinear
+    // taps cover a disk 3 texels wide as well as the preset's 25 or 49 there. The loop's count is the pixel's:
+    // lavapipe leaves the loop as soon as no pixel of its group of lanes goes on, so where every penumbra is small
+    // (a sun of the default size) the filter costs 8 taps. (A constant count of 8 and a second loop for the rest
+    // cost more than the whole disk: NIR unrolls the constant loop, and every pixel then runs its 8 taps.)
     let filter_texels = radius * aniso * f32(shadow.resolution);
     let small = PCSS_SMALL_FILTER && max(filter_texels.x, filter_texels.y) <= SMALL_FILTER_MAX_TEXELS;
     let n = select(min(PCSS_FILTER_SAMPLES, 49u), SMALL_FILTER_TAPS, small);

@@ -1,8 +1,39 @@
-"""Adapter choice: a missing driver is one clear error that says how to install one; choices by name work."""
+"""Adapter choice: a missing driver is one clear error that says how to install one; choices by name work. On a CPU
+adapter the renderer keeps freed heap memory instead of faulting it in again every frame."""
+
+import os
+import subprocess
+import sys
 
 import pytest
 
 from wgpu_csm.gpu import device
+
+# A child renders 10 moving frames of 400 instances (after 3 to warm up) and prints the minor page faults a frame and
+# whether the context kept freed memory (gpu/allocator.py).
+FAULTS_CHILD = """
+import resource
+import numpy as np
+import wgpu_csm as wc
+s = wc.Scene()
+s.add(wc.plane(40.0), wc.Material())
+sphere, box, mat = wc.sphere(0.5), wc.box((0.8, 0.8, 0.8)), wc.Material()
+for i in range(400):
+    t = np.eye(4)
+    t[:3, 3] = ((i % 20) * 2.0 - 19.0, 0.5, (i // 20) * 2.0 - 19.0)
+    s.add(sphere if i % 2 else box, mat, t)
+r = wc.Renderer(320, 240, msaa=1, environment=None)
+cam = wc.Camera(position=(0, 8, 20), aspect=4 / 3)
+cam.look_at((0, 0, 0))
+sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
+for _ in range(3):
+    r.render(s, cam, [sun])
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for k in range(10):
+    cam.position = (0.001 * k, 8, 20)
+    r.render(s, cam, [sun])
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10, r.context.retains_freed_memory)
+"""
 
 
 def test_no_adapter_says_how_to_install_a_driver():
@@ -28,3 +59,23 @@ def test_bad_backend_setting(monkeypatch):
     monkeypatch.setenv("WGPU_CSM_BACKEND", "Glide")
     with pytest.raises(ValueError, match="WGPU_CSM_BACKEND"):
         device._configure_instance()
+
+
+def _faults_per_frame(env: dict) -> tuple[float, bool]:
+    out = subprocess.run([sys.executable, "-c", FAULTS_CHILD], env=env, capture_output=True, text=True, check=True)
+    faults, kept = out.stdout.split()
+    return float(faults), kept == "True"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator (gpu/allocator.py) is Linux's")
+def test_a_cpu_adapter_keeps_freed_memory_instead_of_faulting_it_in_every_frame():
+    """Against the same frames with glibc's own trimming (MALLOC_TRIM_THRESHOLD_ set to its default, which the
+    renderer leaves alone): measured on lavapipe 1.8 minor page faults a frame against 10,438. The bound, 20x fewer,
+    leaves room for other drivers' allocation patterns."""
+    if not device.get_context().is_cpu:
+        pytest.skip("the adapter in use is a GPU: its memory is not this process's heap, nothing is changed")
+    env = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    ours, kept = _faults_per_frame(env)
+    glibc, glibc_kept = _faults_per_frame({**env, "MALLOC_TRIM_THRESHOLD_": "131072"})
+    assert kept and not glibc_kept, "the user's MALLOC_TRIM_THRESHOLD_ wins over the renderer's setting"
+    assert glibc > 1000 and ours * 20 < glibc, (ours, glibc)

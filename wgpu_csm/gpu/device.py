@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import wgpu
 
+from .allocator import retain_freed_memory
 from .cffi_types import prime_struct_types
 
 __all__ = ["GpuContext", "NoAdapterError", "get_context", "describe_adapters"]
@@ -39,6 +40,7 @@ class GpuContext:
 
     adapter: wgpu.GPUAdapter
     device: wgpu.GPUDevice
+    retains_freed_memory: bool = False  # allocator.retain_freed_memory applied (CPU adapters under glibc)
 
     @property
     def info(self) -> dict:
@@ -155,6 +157,8 @@ def get_context(adapter: str | None = None) -> GpuContext:
     }
     device = chosen.request_device_sync(label="wgpu-csm", required_limits=required_limits)
     ctx = GpuContext(chosen, device)
+    if ctx.is_cpu:  # its buffers live in this process's heap: keep freed memory rather than fault it in each frame
+        ctx.retains_freed_memory = retain_freed_memory()
     _contexts[key] = ctx
     return ctx
 

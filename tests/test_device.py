@@ -9,8 +9,9 @@ import pytest
 
 from wgpu_csm.gpu import device
 
-# A child renders 10 moving frames of 400 instances (after 3 to warm up) and prints the minor page faults a frame and
-# whether the context kept freed memory (gpu/allocator.py).
+# A child renders 10 moving frames of 400 instances (after 3 to warm up) and prints the median of their minor page
+# faults (a frame that draws a map again may build a pipeline, whose compile faults in memory of its own) and whether
+# the context kept freed memory (gpu/allocator.py).
 FAULTS_CHILD = """
 import resource
 import numpy as np
@@ -28,11 +29,13 @@ cam.look_at((0, 0, 0))
 sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
 for _ in range(3):
     r.render(s, cam, [sun])
-before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+faults = []
 for k in range(10):
     cam.position = (0.001 * k, 8, 20)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     r.render(s, cam, [sun])
-print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 10, r.context.retains_freed_memory)
+    faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+print(float(np.median(faults)), r.context.retains_freed_memory)
 """
 
 
@@ -70,12 +73,12 @@ def _faults_per_frame(env: dict) -> tuple[float, bool]:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator (gpu/allocator.py) is Linux's")
 def test_a_cpu_adapter_keeps_freed_memory_instead_of_faulting_it_in_every_frame():
     """Against the same frames with glibc's own trimming (MALLOC_TRIM_THRESHOLD_ set to its default, which the
-    renderer leaves alone): measured on lavapipe 1.8 minor page faults a frame against 10,438. The bound, 20x fewer,
-    leaves room for other drivers' allocation patterns."""
+    renderer leaves alone): measured on lavapipe a median of 0 minor page faults a frame against ~11,500 (single
+    frames that build a pipeline: up to ~9,000). The bound, 20x fewer, leaves room for other drivers' patterns."""
     if not device.get_context().is_cpu:
         pytest.skip("the adapter in use is a GPU: its memory is not this process's heap, nothing is changed")
     env = {k: v for k, v in os.environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
     ours, kept = _faults_per_frame(env)
     glibc, glibc_kept = _faults_per_frame({**env, "MALLOC_TRIM_THRESHOLD_": "131072"})
     assert kept and not glibc_kept, "the user's MALLOC_TRIM_THRESHOLD_ wins over the renderer's setting"
-    assert glibc > 1000 and ours * 20 < glibc, (ours, glibc)
+    assert glibc > 1000 and ours * 20 < glibc, (ours, glibc)  # medians of the frames' minor page faults

@@ -7,7 +7,13 @@ the fixed UV took the gather back to the setup's cost (76 against 86): the first
 traffic (every pixel reads its own texels at 1-4 texels per pixel), not its instructions. A later run with the maps
 redrawn (``--configs off,pcf_redrawn,hard_redrawn``, 5 rounds x 8 frames, wall ms): the shadow-free frame 24; PCF
 with the maps redrawn 43, no lookup 32 (the maps and the shadows' planning: 1.33x the shadow-free frame), setup
-only 36 (1.50x), one gather 41, one gather at a fixed UV 38."""
+only 36 (1.50x), one gather 41, one gather at a fixed UV 38. Again on 357f7b2 (materials as uniforms, the heap kept;
+``--configs off,pcf_redrawn,still --rounds 5 --frames 8``, wall ms, medians; CPU in brackets): shadows off 23 (40);
+PCF with the maps redrawn 37 (64), no lookup 29 (45: 1.26x the shadow-free frame), setup only 34 (54: 1.48x), one
+gather 36 (62), one gather at a fixed UV 34 (56); still camera 31 (52), no lookup 22 (34: a still view also keeps
+its depth prepass), setup only 25 (42), one gather 31 (51). So with every map drawn each frame, the setup alone
+(the light-space normal, fade, cascade selection, projection, receiver plane) already takes the frame to the
+1.5x of the issue's goal, before any texel is read."""
 
 S = "wgsl/shadow.wgsl"
 F = "wgsl/forward.wgsl"

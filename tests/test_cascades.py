@@ -439,3 +439,69 @@ def test_small_camera_moves_keep_the_cascade_matrices_and_the_boxes_stay_tight()
     # cascade keeps its matrix on most steps, the far ones on nearly all.
     assert np.all(changes <= steps // 4), changes
     assert changes[-1] <= steps // 20, changes
+
+
+def _random_boxes(rng, k, spread=20.0):
+    lo = rng.uniform(-spread, spread, (k, 3)) * np.array([1.0, 0.1, 1.0])
+    return lo, lo + rng.uniform(0.01, 2.0, (k, 3))
+
+
+@pytest.mark.parametrize("light", [(0.4, -1.0, -0.3), (-0.9, -0.15, 0.2), (0.0, -1.0, 0.0)])
+def test_caster_footprint_holds_every_caster_and_the_filter_reach(light):
+    """Every corner of every caster box projects inside the footprint, at least ``reach`` texels of a map of the
+    footprint's own size from its edges (a smaller map has smaller texels, so the margin holds for it too)."""
+    from wgpu_csm.shadow import caster_footprint
+
+    rng = np.random.default_rng(3)
+    lo, hi = _random_boxes(rng, 40)
+    rot = light_rotation(light)
+    res, reach = 2048, 3.0
+    f_lo, f_hi = caster_footprint(rot, lo, hi, res, reach)
+    corners = np.array([[(lo[i], hi[i])[(c >> a) & 1][a] for a in range(3)] for i in range(len(lo))
+                        for c in range(8)]) @ rot[:2].T
+    texel = (f_hi - f_lo) / res
+    assert np.all(corners >= f_lo + reach * texel * (1 - 1e-9)) and np.all(corners <= f_hi - reach * texel * (1 - 1e-9))
+    tight = corners.min(axis=0), corners.max(axis=0)  # and no looser than the boxes need
+    np.testing.assert_allclose(f_lo, tight[0] - reach * texel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(f_hi, tight[1] + reach * texel, rtol=0, atol=1e-9)
+    assert caster_footprint(rot, lo[:0], hi[:0], res, reach) is None, "no caster: nothing to clip to"
+    assert caster_footprint(rot, lo, hi, 8, reach) is None, "the reach would take the map: no clip"
+
+
+@pytest.mark.parametrize("mode", ["pcf", "pcss"])
+@pytest.mark.parametrize("light", [(0.4, -1.0, -0.3), (-0.9, -0.15, 0.2)])
+def test_receivers_a_caster_can_shadow_lie_on_the_clipped_maps(mode, light):
+    """The cascades clipped to the casters' footprint (compute_shadow_cascades(casters=...)): every point of a
+    slice whose light-space XY a caster box covers, with the filter's reach around it, projects inside its
+    cascade's map; and the clip never makes a map larger than the scene-wide one."""
+    from wgpu_csm.shadow import filter_reach_texels
+
+    rng = np.random.default_rng(5)
+    lo, hi = _random_boxes(rng, 12, spread=6.0)
+    cam = wc.Camera(position=(1.0, 1.7, 8.0), pitch=-0.4, yaw=0.3, aspect=16 / 9)
+    cfg = wc.ShadowConfig(shadow_mode=mode, max_distance=80.0)
+    scene = wc.AABB(np.array([-200.0, -1.0, -200.0]), np.array([200.0, 5.0, 200.0]))
+    cut = wc.compute_shadow_cascades(cam, light, cfg, scene, casters=(lo, hi))
+    whole = wc.compute_shadow_cascades(cam, light, cfg, scene)
+    rot = light_rotation(light)
+    corners = np.array([[(lo[i], hi[i])[(c >> a) & 1][a] for a in range(3)] for i in range(len(lo))
+                        for c in range(8)]) @ rot[:2].T
+    c_lo, c_hi = corners.min(axis=0), corners.max(axis=0)
+    tested = 0
+    for c in range(cut.count):
+        assert cut.width_x[c] <= whole.width_x[c] * (1 + 1e-9) and cut.width_y[c] <= whole.width_y[c] * (1 + 1e-9)
+        near = cut.near[c] * (1.0 - cfg.blend_width if c else 1.0)
+        box = _slice_corners(cam, near, cut.splits[c])
+        # Points of the slice (a random mix of its corners: the slice is convex), kept where a caster's outline
+        # grown by the filter's reach in this map's texels covers them.
+        w = rng.dirichlet(np.ones(8), 4000)
+        pts = w @ box
+        xy = pts @ rot[:2].T
+        reach = filter_reach_texels(cfg) * np.array([cut.width_x[c], cut.width_y[c]]) / cfg.resolution
+        under = np.all((xy >= c_lo - reach) & (xy <= c_hi + reach), axis=1)
+        tested += under.sum()
+        p = ndc(cut.view_proj[c], pts[under])
+        assert np.all(np.abs(p[:, :2]) <= 1.0 + 1e-9), (c, np.abs(p[:, :2]).max())
+    assert tested > 1000, "the test must hold points a caster can shadow"
+    if mode == "pcf":  # (PCSS keeps texels wide enough for the widest penumbra: with this scene, unclipped)
+        assert np.min(cut.width_x * cut.width_y / (whole.width_x * whole.width_y)) < 0.25, "the clip must act here"

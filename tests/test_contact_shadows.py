@@ -30,9 +30,10 @@ def test_contact_shadows_recover_what_a_coarse_cascade_misses(renderers, azimuth
     d = wc.sun_direction(math.radians(azimuth), math.radians(elevation))
     sun = wc.DirectionalLight(direction=d)
     shadow_ref = RayReference(s, cam, W, H).visibility(d) < 0.5
-    # A 512-texel map over 400 m: texels of ~20-80 cm against an 8 cm tall object (the tight fit: the depth fit
-    # would fit the map to the few metres in view and miss nothing).
-    coarse = wc.ShadowConfig(fit="tight", resolution=512, max_distance=400.0, contact_shadows=True)
+    # A 512-texel map over 400 m: texels of ~20-80 cm against an 8 cm tall object (the tight fit without its clip
+    # to the casters' footprint: clipped, as the depth fit, the map covers the 30 cm box and misses nothing).
+    coarse = wc.ShadowConfig(fit="tight", resolution=512, max_distance=400.0, contact_shadows=True,
+                             clip_to_scene=False)
     on = r.render(s, cam, [sun], shadows=coarse, outputs=("contact", "visibility", "hdr"))
     off = r.render(s, cam, [sun], shadows=coarse.replace(contact_shadows=False),
                    outputs=("contact", "visibility", "hdr"))

@@ -22,7 +22,7 @@ from test_layouts import MATS, SCALARS, VECS, assert_light_space_form
 import wgpu_csm as wc
 from wgpu_csm import shadow_fit
 from wgpu_csm.gpu.shaders import shader_dir
-from wgpu_csm.shadow import compute_shadow_cascades, light_basis, select_cascade
+from wgpu_csm.shadow import light_basis, select_cascade
 
 W, H = 160, 120
 
@@ -316,8 +316,10 @@ def test_casters_on_a_large_ground_get_the_texels(renderers):
     pixels under the van is no wider than the van's light-space outline (its diameter, quantised up by 2^(1/8),
     plus the filter's reach; 10 texels a side allowed for the margins and the snap). Sized to the ground around
     the van as well (the earlier fit: 10.4 m boxes for a 5.8 m van), the depth fit at 1024 lost the ledges'
-    contact shadows. It must be at least as accurate as the tight fit at 2048 (measured at 320 x 180 over these
-    suns: wrong 0.060 % against 0.095 % in sum; 0.33 % before the cut to the casters)."""
+    contact shadows. The tight fit's boxes are cut to the casters' light-space footprint on the CPU the same way
+    (compute_shadow_cascades), so the bound holds for its cascades too. Measured at 320 x 180 over these suns, wrong
+    in sum: the depth fit at 1024 0.060 % (0.33 % before its cut to the casters), the tight fit at 2048 0.054 %
+    (0.095 % before its cut); both must stay under the uncut tight fit's 0.095 %."""
     w, h = 320, 180
     r = renderers(w, h)
     scene, cam = van_on_ground()
@@ -339,14 +341,13 @@ def test_casters_on_a_large_ground_get_the_texels(renderers):
             f = r.render(scene, cam, [light], shadows=CFG.replace(fit=fit, resolution=res, max_distance=None),
                          outputs=("visibility",))
             totals[fit] += compare(f.visibility[0], vis_ref)["wrong_rate"]
-            if fit == "depth":
-                sc = f.cascades[0]
-                idx, _ = select_cascade(ref.view_depth[ref.hit_mask], sc.splits, 4, CFG.blend_width)
-                side = np.maximum(sc.width_x, sc.width_y)
-                for c in np.unique(idx[under]):
-                    assert side[c] <= 2 ** (1 / 8) * (diameter + 2 * 10 * side[c] / res), (azimuth, elevation, c,
-                                                                                             side[c], diameter)
-    assert totals["depth"] <= totals["tight"], totals
+            sc = f.cascades[0]
+            idx, _ = select_cascade(ref.view_depth[ref.hit_mask], sc.splits, 4, CFG.blend_width)
+            side = np.maximum(sc.width_x, sc.width_y)
+            for c in np.unique(idx[under]):
+                assert side[c] <= 2 ** (1 / 8) * (diameter + 2 * 10 * side[c] / res), (fit, azimuth, elevation, c,
+                                                                                         side[c], diameter)
+    assert totals["depth"] < 0.00095 and totals["tight"] < 0.00095, totals
 
 
 def test_two_lights_and_accumulated_pcss(renderers):
@@ -375,7 +376,8 @@ def test_empty_view_falls_back_to_the_tight_fit(renderers):
                  shadow_stats=True)
     assert np.all(np.isinf(f.depth)) and np.all(f.visibility == 1) and np.all(f.texel_density == 0)
     assert r.depth_fit_pass.read_result()["range"][3] == 0, "no samples: the GPU keeps the uploaded cascades"
-    tight = compute_shadow_cascades(sky, light.direction, CFG, scene.aabb)
+    # The CPU's tight fit of the same view (its boxes cut to the casters, compute_shadow_cascades).
+    tight = r.render(scene, sky, [light], shadows=CFG.replace(fit="tight"), outputs=("visibility",)).cascades[0]
     np.testing.assert_array_equal(f.cascades[0].view_proj, tight.view_proj)
     assert all(s.pixels == 0 for s in f.shadow_stats[0])
     # And the next frame with something in view fits again.
@@ -461,7 +463,9 @@ def test_shadow_stats_count_every_visible_pixel_once(renderers, fit):
         assert 0.0 <= s.coverage <= 1.0 and s.texel_world_size == pytest.approx(sc.texel_world_size[s.cascade])
         if s.pixels:
             assert sc.near[s.cascade] * 0.999 <= s.depth_min <= s.depth_max <= sc.splits[s.cascade] * 1.001
-            assert s.coverage > 0
+            # The tight fit's boxes are cut to the casters' light-space footprint (compute_shadow_cascades): a slice
+            # whose pixels no caster can shadow may have none of them on its map (here cascade 3's).
+            assert s.coverage > 0 or (fit == "tight" and s.cascade == 3)
     if fit == "tight":
         assert stats[0].pixels == 0, "nothing within PSSM's first slice: a quarter of the texels serve no pixel"
     if fit == "depth":

@@ -252,3 +252,44 @@ def test_shadow_maps_are_reused_only_while_nothing_they_depend_on_changes(render
     both()
     assert not np.array_equal(moved_sun, first) and not np.array_equal(moved_box, moved_sun)
     fresh.release()
+
+
+def fence_scene(ground: float) -> tuple[wc.Scene, wc.Camera]:
+    """Two rows of 2.5 cm slats 1 m tall, 1-4 m from a camera at eye height, on a square ground of side
+    ``ground``: thin casters near the camera, whose shadow stripes are a few centimetres wide."""
+    s = wc.Scene()
+    s.add(wc.plane(ground), wc.Material())
+    slat = wc.box((0.025, 1.0, 0.02))
+    turn = np.array([[0, 0, 1, 0], [0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 0, 1.0]])
+    for i in range(40):
+        s.add(slat, wc.Material(), translate(-1.0, 0.5, -0.5 - 0.1 * i) @ turn)
+        s.add(slat, wc.Material(), translate(-1.0 + 0.1 * i, 0.5, -3.0))
+    return s, wc.Camera(position=(0.3, 1.7, 0.5), pitch=-0.45, yaw=-0.1)
+
+
+@pytest.mark.parametrize("elevation", [9, 25])
+def test_thin_casters_near_the_camera_keep_their_shadows_on_any_ground(renderers, elevation):
+    """The default max_distance grows with the scene (1.5 x its diagonal), and with it the first slice: on a 400 m
+    ground it reaches 54 m, and a map of that slice has texels of 4 cm against 2.5 cm slats. Clipped to the
+    casters' light-space footprint (the ground casts nothing), each map covers only where a shadow can fall, so
+    the fence keeps the same texels on a 60 m and a 400 m ground. Measured at 320 x 180 (the defaults, sun at 9 /
+    25 degrees): IoU 0.982 / 0.986 and 0.46 / 0.24 % of pixels wrong on either ground; without the clip
+    (clip_to_scene=False, the scene-wide box) 0.940 / 0.950 and 1.6 / 0.9 % on 60 m, 0.65 / 0.56 and 10.2 / 8.7 %
+    on 400 m. Bounds: 0.6 % wrong (the 1 % of the project's target, with room for rasterisation) and the two grounds
+    within 0.005 of IoU of each other."""
+    w, h = 320, 180
+    r = renderers(w, h)
+    d = wc.sun_direction(math.radians(60), math.radians(elevation))
+    ious = []
+    for ground in (60.0, 400.0):
+        s, cam = fence_scene(ground)
+        cam.aspect = w / h
+        ref = RayReference(s, cam, w, h).visibility(d)
+        f = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
+        c = compare(f.visibility[0], ref)
+        assert c["wrong_rate"] < 0.006, (ground, c)
+        ious.append(c["iou"])
+        whole = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",),
+                         shadows=wc.ShadowConfig(clip_to_scene=False))
+        assert compare(whole.visibility[0], ref)["wrong_rate"] > 0.008, "the scene-wide box must lose the fence"
+    assert abs(ious[0] - ious[1]) < 0.005, ious

@@ -45,7 +45,7 @@ _TIPS = {
     "normal_offset": "receiver offset in cascade texels",
     "receiver_plane_bias": "compare each shadow texel with the receiver's plane",
     "caster_cull": "auto culls back faces of closed meshes only",
-    "clip_to_scene": "tight fit: no texels beyond the scene",
+    "clip_to_scene": "tight fit: texels only where a caster can shadow",
     "blend_width": "fraction of each split over which cascades cross-fade",
     "distance_fade_width": "fraction of the range over which shadows fade out",
 }

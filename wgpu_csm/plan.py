@@ -22,8 +22,10 @@ from .shadow import (
     ShadowConfig,
     ShadowFrame,
     cascade_depth_ranges,
+    filter_reach_texels,
     plan_shadows,
     planes_casting_nothing,
+    shadow_slots,
     shadow_volume_boxes,
     slice_planes,
     slices_with_receivers,
@@ -85,21 +87,20 @@ class ViewPlan:
                 or (self.shadow is not None and self.shadow.depth_fit is not None))
 
 
-def layer_casters(scene, scene_gpu, shadow, lo, hi) -> np.ndarray:
-    """(slots, K) shadow casters per shadow slot: planes with every other instance on their light's side (a
-    ground under the objects) cast nothing under that light and are left out of its maps
-    (``shadow.planes_casting_nothing``, exact)."""
+def layer_casters(scene, scene_gpu, directions, lo, hi) -> np.ndarray:
+    """(slots, K) shadow casters per shadow slot (``directions``: each slot's light direction): planes with every
+    other instance on their light's side (a ground under the objects) cast nothing under that light and are left
+    out of its maps (``shadow.planes_casting_nothing``, exact). (The plane test is (planes x instances); past a few
+    million pairs it would cost more than it saves, and every instance that may cast is kept.)"""
+    out = np.repeat(scene_gpu.casts_shadow[None, :], len(directions), axis=0)
+    if not 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
+        return out
     tol = 1e-6 * max(scene.aabb.diagonal, 1e-30)
-    out = np.repeat(scene_gpu.casts_shadow[None, :], len(shadow.slots), axis=0)
-    for slot, direction in enumerate(shadow.directions):
+    for slot, direction in enumerate(directions):
         idle = planes_casting_nothing(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
                                       lo, hi, direction, tol)
         out[slot, scene_gpu.plane_owners[idle]] = False
     return out
-
-
-# The widest PCSS filter and blocker-search radius in texels (MAX_PENUMBRA_TEXELS in shadow.wgsl).
-MAX_PENUMBRA_TEXELS = 64.0
 
 
 def slice_caster_tests(camera, shadow, lo, hi, scene_box):
@@ -113,7 +114,7 @@ def slice_caster_tests(camera, shadow, lo, hi, scene_box):
     if shadow is None or shadow.depth_fit is not None:
         return None, None
     config = shadow.config
-    margin = 2.0 + (MAX_PENUMBRA_TEXELS if config.shadow_mode.value == "pcss" else config.pcf_radius)
+    margin = filter_reach_texels(config)
     box_planes, volume_tests = [], []
     for sc, direction in zip(shadow.cascades, shadow.directions, strict=True):
         planes = slice_planes(camera, sc, direction, margin, config.blend_width)
@@ -131,14 +132,21 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
               imaging: Imaging | None = None, shadow_stats: bool = False) -> ViewPlan:
     """The plan of one view. ``scene_gpu`` supplies the draw groups and per-instance shadow-caster flags."""
     lights = tuple(lights)
-    shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None)
+    slot_casters = None  # (slots, K): what may cast a shadow under each shadow slot's light
     if scene.instance_count:
         lo, hi = scene.instance_aabbs()
+        slots = shadow_slots(lights) if config is not None else ()
+        if slots:
+            directions = np.array([lights[i].direction for i in slots], np.float64)
+            slot_casters = layer_casters(scene, scene_gpu, directions, lo, hi)
+    # The cascades are clipped to the light-space footprint of each light's casters (compute_shadow_cascades).
+    shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None,
+                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters])
+    if scene.instance_count:
         layers = shadow.cull_view_proj if shadow is not None else ()
         casters = scene_gpu.casts_shadow
-        # (The plane test is (planes x instances); past a few million pairs it would cost more than it saves.)
-        if shadow is not None and 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
-            casters = np.repeat(layer_casters(scene, scene_gpu, shadow, lo, hi), shadow.cascade_count, axis=0)
+        if shadow is not None:
+            casters = np.repeat(slot_casters, shadow.cascade_count, axis=0)
         draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers,
                           *slice_caster_tests(camera, shadow, lo, hi, scene.aabb))
     else:

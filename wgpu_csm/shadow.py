@@ -9,8 +9,10 @@ adds options:
 
 - ``fit="stable"``: a fixed-size square from the slice's bounding sphere, so camera rotation changes neither
   a cascade's texel size nor its grid alignment (no shimmer under rotation either);
-- ``clip_to_scene`` (tight fit): the XY box is intersected with the scene's light-space box, so a
-  cascade never spends texels on empty space beyond the scene (long streets, far cascades over a small model);
+- ``clip_to_scene`` (tight fit): the XY box is intersected with the light-space footprint of the light's
+  casters (grown by the filter's reach), so a cascade never spends texels where no shadow can fall: beyond the
+  scene (long streets, far cascades over a small model) or over a ground no caster stands over (a fence near the
+  camera on a large terrain keeps its texels whatever the terrain's size);
 - ``fit="depth"`` (opt-in): the GPU fits the cascades to the surfaces the camera sees (``shadow_fit.py``,
   ``wgsl/depth_fit.wgsl``); here it is the tight, clipped fit that the GPU starts from and keeps for an empty view.
 """
@@ -198,7 +200,10 @@ class ShadowConfig:
         fit: 'tight' (default: the spec's fit of each frustum slice), 'depth' (splits and boxes fitted on the GPU
             to what the camera sees, docs/design.md "Depth fit") or 'stable' (rotation-invariant, see module docs).
         clip_to_scene: with the tight fit (and the depth fit's fallback), clip each cascade's XY box to the
-            scene's light-space box.
+            scene's light-space box and, in the renderer, to the light-space footprint of what casts a shadow
+            under the light, grown by the filter's reach (``caster_footprint``): a receiver outside it has no
+            caster between it and the light. (PCSS keeps its texels no smaller than the widest penumbra the scene
+            can have needs.)
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
         receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
             off compares every texel with the receiver's own depth, as plain PCF does.
@@ -423,11 +428,15 @@ def compute_shadow_cascades(
     light_dir,
     config: ShadowConfig,
     scene_aabb: AABB | None,
+    casters: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ShadowCascades:
     """Cascade view-projections for one directional light (spec "Cascade Computation"; steps in docs/design.md).
 
     ``light_dir`` is the light's direction of travel (toward the scene). An empty or zero-size ``scene_aabb``
-    is fine: the cascades then cover only the frustum slices.
+    is fine: the cascades then cover only the frustum slices. ``casters``: the world boxes (``lo``, ``hi``: (K, 3))
+    of everything that can cast a shadow under this light; with ``clip_to_scene`` the tight fit then clips each
+    cascade's XY box to their light-space footprint grown by the filter's reach (``caster_footprint``) instead of
+    the scene's light-space box: a receiver outside it has no caster between it and the light.
     """
     n = config.cascade_count
     res = config.resolution
@@ -471,7 +480,19 @@ def compute_shadow_cascades(
         ls_scene = scene_corners @ rot.T
         s_lo, s_hi = ls_scene.min(axis=0), ls_scene.max(axis=0)
         if config.fit != CascadeFit.STABLE and config.clip_to_scene:
-            c_lo, c_hi = np.maximum(lo_xy, s_lo[:2]), np.minimum(hi_xy, s_hi[:2])
+            k_lo, k_hi = s_lo[:2], s_hi[:2]
+            footprint = None if casters is None else caster_footprint(rot, *casters, res, filter_reach_texels(config))
+            if footprint is not None:
+                k_lo, k_hi = np.maximum(k_lo, footprint[0]), np.minimum(k_hi, footprint[1])
+            c_lo, c_hi = np.maximum(lo_xy, k_lo), np.minimum(hi_xy, k_hi)
+            if footprint is not None and config.shadow_mode == ShadowMode.PCSS:
+                # PCSS reads at most MAX_PENUMBRA_TEXELS texels away: keep the texels no smaller than the widest
+                # penumbra the scene can have (the sun's 2 tan(theta/2) over its whole light depth) needs, as the
+                # scene-wide box would.
+                least = res * k * (s_hi[2] - s_lo[2]) / MAX_PENUMBRA_TEXELS
+                mid, half = (c_lo + c_hi) / 2.0, np.maximum((c_hi - c_lo) / 2.0, least / 2.0)
+                c_lo, c_hi = np.maximum(lo_xy, np.maximum(s_lo[:2], mid - half)), np.minimum(
+                    hi_xy, np.minimum(s_hi[:2], mid + half))
             sees = np.all(c_hi > c_lo, axis=1)[:, None]  # the slice sees part of the scene: spend texels only there
             lo_xy, hi_xy = np.where(sees, c_lo, lo_xy), np.where(sees, c_hi, hi_xy)
         zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
@@ -522,6 +543,37 @@ def compute_shadow_cascades(
         pcss_scale=dr_a * k / wx_a,
         uv_scale_y=wx_a / wy_a,
     )
+
+
+# The widest PCSS filter and blocker-search radius in texels (MAX_PENUMBRA_TEXELS in shadow.wgsl).
+MAX_PENUMBRA_TEXELS = 64.0
+
+
+def filter_reach_texels(config: ShadowConfig) -> float:
+    """How many texels from a receiver's own texel the filter may read (PCF's kernel or PCSS's widest search and
+    filter, plus the bilinear quad and a texel of slack)."""
+    return 2.0 + (MAX_PENUMBRA_TEXELS if config.shadow_mode == ShadowMode.PCSS else float(config.pcf_radius))
+
+
+def caster_footprint(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolution: int,
+                     reach_texels: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The light-space XY box (``rot``: the light's rotation rows) holding every caster box (world ``lo``/``hi``,
+    (K, 3)), grown on each side by ``reach_texels`` texels of any map no larger than it: (lo, hi) of (2,), or None
+    when there is no caster or the reach takes most of the map (then nothing is clipped).
+
+    A shadow falls along the light's rays, which keep their light-space XY, so a receiver outside the casters' box
+    has nothing between it and the light; the filter reads up to ``reach_texels`` texels around a receiver, so the
+    map must reach that far past the casters to read them the same. A box of extent C + 2g has texels of
+    (C + 2g) / resolution, and g = reach (C + 2g) / resolution gives g = reach C / (resolution - 2 reach); a map
+    clipped smaller than that has smaller texels, so the margin holds for it as well."""
+    if len(lo) == 0 or resolution <= 4.0 * reach_texels:
+        return None
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre = (lo + hi) @ rot[:2].T / 2.0  # (K, 2)
+    half = (hi - lo) @ np.abs(rot[:2]).T / 2.0
+    f_lo, f_hi = (centre - half).min(axis=0), (centre + half).max(axis=0)
+    grow = reach_texels * (f_hi - f_lo) / (resolution - 2.0 * reach_texels)
+    return f_lo - grow, f_hi + grow
 
 
 # A tight box lies on a grid of 2**-BOX_GRID_BITS of its size, rounded down to a power of two (_grid_box), and every
@@ -711,15 +763,19 @@ def shadow_slots(lights) -> tuple[int, ...]:
     return tuple(i for i, light in enumerate(lights) if light.cast_shadows)[:MAX_SHADOW_LIGHTS]
 
 
-def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None) -> ShadowFrame | None:
+def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None,
+                 casters: list[tuple[np.ndarray, np.ndarray]] | None = None) -> ShadowFrame | None:
     """The shadow frame for a view, or None when nothing casts a shadow (no config, no shadow-casting light,
-    or an empty scene)."""
+    or an empty scene). ``casters``: per shadow slot, the world boxes of what can cast a shadow under its light
+    (``compute_shadow_cascades``)."""
     if config is None or scene_aabb is None or scene_aabb.is_empty:
         return None
     slots = shadow_slots(lights)
     if not slots:
         return None
-    cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb) for i in slots)
+    cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb,
+                                             None if casters is None else casters[slot])
+                     for slot, i in enumerate(slots))
     directions = np.array([lights[i].direction for i in slots], dtype=np.float64)
     depth_fit = None
     if config.fit == CascadeFit.DEPTH:

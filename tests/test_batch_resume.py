@@ -368,3 +368,35 @@ def test_resume_refuses_frames_of_another_adapter(done, tmp_path):
     m["adapter"] = ours
     path.write_text(json.dumps(m))
     assert job(folder, resume=True)["last_run"]["kept"] == m["frames"]
+
+
+@pytest.mark.parametrize("kind", ["camera", "lights"])
+def test_resume_refuses_a_manifest_whose_frame_hashes_were_cut(done, tmp_path, kind):
+    """Identity is per frame: a manifest whose hash list was emptied or cut must not pass for any job's (before,
+    only the frames both lists held were compared, so an emptied list let another camera set's frames be kept)."""
+    folder = copy_of(done, tmp_path)
+    path = folder / "manifest.json"
+    m = json.loads(path.read_text())
+    for cut in ([], m["frame_hashes"][kind][:2]):
+        m["frame_hashes"][kind] = cut
+        path.write_text(json.dumps(m))
+        with pytest.raises(batch.ResumeError, match=f"holds {len(cut)} {kind} hashes for 3 frames"):
+            job(folder, resume=True)
+
+
+@pytest.mark.parametrize(("field", "value"), [("camera", {"position": [99, 99, 99]}), ("lights", []),
+                                              ("camera_conventions", None)])
+def test_resume_renders_again_a_frame_whose_record_was_edited(done, tmp_path, field, value):
+    """A frame is kept only with the record this job writes for it: an edited camera or light record (whose
+    files still match their checksums) is rendered again and its record rewritten, not trusted and written back."""
+    folder = copy_of(done, tmp_path)
+    original = frame_files(folder)
+    path = folder / "manifest.json"
+    m = json.loads(path.read_text())
+    good = next(r for r in m["frame_records"] if r["index"] == 1)[field]
+    next(r for r in m["frame_records"] if r["index"] == 1)[field] = value
+    path.write_text(json.dumps(m))
+    m = job(folder, resume=True)
+    assert m["complete"] and m["last_run"]["kept"] == 2 and m["last_run"]["invalid"] == 1
+    assert next(r for r in m["frame_records"] if r["index"] == 1)[field] == good
+    assert frame_files(folder) == original

@@ -562,7 +562,11 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
     for kind, label, record in (("camera", "camera", lambda f: camera_record(f[0])),
                                 ("lights", "lights", lambda f: [light_record(lt) for lt in f[1]])):
         before, now = old_hashes.get(kind) or [], header["frame_hashes"][kind]
-        bad = [i for i in range(min(len(before), len(now))) if before[i] != now[i]]
+        if not isinstance(before, list) or len(before) != len(now):
+            count = len(before) if isinstance(before, list) else "no"
+            diffs.append(f"its manifest holds {count} {label} hashes for {len(now)} frames (edited or truncated)")
+            continue
+        bad = [i for i in range(len(now)) if before[i] != now[i]]
         if not bad:
             continue
         i = bad[0]
@@ -580,8 +584,20 @@ def _verified_frames(old: dict, job: _Job, frames) -> tuple[dict[int, dict], int
     records = old["frame_records"]
 
     def ok(rec) -> bool:
-        i = rec["index"]
-        if rec["files"] != job.file_names(i, len(frames[i][1])):
+        i = rec.get("index") if isinstance(rec, dict) else None
+        if not isinstance(i, int) or isinstance(i, bool) or not 0 <= i < len(frames):
+            return False
+        cam, lights = frames[i]
+        # The record must be the one this job writes for that frame (its camera and lights, not only their hashes
+        # in the header): an edited record would otherwise be kept and written back.
+        expected = {"camera": camera_record(cam), "lights": [light_record(lt) for lt in lights],
+                    "camera_conventions": conventions.camera_record(cam, *job.size)}
+        try:
+            if any(_record_hash(rec.get(k)) != _record_hash(v) for k, v in expected.items()):
+                return False
+        except (TypeError, ValueError):  # not JSON a record can hold
+            return False
+        if rec.get("files") != job.file_names(i, len(lights)):
             return False
         for name in _flat_files(rec["files"]):
             info = rec["checksums"].get(name)

@@ -1,4 +1,5 @@
-"""ShadowConfig integer fields given inf or NaN: a ValueError naming the field (was an OverflowError)."""
+"""Bad numbers for ShadowConfig, the renderer and camera files: a ValueError naming the field (was an OverflowError,
+or a value past float32 accepted)."""
 
 from __future__ import annotations
 
@@ -22,3 +23,52 @@ def test_shadow_config_integer_fields_reject_non_finite(field, value):
     cfg = wc.ShadowConfig()
     with pytest.raises(ValueError, match=field):
         setattr(cfg, field, value)
+
+
+# ---- integers past float's range, and colours and exposures past float32's ------------------------------------
+
+HUGE = 10**400  # float(HUGE) is an OverflowError; every field must name itself instead
+
+
+@pytest.mark.parametrize("field", ["cascade_count", "pcf_radius", "slope_bias", "max_distance", "blend_width",
+                                   "light_angular_diameter", "contact_distance"])
+def test_shadow_config_fields_name_themselves_for_an_integer_past_floats_range(field):
+    for v in (HUGE, -HUGE):
+        with pytest.raises(ValueError, match=field) as err:
+            wc.ShadowConfig(**{field: v})
+        assert len(str(err.value)) < 300, "the message shows the value cut short"
+
+
+@pytest.mark.parametrize(("kw", "name"), [
+    (dict(exposure=HUGE), "exposure"), (dict(exposure=1e39), "exposure"), (dict(exposure=True), "exposure"),
+    (dict(exposure="2"), "exposure"), (dict(exposure=2.0**25), "exposure"),
+    (dict(background=(HUGE, 0, 0)), "background"), (dict(background=(1e39, 0, 0)), "background"),
+    (dict(ambient_sky=(1e39,) * 3), "ambient_sky"), (dict(ambient_ground=(HUGE, 0, 0)), "ambient_ground"),
+])
+def test_renderer_settings_past_the_float32_shading_are_refused(kw, name):
+    """A colour or exposure past float32's range was accepted and made the HDR output inf (1e39 ambient) or raised
+    an OverflowError (a huge int). The bounds: colours in [0, 1e6] (as a light's colour), the exposure within
+    exposure_ev's 2**+-24."""
+    with pytest.raises(ValueError, match=name):
+        wc.Renderer(16, 16, environment=None, **kw)
+
+
+def test_renderer_exposure_keeps_its_range_and_accepts_integers():
+    r = wc.Renderer(16, 16, environment=None, exposure=2)
+    assert r.exposure == 2.0
+    r.exposure = 2.0**24
+    with pytest.raises(ValueError, match="exposure"):
+        r.exposure = 2.0**24 * 1.01
+    assert r.exposure == 2.0**24, "a refused value leaves the setting as it was"
+
+
+def test_a_camera_file_with_an_integer_past_floats_range_names_the_field(tmp_path):
+    from wgpu_csm import cameras
+
+    path = tmp_path / "cams.json"
+    path.write_text('{"cameras": [{"position": [0, 1, 5], "yaw": 1' + "0" * 400 + "}]}")
+    with pytest.raises(cameras.CameraFileError, match="yaw must be a finite number"):
+        cameras.load_camera_file(str(path), 4 / 3)
+    path.write_text('{"cameras": [{"position": [0, 1' + "0" * 400 + ', 5]}]}')
+    with pytest.raises(cameras.CameraFileError, match="position must be 3 finite numbers"):
+        cameras.load_camera_file(str(path), 4 / 3)

@@ -15,11 +15,24 @@ import numbers
 
 import numpy as np
 
-__all__ = ["MAX_SIZE", "MAX_ACCUMULATE", "check_size", "check_accumulation", "check_rgb", "check_count",
-           "WrongTypeError", "real", "boolean", "vector"]
+__all__ = ["MAX_SIZE", "MAX_ACCUMULATE", "MAX_RGB", "shown", "check_size", "check_accumulation", "check_rgb",
+           "check_count", "WrongTypeError", "real", "boolean", "vector"]
 
 MAX_SIZE = 8192  # pixels per side of a render target
 MAX_ACCUMULATE = 1024  # sub-frames averaged by ``accumulate``
+# Colours (background, ambient) at most this, as light.MAX_COLOR: the shading is float32, and a value past its
+# range (3.4e38) is inf on the GPU (an inf radiance, or a NaN where it meets a zero).
+MAX_RGB = 1e6
+
+
+def shown(value, limit: int = 80) -> str:
+    """``repr(value)`` for an error message, cut to ``limit`` characters (a 400-digit integer, a long list); an int
+    too long for Python to print (over 4300 digits) is described instead."""
+    try:
+        text = repr(value)
+    except ValueError:  # int -> str conversion limit
+        return f"an integer of more than 4300 digits ({type(value).__name__})"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _is_int(v) -> bool:
@@ -43,13 +56,17 @@ def check_accumulation(accumulate, seed) -> None:
 
 
 def check_rgb(value, name: str) -> np.ndarray:
-    """A colour as a float64 array of 3 (or 4) finite values >= 0; ValueError naming ``name`` otherwise."""
+    """A colour as a float64 array of 3 (or 4) finite values in [0, MAX_RGB]; ValueError naming ``name``
+    otherwise."""
+    want = f"{name} must be 3 (or 4) finite values in [0, {MAX_RGB:g}]"
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"{want}, got {shown(value)}")
     try:
         c = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}") from None
-    if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ValueError(f"{name} must be 3 (or 4) finite values >= 0, got {value!r}")
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{want}, got {shown(value)}") from None
+    if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0) or np.any(c > MAX_RGB):
+        raise ValueError(f"{want}, got {shown(value)}")
     return c
 
 
@@ -78,17 +95,17 @@ def real(value, name: str, lo: float | None = None, hi: float | None = None, *,
     """``value`` as a finite float inside the range; bools, strings and None are rejected (WrongTypeError)."""
     rng = _range_text(lo, hi, lo_open, hi_open) + (f" {unit}" if unit else "")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
-        raise WrongTypeError(f"{name} must be a finite number in {rng}, got {value!r} ({type(value).__name__})")
+        raise WrongTypeError(f"{name} must be a finite number in {rng}, got {shown(value)} ({type(value).__name__})")
     try:
         v = float(value)
     except (OverflowError, ValueError):  # a huge int
         v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number in {rng}, got {value!r}")
+        raise ValueError(f"{name} must be a finite number in {rng}, got {shown(value)}")
     if lo is not None and (v <= lo if lo_open else v < lo):
-        raise ValueError(f"{name} must be in {rng}, got {value!r}")
+        raise ValueError(f"{name} must be in {rng}, got {shown(value)}")
     if hi is not None and (v >= hi if hi_open else v > hi):
-        raise ValueError(f"{name} must be in {rng}, got {value!r}")
+        raise ValueError(f"{name} must be in {rng}, got {shown(value)}")
     return v
 
 
@@ -106,18 +123,18 @@ def vector(value, name: str, sizes: tuple[int, ...] = (3,), lo: float | None = N
     rng = "" if lo is None and hi is None else f" in {_range_text(lo, hi, False, False)}"
     want = f"{name} must be {count} finite {what}{rng}"
     if isinstance(value, (str, bytes)) or value is None or isinstance(value, (bool, np.bool_)):
-        raise WrongTypeError(f"{want}, got {value!r}")
+        raise WrongTypeError(f"{want}, got {shown(value)}")
     try:
         arr = np.asarray(value)
         if arr.dtype == object or arr.dtype.kind in "USVbcmM":  # strings, bools, complex, dates: not numbers
             raise TypeError(arr.dtype)
         arr = arr.astype(np.float64).reshape(-1)
     except (TypeError, ValueError, OverflowError):
-        raise WrongTypeError(f"{want}, got {value!r}") from None
+        raise WrongTypeError(f"{want}, got {shown(value)}") from None
     if arr.shape not in [(s,) for s in sizes]:
-        raise ValueError(f"{want}, got {arr.size} values: {value!r}")
+        raise ValueError(f"{want}, got {arr.size} values: {shown(value)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{want}, got {value!r}")
+        raise ValueError(f"{want}, got {shown(value)}")
     if (lo is not None and np.any(arr < lo)) or (hi is not None and np.any(arr > hi)):
-        raise ValueError(f"{want}, got {value!r}")
+        raise ValueError(f"{want}, got {shown(value)}")
     return arr

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import check_count
+from ._validate import check_count, shown
 from .bounds import AABB
 from .camera import Camera
 from .light import DirectionalLight, sun_direction
@@ -189,16 +189,25 @@ def _parse_text(path: str, data: bytes):
         raise CameraFileError(f"{path}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
 
 
+def _finite(value) -> bool:
+    """A JSON number that is a finite float (an integer past float's range is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _number(value, where: str, field: str, what: str = "a finite number") -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CameraFileError(f"{where}: {field} must be {what}, got {value!r}")
+    if not _finite(value):
+        raise CameraFileError(f"{where}: {field} must be {what}, got {shown(value)}")
     return float(value)
 
 
 def _vec3(value, where: str, field: str) -> list[float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 3 or any(
-            isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in value):
-        raise CameraFileError(f"{where}: {field} must be 3 finite numbers [x, y, z], got {value!r}")
+    if not isinstance(value, (list, tuple)) or len(value) != 3 or not all(_finite(v) for v in value):
+        raise CameraFileError(f"{where}: {field} must be 3 finite numbers [x, y, z], got {shown(value)}")
     return [float(v) for v in value]
 
 

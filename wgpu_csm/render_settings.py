@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 
-from ._validate import boolean, check_accumulation, check_rgb
+from ._validate import boolean, check_accumulation, check_rgb, real
 from .camera import Camera
 from .environment import Environment, primary_light
-from .imaging import Imaging, check_environment, check_exposure_ev, check_msaa, check_tonemap
+from .imaging import EV_RANGE, Imaging, check_environment, check_exposure_ev, check_msaa, check_tonemap
 from .layouts import DEBUG_MODE_CODES
 from .light import DirectionalLight
 from .outputs import OUTPUTS
@@ -34,13 +34,8 @@ class RenderSettings:
 
     @exposure.setter
     def exposure(self, value: float) -> None:
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(f"exposure must be a finite number > 0, got {value!r}") from None
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"exposure must be a finite number > 0, got {value!r}")
-        self._exposure = v
+        # The range of exposure_ev's stops (2**-24 to 2**24): past it the float32 shading overflows.
+        self._exposure = real(value, "exposure", 2.0 ** EV_RANGE[0], 2.0 ** EV_RANGE[1])
 
     @property
     def exposure_ev(self) -> float:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from ._validate import shown
 from .bounds import AABB
 
 __all__ = [
@@ -117,16 +118,20 @@ def _number(lo, hi, *, integer=False, lo_open=False, allow_none=False):
         if v is None and allow_none:
             return None
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_open)}, got {v!r}")
+            raise ValueError(f"{name} must be a number in {_range_text(lo, hi, lo_open)}, got {shown(v)}")
+        try:
+            f = float(v)
+        except OverflowError:  # an int past float's range: out of every field's range
+            raise ValueError(f"{name} must be in {_range_text(lo, hi, lo_open)}, got {shown(v)}") from None
         # Finite first: int(inf) is an OverflowError and int(nan) a ValueError that names no field.
-        if not math.isfinite(float(v)):
+        if not math.isfinite(f):
             raise ValueError(f"{name} must be a finite number in {_range_text(lo, hi, lo_open)}, got {v!r}")
-        if integer and float(v) != int(v):
+        if integer and f != int(v):
             raise ValueError(f"{name} must be an integer in {_range_text(lo, hi, lo_open)}, got {v!r}")
-        x = int(v) if integer else float(v)
+        x = int(v) if integer else f
         bad_lo = x <= lo if lo_open else x < lo
         if bad_lo or x > hi:
-            raise ValueError(f"{name} must be in {_range_text(lo, hi, lo_open)}, got {v!r}")
+            raise ValueError(f"{name} must be in {_range_text(lo, hi, lo_open)}, got {shown(v)}")
         return x
 
     return check

@@ -129,3 +129,49 @@ def test_far_from_the_origin_the_image_is_the_same():
         assert np.array_equal(hit, np.isfinite(f.depth)) or (hit != np.isfinite(f.depth)).mean() < 0.005
         assert np.max(np.abs(f.depth[hit & np.isfinite(f.depth)] - ref.depth[hit & np.isfinite(f.depth)])) < 1e-3
     r.release()
+
+
+def test_save_replaces_a_file_whole_or_leaves_it(tmp_path, monkeypatch):
+    """Frame.save writes beside the file and renames: a failure mid-write (a full disk) leaves the old image and no
+    temporary behind, and a good save replaces it."""
+    from PIL import Image
+
+    from wgpu_csm.frame import Frame
+
+    path = tmp_path / "out.png"
+    old = np.zeros((4, 6, 4), np.uint8)
+    Frame(6, 4, {"color": old}).save(str(path))
+    before = path.read_bytes()
+    new = np.full((4, 6, 4), 200, np.uint8)
+
+    def full_disk(self, fp, *a, **k):
+        with open(fp, "wb") as fh:
+            fh.write(b"\x89PNG partial")
+        raise OSError(28, "No space left on device")
+
+    with monkeypatch.context() as m:
+        m.setattr(Image.Image, "save", full_disk)
+        with pytest.raises(OSError, match="No space"):
+            Frame(6, 4, {"color": new}).save(str(path))
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
+    Frame(6, 4, {"color": new}).save(str(path))
+    assert np.array_equal(np.asarray(Image.open(path)), new)
+
+
+@pytest.mark.parametrize(("name", "error", "message"), [
+    ("out.bmp", ValueError, "ending in .png"), ("noext", ValueError, "ending in .png"),
+    ("missing/out.png", FileNotFoundError, "does not exist"), (".", ValueError, "is a folder"),
+])
+def test_save_names_a_bad_path_before_writing(tmp_path, name, error, message):
+    from wgpu_csm.frame import Frame
+
+    with pytest.raises(error, match=message):
+        Frame(2, 2, {"color": np.zeros((2, 2, 4), np.uint8)}).save(str(tmp_path / name))
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_demo_refuses_an_out_that_is_not_a_png_before_rendering(tmp_path, capsys):
+    from wgpu_csm import cli
+
+    assert cli.main(["demo", "--out", str(tmp_path / "demo.jpg"), "--size", "32x24"]) == 2
+    assert "ending in .png" in capsys.readouterr().err and not list(tmp_path.iterdir())

@@ -106,10 +106,16 @@ def _cmd_info(_args) -> int:
 
 def _cmd_demo(args) -> int:
     import wgpu_csm as wc
+    from wgpu_csm.frame import check_png_path
     from wgpu_csm.framing import demo_view, model_view, sun_for
 
     t0 = time.perf_counter()
     w, h = args.size
+    out = os.path.abspath(args.out)
+    if not out.lower().endswith(".png") or os.path.isdir(out):  # before the render, not after it
+        raise UsageError(f"--out {args.out}: give a file name ending in .png (the image is written as PNG)")
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    check_png_path(out)
     if args.model:
         scene = wc.load(args.model)
         box = scene.aabb  # the model itself, before the ground goes under it
@@ -120,8 +126,6 @@ def _cmd_demo(args) -> int:
         scene, cam, sun = demo_view(aspect=w / h)
     renderer = wc.Renderer(w, h)
     frame = renderer.render(scene, cam, [sun], shadows=wc.ShadowConfig())
-    out = os.path.abspath(args.out)
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     frame.save(out)
     print(f"wrote {out} ({w}x{h}, {time.perf_counter() - t0:.2f} s, adapter: {renderer.adapter_summary})")
     return 0

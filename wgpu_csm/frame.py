@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 
 import numpy as np
 
@@ -96,13 +97,45 @@ class Frame:
         return Image.fromarray(np.concatenate(panels, axis=1))
 
     def save(self, path: str) -> str:
-        """Write the colour image as PNG; returns the path."""
+        """Write the colour image as PNG (``path`` must end in .png, in an existing folder); returns the path.
+
+        Written to a temporary file beside it and renamed over it, so an existing file is replaced whole or left
+        as it was (a full disk or an interrupt never leaves half an image)."""
+        path = check_png_path(path)
         if self.color is None:
             raise ValueError("this frame has no colour output; render with outputs including 'color'")
         from PIL import Image
 
-        Image.fromarray(self.color, "RGBA").save(path)
+        tmp = os.path.join(os.path.dirname(os.path.abspath(path)), f".{os.path.basename(path)}.{os.getpid()}.tmp")
+        try:
+            Image.fromarray(self.color, "RGBA").save(tmp, format="PNG")
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.remove(tmp)
+            except OSError:
+                pass
+            raise
         return path
+
+
+def check_png_path(path) -> str:
+    """``path`` as a str naming a .png file whose folder exists: ValueError (a bad name, a folder) or
+    FileNotFoundError (no such folder) naming it, before anything is rendered or written."""
+    try:
+        text = os.fspath(path)
+    except TypeError:
+        raise ValueError(f"path must be a file name ending in .png, got {path!r}") from None
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if os.path.isdir(text):
+        raise ValueError(f"path {text!r} is a folder: give a file name ending in .png")
+    if not text.lower().endswith(".png") or os.path.basename(text).lower() == ".png":
+        raise ValueError(f"path must be a file name ending in .png (the image is written as PNG), got {text!r}")
+    folder = os.path.dirname(os.path.abspath(text))
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(f"cannot save {text!r}: its folder {folder!r} does not exist")
+    return text
 
 
 Frame.__doc__ = Frame.__doc__.replace(

@@ -39,7 +39,7 @@ def test_check_accumulation_check_rgb_check_count_messages():
     with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
         v.check_accumulation(1, -1)
     np.testing.assert_array_equal(v.check_rgb((0.1, 0.2, 0.3), "ambient"), [0.1, 0.2, 0.3])
-    with pytest.raises(ValueError, match="ambient must be 3 .or 4. finite values >= 0"):
+    with pytest.raises(ValueError, match=r"ambient must be 3 .or 4. finite values in \[0, 1e\+06\]"):
         v.check_rgb((1, -1, 0), "ambient")
     assert v.check_count(np.int64(4), "frames") == 4
     with pytest.raises(ValueError, match="frames must be an integer >= 1, got 0"):
@@ -72,7 +72,7 @@ def test_check_rgb_names_the_colour(value):
     if good:
         assert v.check_rgb(value, "background").shape in ((3,), (4,))
     else:
-        with pytest.raises(ValueError, match="background must be 3 .or 4. finite values >= 0"):
+        with pytest.raises(ValueError, match=r"background must be 3 .or 4. finite values in \[0, 1e\+06\]"):
             v.check_rgb(value, "background")
 
 

@@ -293,3 +293,27 @@ def test_thin_casters_near_the_camera_keep_their_shadows_on_any_ground(renderers
                          shadows=wc.ShadowConfig(clip_to_scene=False))
         assert compare(whole.visibility[0], ref)["wrong_rate"] > 0.008, "the scene-wide box must lose the fence"
     assert abs(ious[0] - ious[1]) < 0.005, ious
+
+
+@pytest.mark.parametrize("where", [(1e12, 0.0, 0.0), (0.0, 0.0, -1e9), (-3e10, 5.0, 2e10)])
+def test_a_far_object_beside_the_scene_leaves_its_shadows(renderers, where):
+    """A 10 cm box 1e9-1e12 m away (a stray object in a loaded file) stretched every cascade's depth range to it,
+    and float32 depth then lost 40 % of the shadows (found by an outside robustness check). Each cascade's range
+    now reaches only the casters and receivers in its light-space column (shadow.column_depths): the shadows match
+    the render without the box (measured: 0.01 % of pixels flip at 1e12, by PCF's texel placement) and the depth
+    ranges stay the scene's size."""
+    r = renderers(W, H)
+    cam = view_camera()
+    sun = wc.DirectionalLight(direction=(-0.4, -1.0, -0.3))
+    base = r.render(caster_scene(), cam, [sun], outputs=("visibility",))
+    s = caster_scene()
+    s.add(wc.box(0.1), wc.Material(), translate(*where))
+    f = r.render(s, cam, [sun], outputs=("visibility",))
+    flipped = np.abs(f.visibility[0] - base.visibility[0]) > 0.5
+    assert flipped.mean() < 0.001 and (base.visibility[0] < 0.5).mean() > 0.005, flipped.mean()  # 0.8 % shadowed
+    # With the shadow range given (the default grows with the scene's diagonal, which the box stretches), the same
+    # slices: their depth ranges are the scene's, not a trillion metres.
+    fixed = wc.ShadowConfig(max_distance=60.0)
+    a = r.render(caster_scene(), cam, [sun], shadows=fixed, outputs=("visibility",)).cascades[0].depth_range
+    b = r.render(s, cam, [sun], shadows=fixed, outputs=("visibility",)).cascades[0].depth_range
+    assert np.all(b < 1.5 * a), (a, b)

@@ -141,7 +141,8 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
             slot_casters = layer_casters(scene, scene_gpu, directions, lo, hi)
     # The cascades are clipped to the light-space footprint of each light's casters (compute_shadow_cascades).
     shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None,
-                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters])
+                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters],
+                          None if slot_casters is None else (lo, hi))
     if scene.instance_count:
         layers = shadow.cull_view_proj if shadow is not None else ()
         casters = scene_gpu.casts_shadow

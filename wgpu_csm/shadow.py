@@ -434,6 +434,7 @@ def compute_shadow_cascades(
     config: ShadowConfig,
     scene_aabb: AABB | None,
     casters: tuple[np.ndarray, np.ndarray] | None = None,
+    receivers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ShadowCascades:
     """Cascade view-projections for one directional light (spec "Cascade Computation"; steps in docs/design.md).
 
@@ -441,7 +442,10 @@ def compute_shadow_cascades(
     is fine: the cascades then cover only the frustum slices. ``casters``: the world boxes (``lo``, ``hi``: (K, 3))
     of everything that can cast a shadow under this light; with ``clip_to_scene`` the tight fit then clips each
     cascade's XY box to their light-space footprint grown by the filter's reach (``caster_footprint``) instead of
-    the scene's light-space box: a receiver outside it has no caster between it and the light.
+    the scene's light-space box: a receiver outside it has no caster between it and the light. ``receivers``
+    (with ``casters``): the world boxes of every instance; then each cascade's depth range reaches the casters
+    and receivers in its XY column (``column_depths``) rather than the whole scene's light-space box, so a far
+    object beside the scene (not between it and the light) does not stretch the maps' depth precision.
     """
     n = config.cascade_count
     res = config.resolution
@@ -500,7 +504,11 @@ def compute_shadow_cascades(
                     hi_xy, np.minimum(s_hi[:2], mid + half))
             sees = np.all(c_hi > c_lo, axis=1)[:, None]  # the slice sees part of the scene: spend texels only there
             lo_xy, hi_xy = np.where(sees, c_lo, lo_xy), np.where(sees, c_hi, hi_xy)
-        zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
+        if casters is not None and receivers is not None:
+            zmin, zmax = column_depths(rot, lo_xy, hi_xy, res, filter_reach_texels(config), casters, receivers,
+                                       zmin, zmax)
+        else:
+            zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
     # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the slice's
     # own light-space size when that is smaller, so the floors scale with the scene (a micrometre scene's cascade
     # is not inflated to a millimetre and its shadows kept) and are unchanged at metre scale. (Below a millimetre a
@@ -579,6 +587,34 @@ def caster_footprint(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolution
     f_lo, f_hi = (centre - half).min(axis=0), (centre + half).max(axis=0)
     grow = reach_texels * (f_hi - f_lo) / (resolution - 2.0 * reach_texels)
     return f_lo - grow, f_hi + grow
+
+
+def _light_boxes(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Light-space boxes (K, 3) holding the world boxes ``lo``/``hi`` (K, 3) under the rotation rows ``rot``."""
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre, half = (lo + hi) @ rot.T / 2.0, (hi - lo) @ np.abs(rot).T / 2.0
+    return centre - half, centre + half
+
+
+def column_depths(rot, lo_xy, hi_xy, resolution, reach_texels, casters, receivers, zmin, zmax):
+    """Per cascade (XY boxes ``lo_xy``/``hi_xy`` (n, 2) in light space, grown by ``reach_texels`` of their own
+    texels): the depth range ``zmin``/``zmax`` (n,) of its slice extended toward the light to the casters (world
+    boxes ``casters``) and away from it to the receivers (``receivers``, every instance) whose light-space boxes
+    reach into that column. A caster outside the column shadows no point of the map (shadows keep their
+    light-space XY), and no receiver outside it is drawn from the map, so the rest of the scene needs no depth."""
+    grow = reach_texels * (hi_xy - lo_xy) / resolution
+    col_lo, col_hi = lo_xy - grow, hi_xy + grow  # (n, 2)
+    out = []
+    for (lo, hi), pick, bound, z in ((casters, np.max, -np.inf, zmax), (receivers, np.min, np.inf, zmin)):
+        if len(lo) == 0:
+            out.append(z)
+            continue
+        b_lo, b_hi = _light_boxes(rot, lo, hi)
+        inside = np.all((b_lo[None, :, :2] <= col_hi[:, None]) & (b_hi[None, :, :2] >= col_lo[:, None]), axis=2)
+        edge = b_hi[:, 2] if pick is np.max else b_lo[:, 2]
+        reach = pick(np.where(inside, edge[None, :], bound), axis=1)
+        out.append(np.maximum(z, reach) if pick is np.max else np.minimum(z, reach))
+    return out[1], out[0]
 
 
 # A tight box lies on a grid of 2**-BOX_GRID_BITS of its size, rounded down to a power of two (_grid_box), and every
@@ -769,17 +805,18 @@ def shadow_slots(lights) -> tuple[int, ...]:
 
 
 def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None,
-                 casters: list[tuple[np.ndarray, np.ndarray]] | None = None) -> ShadowFrame | None:
+                 casters: list[tuple[np.ndarray, np.ndarray]] | None = None,
+                 receivers: tuple[np.ndarray, np.ndarray] | None = None) -> ShadowFrame | None:
     """The shadow frame for a view, or None when nothing casts a shadow (no config, no shadow-casting light,
-    or an empty scene). ``casters``: per shadow slot, the world boxes of what can cast a shadow under its light
-    (``compute_shadow_cascades``)."""
+    or an empty scene). ``casters``: per shadow slot, the world boxes of what can cast a shadow under its light;
+    ``receivers``: the world boxes of every instance (``compute_shadow_cascades``)."""
     if config is None or scene_aabb is None or scene_aabb.is_empty:
         return None
     slots = shadow_slots(lights)
     if not slots:
         return None
     cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb,
-                                             None if casters is None else casters[slot])
+                                             None if casters is None else casters[slot], receivers)
                      for slot, i in enumerate(slots))
     directions = np.array([lights[i].direction for i in slots], dtype=np.float64)
     depth_fit = None

@@ -317,3 +317,34 @@ def test_a_far_object_beside_the_scene_leaves_its_shadows(renderers, where):
     a = r.render(caster_scene(), cam, [sun], shadows=fixed, outputs=("visibility",)).cascades[0].depth_range
     b = r.render(s, cam, [sun], shadows=fixed, outputs=("visibility",)).cascades[0].depth_range
     assert np.all(b < 1.5 * a), (a, b)
+
+
+def lattice_and_far_buildings() -> tuple[wc.Scene, wc.Camera]:
+    """A lattice of 2 cm bars 1.5 m in front of the camera on a 300 m ground, and buildings 120 m away."""
+    s = wc.Scene()
+    g = wc.Material()
+    s.add(wc.plane(300.0), g)
+    for i in range(6):
+        s.add(wc.box((0.02, 0.8, 0.02)), g, translate(-0.5 + 0.2 * i, 0.4, -1.5))
+        s.add(wc.box((1.2, 0.02, 0.02)), g, translate(0.0, 0.1 + 0.13 * i, -1.5))
+    s.add(wc.box((0.6, 0.6, 0.6)), g, translate(0.9, 0.3, -2.5))
+    for i in range(8):
+        s.add(wc.box((10.0, 25.0, 10.0)), g, translate(-60 + 16 * i, 12.5, -120))
+    return s, wc.Camera(position=(0, 1.1, 0.3), pitch=-0.3, far=1000)
+
+
+@pytest.mark.parametrize("elevation", [60, 20])
+def test_near_casters_get_their_own_footprint_though_far_buildings_cast_too(renderers, elevation):
+    """All casters together span the lattice and the buildings, so one footprint for every cascade would leave the
+    first cascade as wide as its slice; each cascade is fitted to the casters that can shadow its own slice (the
+    slice tests: a building 120 m away cannot reach the first slice under these suns). Measured at 320 x 180
+    (suns at 60 / 20 degrees): wrong 0.03 / 0.03 %; one footprint of all casters for every cascade 2.1 / 0.7 %, no
+    clip 2.2 / 0.8 %. Bound 0.3 %."""
+    w, h = 320, 180
+    r = renderers(w, h)
+    s, cam = lattice_and_far_buildings()
+    cam.aspect = w / h
+    d = wc.sun_direction(math.radians(30 if elevation == 60 else 100), math.radians(elevation))
+    ref = RayReference(s, cam, w, h).visibility(d)
+    f = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
+    assert compare(f.visibility[0], ref)["wrong_rate"] < 0.003

@@ -95,12 +95,12 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
                                            np.asarray(layer_view_projs, np.float64).reshape(-1, 4, 4)]))
     sets = [boxes[0]] + [boxes[k + 1] if layer_planes is None or not len(layer_planes[k])
                          else np.concatenate([boxes[k + 1], layer_planes[k]]) for k in range(n_layers)]
-    outside = _outside_any(sets, lo, hi)
+    outside = outside_any(sets, lo, hi)
     masks = [~outside[0]] + [casters[k] & ~outside[k + 1] for k in range(n_layers)]
     if layer_volumes is not None:
         tested = [k for k in range(n_layers) if layer_volumes[k] is not None and len(layer_volumes[k][0])]
         if tested:
-            apart = _outside_any([layer_volumes[k][0] for k in tested], [layer_volumes[k][1] for k in tested],
+            apart = outside_any([layer_volumes[k][0] for k in tested], [layer_volumes[k][1] for k in tested],
                                  [layer_volumes[k][2] for k in tested])
             for row, k in enumerate(tested):
                 masks[k + 1] = masks[k + 1] & ~apart[row]
@@ -112,7 +112,7 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
     return ViewDraws(lists[0], lists[1:], ids)
 
 
-def _outside_any(plane_sets, lo, hi) -> np.ndarray:
+def outside_any(plane_sets, lo, hi) -> np.ndarray:
     """(S, K) bool: box k (``lo``/``hi`` (K, 3), or one such array per set) lies fully outside any plane of set s
     (``aabbs_outside_planes`` for every set in one product)."""
     starts = np.cumsum([0] + [len(p) for p in plane_sets[:-1]])

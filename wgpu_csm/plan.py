@@ -8,13 +8,14 @@ plan and nothing else, in a fixed order (see ``Renderer``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .bounds import AABB
 from .camera import Camera
-from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view
+from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view, outside_any
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
@@ -126,6 +127,20 @@ def slice_caster_tests(camera, shadow, lo, hi, scene_box):
     return box_planes, volume_tests
 
 
+def slice_caster_masks(box_planes, volume_tests, lo, hi) -> np.ndarray:
+    """(layers, K): the instances (boxes ``lo``/``hi``) that pass each layer's slice tests (``slice_caster_tests``):
+    inside the faces the light leaves its slice through, and with a shadow volume inside the faces it enters
+    through."""
+    always = np.array([[0.0, 0.0, 0.0, 1.0]])  # a set without planes leaves every box inside
+    masks = ~outside_any([p if len(p) else always for p in box_planes], lo, hi)
+    tested = [k for k, (planes, _, _) in enumerate(volume_tests) if len(planes)]
+    if tested:
+        apart = outside_any([volume_tests[k][0] for k in tested], [volume_tests[k][1] for k in tested],
+                            [volume_tests[k][2] for k in tested])
+        masks[tested] &= ~apart
+    return masks
+
+
 def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | None, outputs, *, size,
               debug_view, frame_index: int, exposure: float, ambient_sky, ambient_ground, background,
               subframe: tuple[int, int] | None = None, readback: bool = True,
@@ -140,16 +155,32 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
             directions = np.array([lights[i].direction for i in slots], np.float64)
             slot_casters = layer_casters(scene, scene_gpu, directions, lo, hi)
     # The cascades are clipped to the light-space footprint of each light's casters (compute_shadow_cascades).
-    shadow = plan_shadows(camera, lights, config, scene.aabb if scene.instance_count else None,
-                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters],
-                          None if slot_casters is None else (lo, hi))
+    aabb = scene.aabb if scene.instance_count else None
+    receivers = None if slot_casters is None else (lo, hi)
+    shadow = plan_shadows(camera, lights, config, aabb,
+                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters], receivers)
     if scene.instance_count:
-        layers = shadow.cull_view_proj if shadow is not None else ()
+        tests = slice_caster_tests(camera, shadow, lo, hi, scene.aabb)
         casters = scene_gpu.casts_shadow
         if shadow is not None:
             casters = np.repeat(slot_casters, shadow.cascade_count, axis=0)
-        draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers,
-                          *slice_caster_tests(camera, shadow, lo, hi, scene.aabb))
+            if shadow.config.clip_to_scene and shadow.config.fit.value != "stable":
+                # Fitted again, each cascade to the footprint of the casters that can shadow its slice (a lattice
+                # near the camera, not the buildings 100 m away). The tests' margins come from the first fit's
+                # texels, no smaller than the second's, so they keep every caster the second fit needs. (With the
+                # depth fit, for the tight cascades it starts from and keeps for an empty view; its culling takes
+                # no slice tests, since the GPU moves the slices.)
+                n = shadow.cascade_count
+                tight = tests if tests[0] is not None else slice_caster_tests(
+                    camera, dataclasses.replace(shadow, depth_fit=None), lo, hi, scene.aabb)
+                fitted = casters & slice_caster_masks(*tight, lo, hi)
+                shadow = plan_shadows(camera, lights, config, aabb,
+                                      [(lo, hi, fitted[s * n:(s + 1) * n]) for s in range(len(shadow.slots))],
+                                      receivers)
+                if tests[0] is not None:
+                    casters = fitted
+        layers = shadow.cull_view_proj if shadow is not None else ()
+        draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers, *tests)
     else:
         draws = EMPTY_DRAWS
     translucent = None

@@ -433,14 +433,15 @@ def compute_shadow_cascades(
     light_dir,
     config: ShadowConfig,
     scene_aabb: AABB | None,
-    casters: tuple[np.ndarray, np.ndarray] | None = None,
+    casters: tuple | None = None,
     receivers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ShadowCascades:
     """Cascade view-projections for one directional light (spec "Cascade Computation"; steps in docs/design.md).
 
     ``light_dir`` is the light's direction of travel (toward the scene). An empty or zero-size ``scene_aabb``
     is fine: the cascades then cover only the frustum slices. ``casters``: the world boxes (``lo``, ``hi``: (K, 3))
-    of everything that can cast a shadow under this light; with ``clip_to_scene`` the tight fit then clips each
+    of everything that can cast a shadow under this light, optionally with ``masks`` (n, K), the boxes that can
+    shadow each cascade's slice (``plan.slice_caster_tests``); with ``clip_to_scene`` the tight fit then clips each
     cascade's XY box to their light-space footprint grown by the filter's reach (``caster_footprint``) instead of
     the scene's light-space box: a receiver outside it has no caster between it and the light. ``receivers``
     (with ``casters``): the world boxes of every instance; then each cascade's depth range reaches the casters
@@ -489,8 +490,9 @@ def compute_shadow_cascades(
         ls_scene = scene_corners @ rot.T
         s_lo, s_hi = ls_scene.min(axis=0), ls_scene.max(axis=0)
         if config.fit != CascadeFit.STABLE and config.clip_to_scene:
-            k_lo, k_hi = s_lo[:2], s_hi[:2]
-            footprint = None if casters is None else caster_footprint(rot, *casters, res, filter_reach_texels(config))
+            k_lo, k_hi = np.repeat(s_lo[None, :2], n, axis=0), np.repeat(s_hi[None, :2], n, axis=0)
+            footprint = None if casters is None else _cascade_footprints(rot, casters, n, res,
+                                                                         filter_reach_texels(config))
             if footprint is not None:
                 k_lo, k_hi = np.maximum(k_lo, footprint[0]), np.minimum(k_hi, footprint[1])
             c_lo, c_hi = np.maximum(lo_xy, k_lo), np.minimum(hi_xy, k_hi)
@@ -589,6 +591,29 @@ def caster_footprint(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolution
     return f_lo - grow, f_hi + grow
 
 
+def _caster_masks(casters, n: int) -> np.ndarray:
+    """(n, K) which caster boxes serve each of n cascades: ``casters`` is (lo, hi) (all of them for every cascade)
+    or (lo, hi, masks) with masks (n, K), the casters that can shadow each cascade's slice."""
+    k = len(casters[0])
+    return np.ones((n, k), bool) if len(casters) == 2 else np.asarray(casters[2], bool).reshape(n, k)
+
+
+def _cascade_footprints(rot, casters, n: int, resolution: int, reach_texels: float):
+    """Per cascade, ``caster_footprint`` of its casters (``_caster_masks``) as (lo, hi) of (n, 2), the scene-wide
+    infinities where a cascade has none or the reach takes the map; None when no cascade has a footprint."""
+    lo, hi = np.asarray(casters[0], np.float64), np.asarray(casters[1], np.float64)
+    masks = _caster_masks(casters, n)
+    f_lo, f_hi = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
+    rows = {}
+    for c in range(n):
+        key = masks[c].tobytes()  # cascades often share their casters
+        if key not in rows:
+            rows[key] = caster_footprint(rot, lo[masks[c]], hi[masks[c]], resolution, reach_texels)
+        if rows[key] is not None:
+            f_lo[c], f_hi[c] = rows[key]
+    return None if np.all(np.isinf(f_lo)) else (f_lo, f_hi)
+
+
 def _light_boxes(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Light-space boxes (K, 3) holding the world boxes ``lo``/``hi`` (K, 3) under the rotation rows ``rot``."""
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
@@ -599,18 +624,23 @@ def _light_boxes(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
 def column_depths(rot, lo_xy, hi_xy, resolution, reach_texels, casters, receivers, zmin, zmax):
     """Per cascade (XY boxes ``lo_xy``/``hi_xy`` (n, 2) in light space, grown by ``reach_texels`` of their own
     texels): the depth range ``zmin``/``zmax`` (n,) of its slice extended toward the light to the casters (world
-    boxes ``casters``) and away from it to the receivers (``receivers``, every instance) whose light-space boxes
-    reach into that column. A caster outside the column shadows no point of the map (shadows keep their
-    light-space XY), and no receiver outside it is drawn from the map, so the rest of the scene needs no depth."""
+    boxes ``casters``, as compute_shadow_cascades takes them: with per-cascade masks, only each cascade's) and away
+    from it to the receivers (``receivers``, every instance) whose light-space boxes reach into that column. A caster
+    outside the column shadows no point of the map (shadows keep their light-space XY), and no receiver outside it
+    is drawn from the map, so the rest of the scene needs no depth."""
     grow = reach_texels * (hi_xy - lo_xy) / resolution
     col_lo, col_hi = lo_xy - grow, hi_xy + grow  # (n, 2)
+    n = len(lo_xy)
     out = []
-    for (lo, hi), pick, bound, z in ((casters, np.max, -np.inf, zmax), (receivers, np.min, np.inf, zmin)):
+    for boxes, pick, bound, z in ((casters, np.max, -np.inf, zmax), (receivers, np.min, np.inf, zmin)):
+        lo, hi = boxes[0], boxes[1]
         if len(lo) == 0:
             out.append(z)
             continue
         b_lo, b_hi = _light_boxes(rot, lo, hi)
         inside = np.all((b_lo[None, :, :2] <= col_hi[:, None]) & (b_hi[None, :, :2] >= col_lo[:, None]), axis=2)
+        if pick is np.max:
+            inside &= _caster_masks(boxes, n)
         edge = b_hi[:, 2] if pick is np.max else b_lo[:, 2]
         reach = pick(np.where(inside, edge[None, :], bound), axis=1)
         out.append(np.maximum(z, reach) if pick is np.max else np.minimum(z, reach))

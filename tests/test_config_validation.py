@@ -72,3 +72,23 @@ def test_a_camera_file_with_an_integer_past_floats_range_names_the_field(tmp_pat
     path.write_text('{"cameras": [{"position": [0, 1' + "0" * 400 + ', 5]}]}')
     with pytest.raises(cameras.CameraFileError, match="position must be 3 finite numbers"):
         cameras.load_camera_file(str(path), 4 / 3)
+
+
+@pytest.mark.parametrize(("call", "name", "error"), [
+    (lambda: wc.sun_direction("1", 0.5), "azimuth", TypeError),
+    (lambda: wc.sun_direction(0.0, float("nan")), "elevation", ValueError),
+    (lambda: wc.add_ground(wc.demo_scene(), size_factor="1"), "size_factor", TypeError),
+    (lambda: wc.add_ground(wc.demo_scene(), size_factor=0), "size_factor", ValueError),
+    (lambda: __import__("wgpu_csm.cameras").cameras.orbit((0, 0, 0), None, 3), "radius", TypeError),
+    (lambda: wc.Renderer(8, 8, adapter=3), "adapter", TypeError),
+])
+def test_helpers_name_a_bad_argument(call, name, error):
+    """These raised an AttributeError or TypeError naming nothing (found by an outside robustness check)."""
+    with pytest.raises(error, match=name):
+        call()
+
+
+def test_shadow_map_layer_names_a_bad_layer():
+    r = wc.Renderer(8, 8)
+    with pytest.raises(TypeError, match="layer must be an integer"):
+        r.shadow_map_layer("0")

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import check_count, shown
+from ._validate import check_count, real, shown
 from .bounds import AABB
 from .camera import Camera
 from .light import DirectionalLight, sun_direction
@@ -38,8 +38,7 @@ def orbit(target: Sequence[float], radius: float, n: int, *, elevation: float = 
     Azimuth 0 puts the camera on the target's +Z side; ``sweep`` (radians) is the arc covered (a full circle
     by default, without repeating the first view)."""
     n = check_count(n)
-    if not (radius > 0 and math.isfinite(radius)):
-        raise ValueError(f"radius must be > 0, got {radius!r}")
+    radius = real(radius, "radius", 0.0, lo_open=True)
     target = np.asarray(target, float)
     step = sweep / n if math.isclose(abs(sweep), 2 * math.pi) else sweep / max(n - 1, 1)
     cams = []

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._validate import real
 from .bounds import AABB
 from .scene import Material, Scene, plane
 
@@ -64,8 +65,7 @@ def add_ground(scene: Scene, size_factor: float = 4.0, material: Material | None
     so a tall thin model's long shadow fits), a hair (1e-4 of the box diagonal) below its lowest point so it
     never fights with a flat base. ``material`` defaults to a neutral grey, rough ``GROUND_MATERIAL``.
     """
-    if not (size_factor > 0 and np.isfinite(size_factor)):
-        raise ValueError(f"size_factor must be a finite number > 0, got {size_factor!r}")
+    size_factor = real(size_factor, "size_factor", 0.0, lo_open=True)
     box = scene.aabb
     if box.is_empty:
         raise ValueError("the scene is empty: there is no model to put a ground under")

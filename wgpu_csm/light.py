@@ -51,6 +51,7 @@ def unit_direction(value, name: str) -> np.ndarray:
 def sun_direction(azimuth: float, elevation: float) -> np.ndarray:
     """Direction of travel of sunlight for a sun at ``azimuth`` (radians, 0 = sun toward -Z, turning to +X)
     and ``elevation`` (radians above the horizon). Returns the unit vector from the sun toward the scene."""
+    azimuth, elevation = real(azimuth, "azimuth", unit="radians"), real(elevation, "elevation", unit="radians")
     toward_sun = np.array(
         [math.sin(azimuth) * math.cos(elevation), math.sin(elevation), -math.cos(azimuth) * math.cos(elevation)]
     )

@@ -332,9 +332,11 @@ class Renderer(RenderSettings):
         """The last rendered shadow-map layer (slot * cascade_count + cascade) as (res, res) float32 depth
         (reverse-Z: 1 nearest the light, 0 = nothing drawn). A layer the last frame left idle (its slice held no
         drawn surface, ``frame.timings["shadow_maps_drawn"]`` counts the others) still holds an earlier map."""
+        if isinstance(layer, bool) or not isinstance(layer, (int, np.integer)):
+            raise TypeError(f"layer must be an integer, got {layer!r} ({type(layer).__name__})")
         with self._lock:
             self._check_alive()
-            return self.shadow_pass.read_layer(layer)
+            return self.shadow_pass.read_layer(int(layer))
 
     def release(self) -> None:
         """Free the GPU resources held by this renderer (the shared device stays); it cannot render after."""

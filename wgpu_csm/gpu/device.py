@@ -142,6 +142,9 @@ def _choose(adapters: list[wgpu.GPUAdapter], choice: str | None) -> wgpu.GPUAdap
 
 def get_context(adapter: str | None = None) -> GpuContext:
     """The process-wide device for ``adapter`` (see module docs); created once, then shared."""
+    if adapter is not None and not isinstance(adapter, str):
+        raise TypeError(f"adapter must be a str (an adapter kind or name, see wgpu_csm.gpu.device) or None, got "
+                        f"{adapter!r} ({type(adapter).__name__})")
     choice = adapter if adapter is not None else os.environ.get("WGPU_CSM_ADAPTER")
     key = (choice or "").lower()
     ctx = _contexts.get(key)

@@ -117,3 +117,21 @@ def test_scene_add_ground_is_the_public_helper():
     s.add(wc.box(1.0), wc.Material())
     k = s.add_ground()
     assert k == 1 and wc.find_ground(s) == k
+
+
+@pytest.mark.parametrize("offset", [1e4, 1e8, 1e12])
+def test_model_view_frames_a_far_model_as_the_same_model_at_the_origin(offset):
+    """fit_box solves relative to the box's centre: at 1e12 m the planes' offsets are ~1e12 and its slack test
+    passed a position that cut the model off (|NDC y| 2.97 instead of 0.88; found by an outside robustness check)."""
+    box = wc.AABB(np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 0.0]))
+    far = wc.AABB(box.min + (offset, 0, 0), box.max + (offset, 0, 0))
+
+    def extent(b):
+        cam = wc.model_view(b, aspect=4 / 3)
+        h = np.hstack([b.corners(), np.ones((8, 1))]) @ cam.view_projection.T
+        return cam.position - b.center, np.abs(h[:, :2] / h[:, 3:]).max(axis=0)
+
+    (p0, e0), (p1, e1) = extent(box), extent(far)
+    np.testing.assert_allclose(p1, p0, atol=1e-3 * max(1.0, offset * 1e-12))
+    np.testing.assert_allclose(e1, e0, atol=1e-3)
+    assert np.all(e1 <= 1.0)

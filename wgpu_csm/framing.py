@@ -71,7 +71,10 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
         [0.0, 1.0, -y0 * tan_v], [0.0, -1.0, y1 * tan_v],
     ])
     normals = (normals / np.linalg.norm(normals, axis=1, keepdims=True)) @ basis
-    reach = (box.corners() @ normals.T).min(axis=0)  # d_i: the box is inside plane i when n_i . C <= d_i
+    # Solved relative to the box's centre: far from the origin (1e12 m) the planes' offsets are huge and the slack
+    # test below would pass a position that cuts the box off.
+    centre = box.center
+    reach = ((box.corners() - centre) @ normals.T).min(axis=0)  # the box is inside plane i when n_i . C <= d_i
     left, right, bottom, top = range(4)
     centred = [normals[left] - normals[right], normals[bottom] - normals[top]]
     offsets = [reach[left] - reach[right], reach[bottom] - reach[top]]
@@ -89,7 +92,7 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
     r = float(np.linalg.norm(box.size)) / 2.0
     if best is None:  # degenerate region: fall back to the bounding sphere on the view axis
         return box.center - basis[2] * (r / math.sin(min(math.atan(tan_v), math.atan(tan_h))))
-    return best
+    return best + centre
 
 
 def frame_camera(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,

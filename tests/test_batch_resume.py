@@ -400,3 +400,20 @@ def test_resume_renders_again_a_frame_whose_record_was_edited(done, tmp_path, fi
     assert m["complete"] and m["last_run"]["kept"] == 2 and m["last_run"]["invalid"] == 1
     assert next(r for r in m["frame_records"] if r["index"] == 1)[field] == good
     assert frame_files(folder) == original
+
+
+def test_a_second_job_on_a_folder_in_use_is_refused(tmp_path):
+    """Two jobs writing one folder overwrote each other's frames and both reported success (found by an outside
+    robustness check): a job holds an exclusive lock on its folder (flock on the folder itself, released when its
+    process ends however it ends), and a second job is refused before it writes anything."""
+    folder = tmp_path / "out"
+    folder.mkdir()
+    held = batch._lock_folder(str(folder))
+    try:
+        with pytest.raises(batch.BatchError, match="being written by another wgpu-csm job"):
+            job(folder)
+        assert not list(folder.iterdir()), "the refused job wrote nothing (and the lock is no file)"
+    finally:
+        held.close()
+    m = job(folder)  # the lock is free again
+    assert m["complete"]

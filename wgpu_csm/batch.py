@@ -461,6 +461,39 @@ class _Manifest:
 # ---- resume -------------------------------------------------------------------------------------------------
 
 
+class _FolderLock:
+    """An exclusive flock on a folder's own descriptor: no file in the folder, released when ``close`` is called or
+    the process ends, however it ends."""
+
+    def __init__(self, fd: int | None) -> None:
+        self.fd = fd
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def _lock_folder(out_dir: str) -> _FolderLock:
+    """Lock ``out_dir`` for one job; BatchError when another job (another process, or another render_batch in this
+    one) holds it. Where the platform has no flock (Windows), no lock."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on this project's platforms
+        return _FolderLock(None)
+    try:
+        fd = os.open(out_dir, os.O_RDONLY)
+    except OSError as exc:
+        raise _write_error(exc, out_dir) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise BatchError(f"{out_dir} is being written by another wgpu-csm job: wait for it to finish, or use another "
+                         "output folder") from None
+    return _FolderLock(fd)
+
+
 def _read_manifest(path: str) -> dict | None:
     """The previous manifest, checked for shape (BatchError if it is not one); None if there is none."""
     if not os.path.lexists(path):
@@ -900,99 +933,104 @@ def render_batch(
         if len({round(cam.fov, 12) for cam, _ in frames}) != 1:
             raise BatchError("transforms_json holds one set of intrinsics: every camera needs the same fov")
     out_dir = _prepare_dir(out_dir)
-    job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
-               float(depth_png_scale), bool(exr_multichannel), image, int(png_compression))
-    header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
-    if {"instance_id", "material_id"} & set(outputs):
-        header["ids"] = id_table(scene)
-    manifest_path = os.path.join(out_dir, MANIFEST_NAME)
-    renderer = None
-    if client is None:
-        renderer = _renderer_for(size, image)
-        header["adapter"] = renderer.adapter_summary
-    else:
-        header["adapter"] = DASK_ADAPTER
-    done: dict[int, dict] = {}
-    invalid = 0
-    if resume:
-        old = _read_manifest(manifest_path)
-        if old is not None:
-            diffs = _identity_differences(old, header, frames)
-            if diffs:
-                raise ResumeError(f"cannot resume: {manifest_path} was written for another job: {'; '.join(diffs)}. "
-                                  "Use another output folder, or leave resume off to start over")
-            for k, rec in enumerate(old["frame_records"]):  # same job, so the same frame count
-                if not 0 <= rec["index"] < len(frames):
-                    raise ResumeError(f"cannot resume: {manifest_path}: frame_records[{k}] has index "
-                                      f"{rec['index']}, outside [0, {len(frames) - 1}]")
-            done, invalid = _verified_frames(old, job, frames)
-    removed = _clean_temporaries(out_dir)
-
-    manifest = _Manifest(manifest_path, header, dict(done))
-    manifest.run.update(invalid=invalid, temporaries_removed=removed)
-    manifest.write(complete=len(done) == len(frames))  # the job's identity is on disk before any frame
-    todo = [i for i in range(len(frames)) if i not in done]
-
-    bar = None
-    if progress and todo:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(frames), initial=len(done), unit="frame", desc="wgpu-csm render")
-
-    def on_done(entry: dict) -> None:
-        manifest.add(entry)
-        if bar is not None:
-            bar.update(1)
-
-    futures: list = []
+    lock = _lock_folder(out_dir)  # one job per folder: a second one would overwrite this one's files
     try:
+        job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
+                   float(depth_png_scale), bool(exr_multichannel), image, int(png_compression))
+        header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
+        if {"instance_id", "material_id"} & set(outputs):
+            header["ids"] = id_table(scene)
+        manifest_path = os.path.join(out_dir, MANIFEST_NAME)
+        renderer = None
         if client is None:
-            _render_frames(scene, frames, todo, job, renderer, on_done, writers, stop)
+            renderer = _renderer_for(size, image)
+            header["adapter"] = renderer.adapter_summary
         else:
-            from dask.distributed import as_completed
+            header["adapter"] = DASK_ADAPTER
+        done: dict[int, dict] = {}
+        invalid = 0
+        if resume:
+            old = _read_manifest(manifest_path)
+            if old is not None:
+                diffs = _identity_differences(old, header, frames)
+                if diffs:
+                    raise ResumeError(f"cannot resume: {manifest_path} was written for another job: "
+                                      f"{'; '.join(diffs)}. "
+                                      "Use another output folder, or leave resume off to start over")
+                for k, rec in enumerate(old["frame_records"]):  # same job, so the same frame count
+                    if not 0 <= rec["index"] < len(frames):
+                        raise ResumeError(f"cannot resume: {manifest_path}: frame_records[{k}] has index "
+                                          f"{rec['index']}, outside [0, {len(frames) - 1}]")
+                done, invalid = _verified_frames(old, job, frames)
+        removed = _clean_temporaries(out_dir)
 
-            workers = max(1, len(client.scheduler_info().get("workers", {})))
-            step = chunk_size or max(1, -(-len(todo) // (2 * workers)))
-            # hash=False: a fresh key per job; a re-scattered identical scene would otherwise share the key of a
-            # previous job's future and be released with it ("lost dependencies").
-            scene_future = client.scatter(scene, broadcast=True, hash=False)
-            futures = [client.submit(_dask_chunk, scene_future, frames, todo[k:k + step], job, pure=False)
-                       for k in range(0, len(todo), step)]
-            for fut in as_completed(futures):
-                for entry in fut.result():
-                    on_done(entry)
-                _stop_requested(stop)
-    except KeyboardInterrupt:
-        if futures:
-            client.cancel(futures)
-        if renderer is not None:  # it may have been stopped mid-frame: the next job gets a fresh one
-            _WORKER_RENDERERS.pop(_renderer_key(size, image), None)
+        manifest = _Manifest(manifest_path, header, dict(done))
+        manifest.run.update(invalid=invalid, temporaries_removed=removed)
+        manifest.write(complete=len(done) == len(frames))  # the job's identity is on disk before any frame
+        todo = [i for i in range(len(frames)) if i not in done]
+
+        bar = None
+        if progress and todo:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=len(frames), initial=len(done), unit="frame", desc="wgpu-csm render")
+
+        def on_done(entry: dict) -> None:
+            manifest.add(entry)
+            if bar is not None:
+                bar.update(1)
+
+        futures: list = []
+        try:
+            if client is None:
+                _render_frames(scene, frames, todo, job, renderer, on_done, writers, stop)
+            else:
+                from dask.distributed import as_completed
+
+                workers = max(1, len(client.scheduler_info().get("workers", {})))
+                step = chunk_size or max(1, -(-len(todo) // (2 * workers)))
+                # hash=False: a fresh key per job; a re-scattered identical scene would otherwise share the key of a
+                # previous job's future and be released with it ("lost dependencies").
+                scene_future = client.scatter(scene, broadcast=True, hash=False)
+                futures = [client.submit(_dask_chunk, scene_future, frames, todo[k:k + step], job, pure=False)
+                           for k in range(0, len(todo), step)]
+                for fut in as_completed(futures):
+                    for entry in fut.result():
+                        on_done(entry)
+                    _stop_requested(stop)
+        except KeyboardInterrupt:
+            if futures:
+                client.cancel(futures)
+            if renderer is not None:  # it may have been stopped mid-frame: the next job gets a fresh one
+                _WORKER_RENDERERS.pop(_renderer_key(size, image), None)
+            _close(bar)
+            manifest.try_write()
+            raise BatchInterrupted(manifest.on_disk, len(frames), manifest.as_dict(False)) from None
+        except BatchWriteError as exc:
+            if futures:
+                client.cancel(futures)
+            _close(bar)
+            manifest.try_write()
+            raise BatchWriteError(exc.errno, f"{exc}: {manifest.on_disk} of {len(frames)} frames are complete and "
+                                             f"listed in {MANIFEST_NAME}; {_remedy(exc)} and resume") from None
+        except BaseException:
+            if futures:
+                client.cancel(futures)
+            _close(bar)
+            manifest.try_write()
+            raise
         _close(bar)
-        manifest.try_write()
-        raise BatchInterrupted(manifest.on_disk, len(frames), manifest.as_dict(False)) from None
-    except BatchWriteError as exc:
-        if futures:
-            client.cancel(futures)
-        _close(bar)
-        manifest.try_write()
-        raise BatchWriteError(exc.errno, f"{exc}: {manifest.on_disk} of {len(frames)} frames are complete and "
-                                         f"listed in {MANIFEST_NAME}; {_remedy(exc)} and resume") from None
-    except BaseException:
-        if futures:
-            client.cancel(futures)
-        _close(bar)
-        manifest.try_write()
-        raise
-    _close(bar)
-    complete = len(manifest.done) == len(frames)
-    try:
-        manifest.write(complete=complete)
-    except BatchWriteError as exc:
-        raise BatchWriteError(exc.errno, f"{exc}: the manifest lists {manifest.on_disk} of {len(frames)} frames; "
-                                         f"{_remedy(exc)} and resume") from None
-    if transforms_json and complete:
-        _write_transforms_json(out_dir, frames, job)
-    return manifest.as_dict(complete)
+        complete = len(manifest.done) == len(frames)
+        try:
+            manifest.write(complete=complete)
+        except BatchWriteError as exc:
+            raise BatchWriteError(exc.errno, f"{exc}: the manifest lists {manifest.on_disk} of {len(frames)} frames; "
+                                             f"{_remedy(exc)} and resume") from None
+        if transforms_json and complete:
+            _write_transforms_json(out_dir, frames, job)
+        return manifest.as_dict(complete)
+    finally:
+        lock.close()
 
 
 def _write_transforms_json(out_dir: str, frames, job: _Job) -> None:

@@ -126,3 +126,41 @@ def test_folder_and_non_path_arguments(tmp_path):
 def test_from_trimesh_rejects_other_objects():
     with pytest.raises(wc.SceneLoadError, match="trimesh"):
         wc.Scene.from_trimesh("not a mesh")
+
+
+def _glb(doc: dict, bin_chunk: bytes) -> bytes:
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    bin_chunk += b"\0" * (-len(bin_chunk) % 4)
+    body = struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", len(bin_chunk), 0x004E4942) + bin_chunk
+    return struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
+
+
+@pytest.mark.parametrize("break_it", ["missing file", "not an image", "bad source"])
+def test_a_gltf_texture_that_cannot_be_read_warns(tmp_path, break_it):
+    """trimesh drops a glTF texture it cannot read without a word, and the model rendered untextured unnoticed
+    (found by an outside robustness check): the loader compares the file's textured materials with the loaded
+    ones and warns, naming the file. The Duck's own file loads without a warning."""
+    from conftest import asset
+
+    from wgpu_csm.scene import _gltf_document
+
+    src = asset("Duck.glb")
+    doc, bin_chunk = _gltf_document(src)
+    image = doc["images"][0]
+    if break_it == "missing file":
+        doc["images"][0] = {"uri": "no_such_image.png"}
+    elif break_it == "not an image":
+        view = doc["bufferViews"][image["bufferView"]]
+        start, n = view.get("byteOffset", 0), view["byteLength"]
+        bin_chunk = bin_chunk[:start] + b"\x00" * n + bin_chunk[start + n:]
+    else:
+        doc["textures"][0]["source"] = 7
+    path = tmp_path / "duck.glb"
+    path.write_bytes(_glb(doc, bin_chunk))
+    with pytest.warns(UserWarning, match="duck.glb: 1 of the 1 materials with a base colour texture lost it"):
+        s = wc.load(str(path))
+    assert s.materials[0].base_color_texture is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert wc.load(src).materials[0].base_color_texture is not None

@@ -655,6 +655,43 @@ def _uv_key(trimesh_uv: np.ndarray) -> bytes:
     return hashlib.blake2b(np.ascontiguousarray(trimesh_uv, dtype=np.float32).tobytes(), digest_size=16).digest()
 
 
+def _gltf_document(path: str) -> tuple[dict, bytes | None]:
+    """A glTF/GLB file's JSON document and its GLB binary chunk (None for .gltf); raises on a malformed file."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if data[:4] != b"glTF":
+        return json.loads(data), None
+    doc, bin_chunk, offset = None, None, 12
+    while offset + 8 <= len(data):
+        length, kind = struct.unpack_from("<II", data, offset)
+        chunk = data[offset + 8:offset + 8 + length]
+        offset += 8 + length
+        if kind == 0x4E4F534A and doc is None:
+            doc = json.loads(chunk)
+        elif kind == 0x004E4942 and bin_chunk is None:
+            bin_chunk = chunk
+    if not isinstance(doc, dict):
+        raise ValueError("no JSON chunk")
+    return doc, bin_chunk
+
+
+def _warn_lost_textures(path: str, scene: Scene) -> None:
+    """Warn when a glTF file's materials name base colour textures that the loaded scene lacks (an image missing,
+    not decodable, or a bad index: trimesh drops it silently, and the model would render untextured unnoticed)."""
+    try:
+        doc, _ = _gltf_document(path)
+        used = {prim.get("material") for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])}
+        wanted = sum(1 for i, m in enumerate(doc.get("materials", []))
+                     if i in used and "baseColorTexture" in (m.get("pbrMetallicRoughness") or {}))
+    except Exception:  # noqa: BLE001 - trimesh read the file; this check is only a warning
+        return
+    have = sum(1 for m in scene.materials if m.base_color_texture is not None)
+    if have < wanted:
+        warnings.warn(f"{path}: {wanted - have} of the {wanted} materials with a base colour texture lost it (its "
+                      "image is missing, cannot be decoded or is not in the file): they render with their base "
+                      "colour factor only", stacklevel=3)
+
+
 def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
     """TEXCOORD_0 arrays of a glTF/GLB file exactly as stored, keyed by what trimesh makes of them.
 
@@ -664,21 +701,7 @@ def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
     accessors without sparse storage are read; anything else (or any parse problem) falls back to the flip.
     """
     try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-        bin_chunk = None
-        if data[:4] == b"glTF":
-            doc, offset = None, 12
-            while offset + 8 <= len(data):
-                length, kind = struct.unpack_from("<II", data, offset)
-                chunk = data[offset + 8:offset + 8 + length]
-                offset += 8 + length
-                if kind == 0x4E4F534A and doc is None:
-                    doc = json.loads(chunk)
-                elif kind == 0x004E4942 and bin_chunk is None:
-                    bin_chunk = chunk
-        else:
-            doc = json.loads(data)
+        doc, bin_chunk = _gltf_document(path)
         buffers = []
         for b in doc.get("buffers", []):
             uri = b.get("uri")
@@ -895,7 +918,10 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
         raise SceneLoadError(f"could not read {p}: {type(exc).__name__}: {exc}") from None
     exact = _gltf_texcoords(p) if ext in ("glb", "gltf") else None
     try:
-        return _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
+        scene = _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
+        if ext in ("glb", "gltf"):
+            _warn_lost_textures(p, scene)
+        return scene
     except SceneLoadError:
         raise
     except Exception as exc:  # noqa: BLE001 - lazily decoded data (images, normals) fails here, not in load()

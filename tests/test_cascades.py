@@ -462,8 +462,9 @@ def test_caster_footprint_holds_every_caster_and_the_filter_reach(light):
     texel = (f_hi - f_lo) / res
     assert np.all(corners >= f_lo + reach * texel * (1 - 1e-9)) and np.all(corners <= f_hi - reach * texel * (1 - 1e-9))
     tight = corners.min(axis=0), corners.max(axis=0)  # and no looser than the boxes need
-    np.testing.assert_allclose(f_lo, tight[0] - reach * texel, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(f_hi, tight[1] + reach * texel, rtol=0, atol=1e-9)
+    grow = reach * np.max(tight[1] - tight[0]) / (res - 2 * reach)  # the longer side's texels, both axes
+    np.testing.assert_allclose(f_lo, tight[0] - grow, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(f_hi, tight[1] + grow, rtol=0, atol=1e-9)
     assert caster_footprint(rot, lo[:0], hi[:0], res, reach) is None, "no caster: nothing to clip to"
     assert caster_footprint(rot, lo, hi, 8, reach) is None, "the reach would take the map: no clip"
 
@@ -505,3 +506,23 @@ def test_receivers_a_caster_can_shadow_lie_on_the_clipped_maps(mode, light):
     assert tested > 1000, "the test must hold points a caster can shadow"
     if mode == "pcf":  # (PCSS keeps texels wide enough for the widest penumbra: with this scene, unclipped)
         assert np.min(cut.width_x * cut.width_y / (whole.width_x * whole.width_y)) < 0.25, "the clip must act here"
+
+
+@pytest.mark.parametrize("mode", ["pcf", "pcss"])
+def test_the_second_fit_never_grows_a_cascade(mode):
+    """plan_view's second fit (each cascade's own casters, ``cascade_casters``) clips inside the first fit's box
+    (all the light's casters): the slice tests behind the masks took their margins from the first box's texels, so
+    a larger second box (an empty mask, PCSS's penumbra guard about another middle, a footprint beside the slice)
+    would have texels those margins do not cover (found in a second read of the change)."""
+    rng = np.random.default_rng(11)
+    lo, hi = _random_boxes(rng, 30, spread=40.0)
+    cam = wc.Camera(position=(1.0, 1.7, 8.0), pitch=-0.3, yaw=0.3, aspect=16 / 9)
+    cfg = wc.ShadowConfig(shadow_mode=mode, max_distance=80.0)
+    scene = wc.AABB(np.array([-200.0, -1.0, -200.0]), np.array([200.0, 25.0, 200.0]))
+    light = (0.4, -1.0, -0.3)
+    first = wc.compute_shadow_cascades(cam, light, cfg, scene, casters=(lo, hi))
+    for trial in range(20):
+        masks = rng.random((4, len(lo))) < rng.choice([0.0, 0.1, 0.5])
+        second = wc.compute_shadow_cascades(cam, light, cfg, scene, casters=(lo, hi), cascade_casters=masks)
+        assert np.all(second.width_x <= first.width_x * (1 + 1e-9)), (trial, second.width_x, first.width_x)
+        assert np.all(second.width_y <= first.width_y * (1 + 1e-9)), (trial, second.width_y, first.width_y)

@@ -166,17 +166,17 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
             casters = np.repeat(slot_casters, shadow.cascade_count, axis=0)
             if shadow.config.clip_to_scene and shadow.config.fit.value != "stable":
                 # Fitted again, each cascade to the footprint of the casters that can shadow its slice (a lattice
-                # near the camera, not the buildings 100 m away). The tests' margins come from the first fit's
-                # texels, no smaller than the second's, so they keep every caster the second fit needs. (With the
+                # near the camera, not the buildings 100 m away), inside its first box: the tests' margins come from
+                # the first fit's texels, no smaller than the second's, so they keep every caster the second fit
+                # needs. (With the
                 # depth fit, for the tight cascades it starts from and keeps for an empty view; its culling takes
                 # no slice tests, since the GPU moves the slices.)
                 n = shadow.cascade_count
                 tight = tests if tests[0] is not None else slice_caster_tests(
                     camera, dataclasses.replace(shadow, depth_fit=None), lo, hi, scene.aabb)
                 fitted = casters & slice_caster_masks(*tight, lo, hi)
-                shadow = plan_shadows(camera, lights, config, aabb,
-                                      [(lo, hi, fitted[s * n:(s + 1) * n]) for s in range(len(shadow.slots))],
-                                      receivers)
+                shadow = plan_shadows(camera, lights, config, aabb, [(lo[m], hi[m]) for m in slot_casters], receivers,
+                                      [fitted[s * n:(s + 1) * n][:, m] for s, m in enumerate(slot_casters)])
                 if tests[0] is not None:
                     casters = fitted
         layers = shadow.cull_view_proj if shadow is not None else ()

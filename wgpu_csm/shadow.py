@@ -433,15 +433,16 @@ def compute_shadow_cascades(
     light_dir,
     config: ShadowConfig,
     scene_aabb: AABB | None,
-    casters: tuple | None = None,
+    casters: tuple[np.ndarray, np.ndarray] | None = None,
     receivers: tuple[np.ndarray, np.ndarray] | None = None,
+    cascade_casters: np.ndarray | None = None,
 ) -> ShadowCascades:
     """Cascade view-projections for one directional light (spec "Cascade Computation"; steps in docs/design.md).
 
     ``light_dir`` is the light's direction of travel (toward the scene). An empty or zero-size ``scene_aabb``
     is fine: the cascades then cover only the frustum slices. ``casters``: the world boxes (``lo``, ``hi``: (K, 3))
-    of everything that can cast a shadow under this light, optionally with ``masks`` (n, K), the boxes that can
-    shadow each cascade's slice (``plan.slice_caster_tests``); with ``clip_to_scene`` the tight fit then clips each
+    of everything that can cast a shadow under this light, and ``cascade_casters`` (n, K) optionally which of them
+    can shadow each cascade's slice (``plan.slice_caster_masks``); with ``clip_to_scene`` the tight fit then clips each
     cascade's XY box to their light-space footprint grown by the filter's reach (``caster_footprint``) instead of
     the scene's light-space box: a receiver outside it has no caster between it and the light. ``receivers``
     (with ``casters``): the world boxes of every instance; then each cascade's depth range reaches the casters
@@ -490,25 +491,23 @@ def compute_shadow_cascades(
         ls_scene = scene_corners @ rot.T
         s_lo, s_hi = ls_scene.min(axis=0), ls_scene.max(axis=0)
         if config.fit != CascadeFit.STABLE and config.clip_to_scene:
-            k_lo, k_hi = np.repeat(s_lo[None, :2], n, axis=0), np.repeat(s_hi[None, :2], n, axis=0)
-            footprint = None if casters is None else _cascade_footprints(rot, casters, n, res,
-                                                                         filter_reach_texels(config))
-            if footprint is not None:
-                k_lo, k_hi = np.maximum(k_lo, footprint[0]), np.minimum(k_hi, footprint[1])
-            c_lo, c_hi = np.maximum(lo_xy, k_lo), np.minimum(hi_xy, k_hi)
-            if footprint is not None and config.shadow_mode == ShadowMode.PCSS:
-                # PCSS reads at most MAX_PENUMBRA_TEXELS texels away: keep the texels no smaller than the widest
-                # penumbra the scene can have (the sun's 2 tan(theta/2) over its whole light depth) needs, as the
-                # scene-wide box would.
-                least = res * k * (s_hi[2] - s_lo[2]) / MAX_PENUMBRA_TEXELS
-                mid, half = (c_lo + c_hi) / 2.0, np.maximum((c_hi - c_lo) / 2.0, least / 2.0)
-                c_lo, c_hi = np.maximum(lo_xy, np.maximum(s_lo[:2], mid - half)), np.minimum(
-                    hi_xy, np.minimum(s_hi[:2], mid + half))
-            sees = np.all(c_hi > c_lo, axis=1)[:, None]  # the slice sees part of the scene: spend texels only there
-            lo_xy, hi_xy = np.where(sees, c_lo, lo_xy), np.where(sees, c_hi, hi_xy)
+            lo_xy, hi_xy = _clip_boxes(lo_xy, hi_xy, (s_lo[:2], s_hi[:2]))  # the scene's box
+            if casters is not None:
+                reach = filter_reach_texels(config)
+                # PCSS reads at most MAX_PENUMBRA_TEXELS texels away: its texels stay no smaller than the widest
+                # penumbra the scene can have (the sun's 2 tan(theta/2) over its whole light depth) needs.
+                least = res * k * (s_hi[2] - s_lo[2]) / MAX_PENUMBRA_TEXELS if config.shadow_mode == ShadowMode.PCSS \
+                    else None
+                # First the footprint of all the light's casters, then, inside that box (so that no texel grows:
+                # the slice tests behind cascade_casters took their margins from the first box's texels), each
+                # cascade's own.
+                lo_xy, hi_xy = _clip_boxes(lo_xy, hi_xy, _cascade_footprints(rot, casters, None, n, res, reach), least)
+                if cascade_casters is not None:
+                    lo_xy, hi_xy = _clip_boxes(lo_xy, hi_xy,
+                                               _cascade_footprints(rot, casters, cascade_casters, n, res, reach), least)
         if casters is not None and receivers is not None:
             zmin, zmax = column_depths(rot, lo_xy, hi_xy, res, filter_reach_texels(config), casters, receivers,
-                                       zmin, zmax)
+                                       zmin, zmax, cascade_casters)
         else:
             zmin, zmax = np.minimum(zmin, s_lo[2]), np.maximum(zmax, s_hi[2])
     # Never a zero-size box (zero-size scene, degenerate slice): keep at least a millimetre, or 1e-3 of the slice's
@@ -587,22 +586,39 @@ def caster_footprint(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolution
     centre = (lo + hi) @ rot[:2].T / 2.0  # (K, 2)
     half = (hi - lo) @ np.abs(rot[:2]).T / 2.0
     f_lo, f_hi = (centre - half).min(axis=0), (centre + half).max(axis=0)
-    grow = reach_texels * (f_hi - f_lo) / (resolution - 2.0 * reach_texels)
+    # By the longer side's texels along both axes: PCSS's disk is round in world units (its V radius is scaled by
+    # the map's aspect), so on a long, thin box its reach across is the long side's texels.
+    grow = reach_texels * np.max(f_hi - f_lo) / (resolution - 2.0 * reach_texels)
     return f_lo - grow, f_hi + grow
 
 
-def _caster_masks(casters, n: int) -> np.ndarray:
-    """(n, K) which caster boxes serve each of n cascades: ``casters`` is (lo, hi) (all of them for every cascade)
-    or (lo, hi, masks) with masks (n, K), the casters that can shadow each cascade's slice."""
+def _caster_masks(casters, cascade_casters, n: int) -> np.ndarray:
+    """(n, K): which of the caster boxes ``casters`` (lo, hi) serve each of n cascades (``cascade_casters`` (n, K),
+    or every one for every cascade when None)."""
     k = len(casters[0])
-    return np.ones((n, k), bool) if len(casters) == 2 else np.asarray(casters[2], bool).reshape(n, k)
+    return np.ones((n, k), bool) if cascade_casters is None else np.asarray(cascade_casters, bool).reshape(n, k)
 
 
-def _cascade_footprints(rot, casters, n: int, resolution: int, reach_texels: float):
-    """Per cascade, ``caster_footprint`` of its casters (``_caster_masks``) as (lo, hi) of (n, 2), the scene-wide
-    infinities where a cascade has none or the reach takes the map; None when no cascade has a footprint."""
+def _clip_boxes(lo_xy, hi_xy, bound, least=None):
+    """The boxes (n, 2) intersected with ``bound`` ((lo, hi), each (2,) or (n, 2); None: unchanged); with ``least``
+    (a side, or (n,) of them) grown about their middle to at least that side, never past the boxes given; a box
+    the clip would empty is left as given."""
+    if bound is None:
+        return lo_xy, hi_xy
+    c_lo, c_hi = np.maximum(lo_xy, bound[0]), np.minimum(hi_xy, bound[1])
+    if least is not None:
+        least = np.broadcast_to(np.asarray(least, np.float64), (len(lo_xy),))[:, None]
+        mid, half = (c_lo + c_hi) / 2.0, np.maximum((c_hi - c_lo) / 2.0, least / 2.0)
+        c_lo, c_hi = np.maximum(lo_xy, mid - half), np.minimum(hi_xy, mid + half)
+    sees = np.all(c_hi > c_lo, axis=1)[:, None]
+    return np.where(sees, c_lo, lo_xy), np.where(sees, c_hi, hi_xy)
+
+
+def _cascade_footprints(rot, casters, cascade_casters, n: int, resolution: int, reach_texels: float):
+    """Per cascade, ``caster_footprint`` of its casters (``_caster_masks``) as (lo, hi) of (n, 2), infinities where
+    a cascade has none or the reach takes the map; None when no cascade has a footprint."""
     lo, hi = np.asarray(casters[0], np.float64), np.asarray(casters[1], np.float64)
-    masks = _caster_masks(casters, n)
+    masks = _caster_masks(casters, cascade_casters, n)
     f_lo, f_hi = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
     rows = {}
     for c in range(n):
@@ -621,14 +637,14 @@ def _light_boxes(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nd
     return centre - half, centre + half
 
 
-def column_depths(rot, lo_xy, hi_xy, resolution, reach_texels, casters, receivers, zmin, zmax):
+def column_depths(rot, lo_xy, hi_xy, resolution, reach_texels, casters, receivers, zmin, zmax, cascade_casters=None):
     """Per cascade (XY boxes ``lo_xy``/``hi_xy`` (n, 2) in light space, grown by ``reach_texels`` of their own
     texels): the depth range ``zmin``/``zmax`` (n,) of its slice extended toward the light to the casters (world
-    boxes ``casters``, as compute_shadow_cascades takes them: with per-cascade masks, only each cascade's) and away
+    boxes ``casters``; with ``cascade_casters`` (n, K), only each cascade's) and away
     from it to the receivers (``receivers``, every instance) whose light-space boxes reach into that column. A caster
     outside the column shadows no point of the map (shadows keep their light-space XY), and no receiver outside it
     is drawn from the map, so the rest of the scene needs no depth."""
-    grow = reach_texels * (hi_xy - lo_xy) / resolution
+    grow = reach_texels * np.max(hi_xy - lo_xy, axis=1, keepdims=True) / resolution  # as caster_footprint
     col_lo, col_hi = lo_xy - grow, hi_xy + grow  # (n, 2)
     n = len(lo_xy)
     out = []
@@ -640,7 +656,7 @@ def column_depths(rot, lo_xy, hi_xy, resolution, reach_texels, casters, receiver
         b_lo, b_hi = _light_boxes(rot, lo, hi)
         inside = np.all((b_lo[None, :, :2] <= col_hi[:, None]) & (b_hi[None, :, :2] >= col_lo[:, None]), axis=2)
         if pick is np.max:
-            inside &= _caster_masks(boxes, n)
+            inside &= _caster_masks(boxes, cascade_casters, n)
         edge = b_hi[:, 2] if pick is np.max else b_lo[:, 2]
         reach = pick(np.where(inside, edge[None, :], bound), axis=1)
         out.append(np.maximum(z, reach) if pick is np.max else np.minimum(z, reach))
@@ -836,17 +852,20 @@ def shadow_slots(lights) -> tuple[int, ...]:
 
 def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None,
                  casters: list[tuple[np.ndarray, np.ndarray]] | None = None,
-                 receivers: tuple[np.ndarray, np.ndarray] | None = None) -> ShadowFrame | None:
+                 receivers: tuple[np.ndarray, np.ndarray] | None = None,
+                 cascade_casters: list[np.ndarray] | None = None) -> ShadowFrame | None:
     """The shadow frame for a view, or None when nothing casts a shadow (no config, no shadow-casting light,
     or an empty scene). ``casters``: per shadow slot, the world boxes of what can cast a shadow under its light;
-    ``receivers``: the world boxes of every instance (``compute_shadow_cascades``)."""
+    ``receivers``: the world boxes of every instance; ``cascade_casters``: per slot, (cascades, K) which of its
+    casters can shadow each cascade's slice (``compute_shadow_cascades``)."""
     if config is None or scene_aabb is None or scene_aabb.is_empty:
         return None
     slots = shadow_slots(lights)
     if not slots:
         return None
     cascades = tuple(compute_shadow_cascades(camera, lights[i].direction, config, scene_aabb,
-                                             None if casters is None else casters[slot], receivers)
+                                             None if casters is None else casters[slot], receivers,
+                                             None if cascade_casters is None else cascade_casters[slot])
                      for slot, i in enumerate(slots))
     directions = np.array([lights[i].direction for i in slots], dtype=np.float64)
     depth_fit = None

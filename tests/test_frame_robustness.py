@@ -175,3 +175,24 @@ def test_demo_refuses_an_out_that_is_not_a_png_before_rendering(tmp_path, capsys
 
     assert cli.main(["demo", "--out", str(tmp_path / "demo.jpg"), "--size", "32x24"]) == 2
     assert "ending in .png" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_save_keeps_long_names_symlinks_and_the_umask(tmp_path):
+    """The temporary name is short (a 250-byte file name still saves), a symlink is written through to its file,
+    and the file gets the umask's mode (a second read of the change found the first two broken)."""
+    import os
+
+    from wgpu_csm.frame import Frame
+
+    f = Frame(2, 2, {"color": np.zeros((2, 2, 4), np.uint8)})
+    long_name = tmp_path / ("a" * 250 + ".png")
+    f.save(str(long_name))
+    real, link = tmp_path / "real.png", tmp_path / "link.png"
+    f.save(str(real))
+    link.symlink_to(real)
+    f.save(str(link))
+    assert link.is_symlink() and real.is_file()
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (real.stat().st_mode & 0o777) == (0o666 & ~mask)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([long_name.name, "real.png", "link.png"])

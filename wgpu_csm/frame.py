@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 
+from ._validate import shown
 from .outputs import OUTPUTS, DecodeContext, id_table
 from .shadow import ShadowCascades
 
@@ -104,12 +105,16 @@ class Frame:
         path = check_png_path(path)
         if self.color is None:
             raise ValueError("this frame has no colour output; render with outputs including 'color'")
+        import secrets
+
         from PIL import Image
 
-        tmp = os.path.join(os.path.dirname(os.path.abspath(path)), f".{os.path.basename(path)}.{os.getpid()}.tmp")
+        target = os.path.realpath(path)  # through a symlink to its file, as a plain write would go
+        # A short name beside it (the file's own name may be at the length limit), created with the umask's mode.
+        tmp = os.path.join(os.path.dirname(target), f".wgpu-csm-{os.getpid()}-{secrets.token_hex(4)}.tmp")
         try:
             Image.fromarray(self.color, "RGBA").save(tmp, format="PNG")
-            os.replace(tmp, path)
+            os.replace(tmp, target)
         except BaseException:
             try:
                 os.remove(tmp)
@@ -125,7 +130,7 @@ def check_png_path(path) -> str:
     try:
         text = os.fspath(path)
     except TypeError:
-        raise ValueError(f"path must be a file name ending in .png, got {path!r}") from None
+        raise ValueError(f"path must be a file name ending in .png, got {shown(path)}") from None
     if isinstance(text, bytes):
         text = os.fsdecode(text)
     if os.path.isdir(text):

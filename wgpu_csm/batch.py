@@ -491,6 +491,9 @@ def _lock_folder(out_dir: str) -> _FolderLock:
         os.close(fd)
         raise BatchError(f"{out_dir} is being written by another wgpu-csm job: wait for it to finish, or use another "
                          "output folder") from None
+    except OSError:  # a filesystem without flock (some network and FUSE mounts): run as before, unlocked
+        os.close(fd)
+        return _FolderLock(None)
     return _FolderLock(fd)
 
 

@@ -139,8 +139,8 @@ def _glb(doc: dict, bin_chunk: bytes) -> bytes:
 @pytest.mark.parametrize("break_it", ["missing file", "not an image", "bad source"])
 def test_a_gltf_texture_that_cannot_be_read_warns(tmp_path, break_it):
     """trimesh drops a glTF texture it cannot read without a word, and the model rendered untextured unnoticed
-    (found by an outside robustness check): the loader compares the file's textured materials with the loaded
-    ones and warns, naming the file. The Duck's own file loads without a warning."""
+    (found by an outside robustness check): the loader decodes each material's texture from the file's JSON and
+    warns, naming the file and the materials. The Duck's own file loads without a warning."""
     from conftest import asset
 
     from wgpu_csm.scene import _gltf_document
@@ -158,7 +158,7 @@ def test_a_gltf_texture_that_cannot_be_read_warns(tmp_path, break_it):
         doc["textures"][0]["source"] = 7
     path = tmp_path / "duck.glb"
     path.write_bytes(_glb(doc, bin_chunk))
-    with pytest.warns(UserWarning, match="duck.glb: 1 of the 1 materials with a base colour texture lost it"):
+    with pytest.warns(UserWarning, match="duck.glb: the base colour texture of 1 material.s. cannot be read"):
         s = wc.load(str(path))
     assert s.materials[0].base_color_texture is None
     with warnings.catch_warnings():

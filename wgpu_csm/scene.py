@@ -675,21 +675,56 @@ def _gltf_document(path: str) -> tuple[dict, bytes | None]:
     return doc, bin_chunk
 
 
-def _warn_lost_textures(path: str, scene: Scene) -> None:
-    """Warn when a glTF file's materials name base colour textures that the loaded scene lacks (an image missing,
-    not decodable, or a bad index: trimesh drops it silently, and the model would render untextured unnoticed)."""
+def _gltf_uri_bytes(path: str, uri: str | None, bin_chunk: bytes | None) -> bytes | None:
+    """The bytes a glTF buffer or image ``uri`` names: the GLB chunk (no uri), a data URI, or a file beside ``path``;
+    raises when it cannot be read."""
+    if uri is None:
+        return bin_chunk
+    if uri.startswith("data:"):
+        import base64
+
+        return base64.b64decode(uri.split(",", 1)[1])
+    from urllib.parse import unquote
+
+    with open(os.path.join(os.path.dirname(path), unquote(uri)), "rb") as fh:
+        return fh.read()
+
+
+def _warn_lost_textures(path: str) -> None:
+    """Warn, naming them, about a glTF file's materials whose base colour texture cannot be decoded (a missing or
+    broken image, a bad index): trimesh drops such a texture silently, and the model would render untextured
+    unnoticed. Each texture is decoded here on its own, from the file's JSON."""
+    import io
+
+    from PIL import Image
+
     try:
-        doc, _ = _gltf_document(path)
-        used = {prim.get("material") for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])}
-        wanted = sum(1 for i, m in enumerate(doc.get("materials", []))
-                     if i in used and "baseColorTexture" in (m.get("pbrMetallicRoughness") or {}))
+        doc, bin_chunk = _gltf_document(path)
     except Exception:  # noqa: BLE001 - trimesh read the file; this check is only a warning
         return
-    have = sum(1 for m in scene.materials if m.base_color_texture is not None)
-    if have < wanted:
-        warnings.warn(f"{path}: {wanted - have} of the {wanted} materials with a base colour texture lost it (its "
-                      "image is missing, cannot be decoded or is not in the file): they render with their base "
-                      "colour factor only", stacklevel=3)
+    textures, images, views = doc.get("textures", []), doc.get("images", []), doc.get("bufferViews", [])
+    used = {prim.get("material") for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])}
+    lost = []
+    for i, mat in enumerate(doc.get("materials", [])):
+        ref = (mat.get("pbrMetallicRoughness") or {}).get("baseColorTexture")
+        if i not in used or not isinstance(ref, dict):
+            continue
+        try:
+            image = images[textures[ref["index"]]["source"]]
+            if "bufferView" in image:
+                view = views[image["bufferView"]]
+                buf = _gltf_uri_bytes(path, doc["buffers"][view["buffer"]].get("uri"), bin_chunk)
+                start = int(view.get("byteOffset", 0))
+                data = buf[start:start + int(view["byteLength"])]
+            else:
+                data = _gltf_uri_bytes(path, image["uri"], bin_chunk)
+            Image.open(io.BytesIO(data)).load()
+        except Exception:  # noqa: BLE001 - any failure means the renderer gets no texture
+            lost.append(str(mat.get("name") or f"material {i}"))
+    if lost:
+        warnings.warn(f"{path}: the base colour texture of {len(lost)} material(s) cannot be read (a missing or "
+                      f"broken image, or a bad index): {', '.join(lost[:8])}{' ...' if len(lost) > 8 else ''} "
+                      "render with their base colour factor only", stacklevel=3)
 
 
 def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
@@ -702,20 +737,7 @@ def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
     """
     try:
         doc, bin_chunk = _gltf_document(path)
-        buffers = []
-        for b in doc.get("buffers", []):
-            uri = b.get("uri")
-            if uri is None:
-                buffers.append(bin_chunk)
-            elif uri.startswith("data:"):
-                import base64
-
-                buffers.append(base64.b64decode(uri.split(",", 1)[1]))
-            else:
-                from urllib.parse import unquote
-
-                with open(os.path.join(os.path.dirname(path), unquote(uri)), "rb") as fh:
-                    buffers.append(fh.read())
+        buffers = [_gltf_uri_bytes(path, b.get("uri"), bin_chunk) for b in doc.get("buffers", [])]
         wanted = {
             prim["attributes"]["TEXCOORD_0"]
             for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])
@@ -920,7 +942,7 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
     try:
         scene = _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
         if ext in ("glb", "gltf"):
-            _warn_lost_textures(p, scene)
+            _warn_lost_textures(p)
         return scene
     except SceneLoadError:
         raise

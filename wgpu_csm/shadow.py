@@ -582,10 +582,8 @@ def caster_footprint(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolution
     clipped smaller than that has smaller texels, so the margin holds for it as well."""
     if len(lo) == 0 or resolution <= 4.0 * reach_texels:
         return None
-    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
-    centre = (lo + hi) @ rot[:2].T / 2.0  # (K, 2)
-    half = (hi - lo) @ np.abs(rot[:2]).T / 2.0
-    f_lo, f_hi = (centre - half).min(axis=0), (centre + half).max(axis=0)
+    b_lo, b_hi = _light_boxes(rot[:2], lo, hi)  # (K, 2): XY only
+    f_lo, f_hi = b_lo.min(axis=0), b_hi.max(axis=0)
     # By the longer side's texels along both axes: PCSS's disk is round in world units (its V radius is scaled by
     # the map's aspect), so on a long, thin box its reach across is the long side's texels.
     grow = reach_texels * np.max(f_hi - f_lo) / (resolution - 2.0 * reach_texels)
@@ -631,7 +629,7 @@ def _cascade_footprints(rot, casters, cascade_casters, n: int, resolution: int, 
 
 
 def _light_boxes(rot: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Light-space boxes (K, 3) holding the world boxes ``lo``/``hi`` (K, 3) under the rotation rows ``rot``."""
+    """Light-space boxes (K, R) holding the world boxes ``lo``/``hi`` (K, 3) under the rotation rows ``rot`` (R, 3)."""
     lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
     centre, half = (lo + hi) @ rot.T / 2.0, (hi - lo) @ np.abs(rot).T / 2.0
     return centre - half, centre + half

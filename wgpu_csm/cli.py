@@ -112,10 +112,11 @@ def _cmd_demo(args) -> int:
     t0 = time.perf_counter()
     w, h = args.size
     out = os.path.abspath(args.out)
-    if not out.lower().endswith(".png") or os.path.isdir(out):  # before the render, not after it
-        raise UsageError(f"--out {args.out}: give a file name ending in .png (the image is written as PNG)")
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    check_png_path(out)
+    try:
+        check_png_path(out)  # before the render, not after it
+    except ValueError as exc:
+        raise UsageError(f"--out {args.out}: {exc}") from None
     if args.model:
         scene = wc.load(args.model)
         box = scene.aabb  # the model itself, before the ground goes under it

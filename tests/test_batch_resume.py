@@ -269,7 +269,9 @@ def test_scene_digest_sees_geometry_materials_textures_and_transforms_not_names(
         s = wc.Scene()
         mesh = wc.box(1.0)
         if kw.get("vertex"):
-            mesh.positions[0, 0] += 1e-6
+            positions = mesh.positions.copy()
+            positions[0, 0] += 1e-6
+            mesh = wc.Mesh(positions, mesh.indices, mesh.normals, mesh.uvs)
         tex = np.zeros((2, 2, 4), np.uint8)
         if kw.get("texel"):
             tex[1, 1, 0] = 1

@@ -25,6 +25,29 @@ def test_mesh_computes_missing_normals_and_validates():
         wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 0, 1]], [0, 1, 2], uvs=[[0, 0]])
 
 
+def test_mesh_owns_read_only_arrays():
+    """A renderer uploads a mesh once and caches its bounds: an edit in place would leave a stale image, so the
+    mesh's arrays are its own copies, read-only, and cannot be replaced."""
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 0, -1]], np.float32)
+    idx = np.array([0, 1, 2], np.uint32)
+    nrm = np.array([[0, 1, 0]] * 3, np.float32)
+    uv = np.zeros((3, 2), np.float32)
+    m = wc.Mesh(pos, idx, nrm, uv)
+    for name, given in (("positions", pos), ("indices", idx), ("normals", nrm), ("uvs", uv)):
+        arr = getattr(m, name)
+        assert not arr.flags.writeable and not np.may_share_memory(arr, given), name
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 1
+        with pytest.raises(AttributeError, match=f"Mesh.{name} cannot be replaced.*new Mesh"):
+            setattr(m, name, given)
+    with pytest.raises(AttributeError, match="aabb"):
+        m.aabb = wc.AABB((0, 0, 0), (1, 1, 1))
+    pos[0, 0] = 5.0  # the caller's array stays its own, writable
+    assert m.positions[0, 0] == 0.0 and m.aabb.max[0] == 1.0
+    m.name = "renamed"  # other attributes stay assignable
+    assert "renamed" in repr(m)
+
+
 @pytest.mark.parametrize("mesh", [wc.box(1.0), wc.box((0.5, 2, 1)), wc.sphere(0.7), wc.plane(3.0)])
 def test_builders_wind_counter_clockwise_outward(mesh):
     t = mesh.indices.reshape(-1, 3)

@@ -129,6 +129,9 @@ def _index_array(value, mesh: str) -> np.ndarray:
     raise WrongTypeError(f"mesh {mesh!r}: indices must be integers, got dtype {arr.dtype}")
 
 
+_MESH_GEOMETRY = frozenset({"positions", "normals", "uvs", "indices", "aabb"})
+
+
 class Mesh:
     """Triangle mesh: positions (N, 3), normals (N, 3), uvs (N, 2), indices (M*3,) uint32.
 
@@ -137,8 +140,9 @@ class Mesh:
 
     Missing normals are computed (area-weighted); missing uvs are zero. Non-finite values, values beyond
     float32's range, out-of-range or fractional indices or an index count that is not a multiple of 3 raise
-    ``ValueError`` naming the mesh and the array. A renderer uploads a mesh once and ``aabb`` is computed here:
-    edit a copy of the arrays and build a new Mesh rather than changing them in place.
+    ``ValueError`` naming the mesh and the array. A renderer uploads a mesh once and ``aabb`` is computed here, so
+    the arrays are the mesh's own copies and read-only (writing into one raises ``ValueError``, replacing one
+    ``AttributeError``): edit a copy of the arrays and build a new Mesh.
     """
 
     def __init__(
@@ -179,11 +183,20 @@ class Mesh:
             uv = _float_rows(uvs, "uvs", name, 2).astype(np.float32)
             if len(uv) != len(pos):
                 raise ValueError(f"mesh {name!r}: {len(uv)} uvs for {len(pos)} vertices")
-        self.positions = np.ascontiguousarray(pos)
-        self.normals = np.ascontiguousarray(nrm, dtype=np.float32)
-        self.uvs = np.ascontiguousarray(uv)
-        self.indices = np.ascontiguousarray(idx)
-        self.aabb = AABB.from_points(pos)
+        # The mesh owns its arrays (copies of the caller's), read-only: a renderer uploads a mesh once and caches
+        # its bounds, closedness and plane, so an edit in place would leave the image silently stale.
+        arrays = {"positions": pos, "normals": nrm, "uvs": uv, "indices": idx}
+        for key, arr in arrays.items():
+            arr = np.ascontiguousarray(arr, dtype=np.uint32 if key == "indices" else np.float32)
+            arr.setflags(write=False)
+            object.__setattr__(self, key, arr)
+        object.__setattr__(self, "aabb", AABB.from_points(pos))
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in _MESH_GEOMETRY:
+            raise AttributeError(f"Mesh.{name} cannot be replaced (a renderer uploads a mesh once): build a new "
+                                 f"Mesh from edited copies of the arrays")
+        object.__setattr__(self, name, value)
 
     @property
     def is_closed(self) -> bool:

@@ -104,6 +104,10 @@ def test_missing_file_is_a_scene_load_error_and_a_file_not_found_error(tmp_path)
         ("noext", b"glTF", r"noext.*unsupported format"),
         ("text.glb", b"this is not a model\n" * 10, "text.glb"),
         ("text.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0\n", "text.ply"),
+        # trimesh said 'FileNotFoundError: model.gltf', a name the user never gave
+        ("text.gltf", b"this is not JSON", r"could not read .*text\.gltf: not glTF JSON"),
+        # a model no camera can frame: the error named a camera position, not the file
+        ("huge.obj", b"v 0 0 0\nv 1e30 0 0\nv 0 1e30 0\nf 1 2 3\n", r"huge\.obj: the model reaches 1e\+30 m.*1e\+15"),
     ],
 )
 def test_broken_files_give_scene_load_errors_naming_the_file(tmp_path, name, content, message):
@@ -164,3 +168,40 @@ def test_a_gltf_texture_that_cannot_be_read_warns(tmp_path, break_it):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert wc.load(src).materials[0].base_color_texture is not None
+
+
+OBJ_TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl red\nf 1/1 2/2 3/3\n"
+
+
+@pytest.mark.parametrize("break_it", ["no library", "no texture", "not an image", "options"])
+def test_an_obj_material_that_cannot_be_read_warns(tmp_path, break_it):
+    """trimesh skips a missing material library or diffuse texture of an OBJ silently (the model rendered grey or
+    untextured unnoticed), and a map_Kd line with options (-s, -o) too: the loader warns, naming the file and what
+    it could not read. The whole set, library and image, loads without a warning and textured."""
+    from PIL import Image
+
+    obj = tmp_path / "tri.obj"
+    obj.write_text("mtllib tri.mtl\n" + OBJ_TRIANGLE)
+    (tmp_path / "tri.mtl").write_text("newmtl red\nKd 1 0 0\nmap_Kd red.png\n")
+    Image.new("RGB", (4, 4), (255, 0, 0)).save(tmp_path / "red.png")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        texture = wc.load(obj).materials[0].base_color_texture
+    assert texture is not None and (texture[..., :3] == (255, 0, 0)).all()
+    message = r"tri\.obj: cannot read texture 'red\.png' of material 'red'"
+    if break_it == "no library":
+        (tmp_path / "tri.mtl").unlink()
+        message = r"tri\.obj: cannot read material library 'tri\.mtl' \(not found\)"
+    elif break_it == "no texture":
+        (tmp_path / "red.png").unlink()
+    elif break_it == "not an image":
+        (tmp_path / "red.png").write_bytes(b"not a png")
+    else:
+        (tmp_path / "tri.mtl").write_text("newmtl red\nKd 1 0 0\nmap_Kd -s 1 1 1 red.png\n")
+        message = r"tri\.obj: cannot read texture '-s 1 1 1 red\.png' of material 'red'"
+    with pytest.warns(UserWarning, match=message):
+        s = wc.load(obj)
+    if break_it == "no library":  # trimesh's default material (a 2 x 2 grey image), not the library's red
+        assert s.materials[0].base_color[:3] != (1.0, 0.0, 0.0)
+    else:
+        assert s.materials[0].base_color[:3] == (1.0, 0.0, 0.0) and s.materials[0].base_color_texture is None

@@ -20,6 +20,7 @@ import numpy as np
 
 from ._validate import WrongTypeError, boolean, real, vector
 from .bounds import AABB
+from .camera import MAX_COORD
 
 __all__ = [
     "Mesh",
@@ -915,6 +916,68 @@ def _factor_rgba(factor) -> list[float]:
     return [float(v) for v in np.clip(np.nan_to_num(f), 0.0, 1.0)]
 
 
+def _check_gltf_container(path: str) -> None:
+    """Refuse, naming the file, a .gltf that is not JSON or a .glb whose container is broken (trimesh reported such a
+    file as a FileNotFoundError for a 'model.gltf' the user never named)."""
+    try:
+        _gltf_document(path)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        what = "a GLB file (its header is not 'glTF')" if path.lower().endswith(".glb") else "glTF JSON"
+        raise SceneLoadError(f"could not read {path}: not {what}: {exc}") from None
+    except (ValueError, struct.error, RecursionError) as exc:
+        raise SceneLoadError(f"could not read {path}: a broken glTF container: {exc}") from None
+
+
+def _check_extent(scene: Scene, path: str) -> None:
+    """Refuse a model reaching beyond the coordinates a camera can take (camera.MAX_COORD): nothing could frame it,
+    and the failure would name a camera position instead of the file."""
+    box = scene.aabb
+    reach = float(np.max(np.abs(np.concatenate([box.min, box.max]))))
+    if reach > MAX_COORD:
+        raise SceneLoadError(f"{path}: the model reaches {reach:.3g} m from the origin; wgpu-csm renders scenes "
+                             f"within +-{MAX_COORD:.0e} m (the range of a camera's position): scale it down")
+
+
+def _obj_lines(path: str, keyword: str) -> list[tuple[str, str]]:
+    """(keyword, rest of line) for the lines of an OBJ / MTL text starting with ``keyword`` or ``newmtl``."""
+    with open(path, "rb") as fh:
+        text = fh.read().decode("utf-8", errors="replace")
+    out = []
+    for line in text.splitlines():
+        parts = line.strip().split(None, 1)
+        if parts and parts[0] in (keyword, "newmtl"):
+            out.append((parts[0], parts[1].strip() if len(parts) > 1 else ""))
+    return out
+
+
+def _warn_lost_obj_materials(path: str, scene: Scene) -> None:
+    """Warn, naming them, about an OBJ's material libraries (mtllib) that cannot be found and diffuse textures
+    (map_Kd) that did not reach their material: trimesh skips both silently (an image it cannot read, and also one
+    whose line carries options such as ``-s``), and the model would render grey or untextured unnoticed."""
+    folder = os.path.dirname(path)
+    untextured = {m.name for m in scene.materials if m.base_color_texture is None}
+    lost = []
+    try:
+        for _, lib in _obj_lines(path, "mtllib"):
+            mtl = os.path.join(folder, lib)
+            if not lib:
+                continue
+            if not os.path.isfile(mtl):
+                lost.append(f"material library {lib!r} (not found)")
+                continue
+            material = None
+            for key, rest in _obj_lines(mtl, "map_Kd"):
+                if key == "newmtl":
+                    material = rest
+                elif material in untextured:
+                    lost.append(f"texture {rest!r} of material {material!r}")
+    except OSError:
+        return  # trimesh read the file; this check is only a warning
+    if lost:
+        warnings.warn(f"{path}: cannot read {', '.join(lost[:8])}{' ...' if len(lost) > 8 else ''}: those "
+                      "materials render without them", stacklevel=3)
+
+
 class SceneFileNotFoundError(SceneLoadError, FileNotFoundError):
     """The model file does not exist (a SceneLoadError and a FileNotFoundError)."""
 
@@ -945,6 +1008,8 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
     if ext not in formats:
         shown = ", ".join(sorted(f for f in formats if f.isalnum()))
         raise SceneLoadError(f"{p}: unsupported format {ext or '(no extension)'!r}; trimesh reads: {shown}")
+    if ext in ("glb", "gltf"):
+        _check_gltf_container(p)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # trimesh warns on odd files it still reads; errors are raised below
@@ -954,8 +1019,11 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
     exact = _gltf_texcoords(p) if ext in ("glb", "gltf") else None
     try:
         scene = _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
+        _check_extent(scene, p)
         if ext in ("glb", "gltf"):
             _warn_lost_textures(p)
+        elif ext == "obj":
+            _warn_lost_obj_materials(p, scene)
         return scene
     except SceneLoadError:
         raise

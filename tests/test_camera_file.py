@@ -109,3 +109,13 @@ def test_missing_file_and_folder(tmp_path):
         camsets.load_camera_file(tmp_path, 1.0)
     with pytest.raises(ValueError, match="aspect"):
         camsets.load_camera_file(write(tmp_path, {"cameras": [CAM]}), 0.0)
+
+
+@pytest.mark.parametrize("name", ["deep.json", "deep.yaml"])
+def test_a_file_nested_too_deeply_is_a_camera_file_error(tmp_path, name):
+    """100,000 nested brackets made the parsers raise RecursionError (a traceback, not the file's name)."""
+    f = tmp_path / name
+    f.write_text(("position: " if name.endswith("yaml") else '{"position": ') + "[" * 100_000 + "]" * 100_000
+                 + ("" if name.endswith("yaml") else "}"))
+    with pytest.raises(camsets.CameraFileError, match=f"{name}: nested too deeply"):
+        camsets.load_camera_file(f, 1.0)

@@ -177,6 +177,8 @@ def _parse_text(path: str, data: bytes):
                                   "(or use JSON)") from None
         try:
             return yaml.safe_load(text)
+        except RecursionError:
+            raise CameraFileError(f"{path}: nested too deeply to be a camera file") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -184,6 +186,8 @@ def _parse_text(path: str, data: bytes):
             raise CameraFileError(f"{path}{where}: not valid YAML ({problem})") from None
     try:
         return json.loads(text)
+    except RecursionError:
+        raise CameraFileError(f"{path}: nested too deeply to be a camera file") from None
     except json.JSONDecodeError as exc:
         raise CameraFileError(f"{path}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})") from None
 

@@ -135,3 +135,18 @@ def test_model_view_frames_a_far_model_as_the_same_model_at_the_origin(offset):
     np.testing.assert_allclose(p1, p0, atol=1e-3 * max(1.0, offset * 1e-12))
     np.testing.assert_allclose(e1, e0, atol=1e-3)
     assert np.all(e1 <= 1.0)
+
+
+def test_a_box_no_camera_can_frame_is_refused_naming_the_box():
+    """A box so large or far that the camera would stand beyond camera.MAX_COORD: the error said only that a
+    camera 'position must be in [-1e+15, 1e+15]', with no word of the box; the controller's F key and the
+    viewer's first view go through the same fit_box."""
+    huge = wc.AABB(np.zeros(3), np.full(3, 1e30))
+    with pytest.raises(ValueError, match=r"cannot frame a box \(1e\+30, 1e\+30, 1e\+30\) m in size.*1e\+15"):
+        wc.model_view(huge)
+    cam = wc.Camera(position=(0, 0, 5))
+    with pytest.raises(ValueError, match="cannot frame a box"):
+        wc.fit_box(cam, huge)
+    assert np.array_equal(cam.position, (0, 0, 5))
+    edge = wc.AABB(np.array([9e14, 0.0, 0.0]), np.array([9.9e14, 1.0, 1.0]))  # framed from inside the range
+    assert np.all(np.abs(wc.model_view(edge).position) <= 1e15)

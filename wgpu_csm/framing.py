@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .bounds import AABB
-from .camera import Camera
+from .camera import MAX_COORD, Camera
 from .light import DirectionalLight, sun_direction
 
 __all__ = ["camera_basis", "fit_box", "frame_camera", "model_view", "sun_for", "demo_view",
@@ -91,8 +91,16 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
             break
     r = float(np.linalg.norm(box.size)) / 2.0
     if best is None:  # degenerate region: fall back to the bounding sphere on the view axis
-        return box.center - basis[2] * (r / math.sin(min(math.atan(tan_v), math.atan(tan_h))))
-    return best + centre
+        position = box.center - basis[2] * (r / math.sin(min(math.atan(tan_v), math.atan(tan_h))))
+    else:
+        position = best + centre
+    if not np.all(np.abs(position) <= MAX_COORD):
+        def xyz(v):
+            return "(" + ", ".join(f"{float(c):.3g}" for c in v) + ")"
+
+        raise ValueError(f"cannot frame a box {xyz(box.size)} m in size centred at {xyz(centre)}: the camera would "
+                         f"stand at {xyz(position)}, beyond the +-{MAX_COORD:.0e} m a camera's position can take")
+    return position
 
 
 def frame_camera(camera: Camera, box: AABB, viewport: tuple[float, float] | None = None,

@@ -375,3 +375,27 @@ def test_accumulate_argument_validation(renderers):
         r.render(s, cam, [], accumulate=2, seed=-1)
     with pytest.raises(ValueError, match="debug_view"):
         r.render(s, cam, [], accumulate=2, debug_view="cascades")
+
+
+def test_pcss_keeps_a_thin_fence_near_the_camera_on_a_large_ground(renderers):
+    """PCSS keeps each cascade's texels no smaller than the widest penumbra it can show needs
+    (shadow._pcss_least_width). From the scene's whole light depth (a 400 m ground under a 10 degree sun: ~400 m),
+    the first cascade of a fence of 2.5 cm slats 1-4 m away was 26 m wide instead of the casters' 4.3 m; from the
+    highest caster over the cascade to the bottom of its slice, much less. Judged against the ray-traced area light
+    (the sun's 0.00925 rad, 32 rays over its disc) at 256 x 144: measured 0.116 mean absolute error in the
+    penumbrae and 0.77 % of pixels grossly wrong (|error| > 0.5), against 0.298 and 10.8 % with the scene's depth;
+    PCF on the same view, for scale, 0.46-0.69 % wrong against hard shadows. Bounds: 2 % wrong and 0.2 of error."""
+    from test_shadows import fence_scene
+
+    w, h = 256, 144
+    s, cam = fence_scene(400.0)
+    cam.aspect = w / h
+    direction = wc.sun_direction(math.radians(20), math.radians(10))
+    ref = soft_reference(s, cam, w, h, direction, 0.00925, samples=32)
+    ok = ~np.isnan(ref)
+    v = renderers(w, h).render(s, cam, [wc.DirectionalLight(direction=direction)], outputs=("visibility",),
+                               shadows=wc.ShadowConfig(shadow_mode="pcss")).visibility[0]
+    gross = float((np.abs(v[ok] - ref[ok]) > 0.5).mean())
+    penumbra = ok & (ref < 0.999)
+    error = float(np.abs(v[penumbra] - ref[penumbra]).mean())
+    assert gross < 0.02 and error < 0.2, (gross, error)

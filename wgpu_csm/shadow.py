@@ -207,8 +207,8 @@ class ShadowConfig:
         clip_to_scene: with the tight fit (and the depth fit's fallback), clip each cascade's XY box to the
             scene's light-space box and, in the renderer, to the light-space footprint of what casts a shadow
             under the light, grown by the filter's reach (``caster_footprint``): a receiver outside it has no
-            caster between it and the light. (PCSS keeps its texels no smaller than the widest penumbra the scene
-            can have needs.)
+            caster between it and the light. (PCSS keeps its texels no smaller than the widest penumbra its
+            cascade can show needs: from the highest caster over the cascade to the bottom of its slice.)
         caster_cull: 'auto' (default), 'none' or 'material' (``CasterCull``).
         receiver_plane_bias: compare each shadow texel with the receiver's plane at that texel (default on);
             off compares every texel with the receiver's own depth, as plain PCF does.
@@ -494,10 +494,10 @@ def compute_shadow_cascades(
             lo_xy, hi_xy = _clip_boxes(lo_xy, hi_xy, (s_lo[:2], s_hi[:2]))  # the scene's box
             if casters is not None:
                 reach = filter_reach_texels(config)
-                # PCSS reads at most MAX_PENUMBRA_TEXELS texels away: its texels stay no smaller than the widest
-                # penumbra the scene can have (the sun's 2 tan(theta/2) over its whole light depth) needs.
-                least = res * k * (s_hi[2] - s_lo[2]) / MAX_PENUMBRA_TEXELS if config.shadow_mode == ShadowMode.PCSS \
-                    else None
+                least = None
+                if config.shadow_mode == ShadowMode.PCSS:
+                    least = _pcss_least_width(rot, lo_xy, hi_xy, res, reach, k, casters, receivers, zmin, zmax,
+                                              s_lo[2], s_hi[2])
                 # First the footprint of all the light's casters, then, inside that box (so that no texel grows:
                 # the slice tests behind cascade_casters took their margins from the first box's texels), each
                 # cascade's own.
@@ -561,6 +561,23 @@ def compute_shadow_cascades(
 
 # The widest PCSS filter and blocker-search radius in texels (MAX_PENUMBRA_TEXELS in shadow.wgsl).
 MAX_PENUMBRA_TEXELS = 64.0
+
+
+def _pcss_least_width(rot, lo_xy, hi_xy, res, reach, k, casters, receivers, slice_zmin, slice_zmax, scene_zmin,
+                      scene_zmax) -> np.ndarray:
+    """Per cascade, the narrowest map (metres) whose MAX_PENUMBRA_TEXELS texels hold the widest penumbra PCSS can
+    meet in it: the sun's 2 tan(theta/2) (``k``) times the depth from the highest caster over the cascade's column
+    down to the lowest point its slice can show (no pixel it serves lies below its slice's box, ``slice_zmin``).
+
+    The column is that of the boxes ``lo_xy``/``hi_xy`` before any clip to the casters (a superset of the final
+    column, so its highest caster is no lower); 5 % more covers the final range's rounding out (_round_out, at most
+    2/64) and margin. (The scene's whole light depth, used before, gave the first cascade of a fence 1-4 m from the
+    camera on a 400 m ground under a 10 degree sun a box 26 m wide against the casters' 4.3 m: docs/design.md.)"""
+    top = np.maximum(slice_zmax, scene_zmax)
+    if receivers is not None:
+        _, top = column_depths(rot, lo_xy, hi_xy, res, reach, casters, receivers, slice_zmin, slice_zmax)
+    depth = np.minimum(top, scene_zmax) - np.maximum(slice_zmin, scene_zmin)
+    return 1.05 * res * k * np.maximum(depth, 0.0) / MAX_PENUMBRA_TEXELS
 
 
 def filter_reach_texels(config: ShadowConfig) -> float:

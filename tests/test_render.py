@@ -265,3 +265,46 @@ def test_many_frames_keep_gpu_objects_and_memory_flat(renderers):
     grew_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0
     # Peak RSS may creep by allocator noise; a per-frame leak of even one 64x64 RGBA image would add 3 MiB.
     assert grew_kib < 2048, f"peak RSS grew by {grew_kib} KiB over 200 frames"
+
+
+def test_a_mirroring_transform_renders_as_the_mirrored_geometry(renderers):
+    """A transform with a negative determinant (glTF's negative scale) reverses its triangles' winding on screen;
+    culled as the others, such an instance showed its inside (found by an outside robustness check: colour off by
+    up to 112 levels, depth by 1.3 m). Judged against the same geometry mirrored in its own vertices (x negated,
+    each triangle's winding reversed, so its faces keep facing out), rendered with the identity transform: every
+    output, with shadows cast on a ground (shadow pass, prepass and forward pass all cull)."""
+    base = wc.box((0.6, 1.2, 0.4))
+    # An asymmetric solid: the box sheared and moved off its axis, so a mirror is not the same shape.
+    shear = np.array([[1.0, 0.4, 0.0], [0.0, 1.0, 0.0], [0.2, 0.0, 1.0]])
+    pos = base.positions @ shear.T + (0.35, 0.6, 0.0)
+    mesh = wc.Mesh(pos, base.indices, name="sheared")
+    flip = np.array([-1.0, 1.0, 1.0])
+    mirrored = wc.Mesh(pos * flip, base.indices.reshape(-1, 3)[:, ::-1].ravel(), name="mirrored by hand")
+    assert mesh.is_closed and mirrored.is_closed  # closed: the shadow pass culls their back faces too
+
+    def frame(m, transform):
+        s = wc.Scene()
+        s.add(wc.plane(8.0), wc.Material())
+        red = wc.Material(base_color=(0.8, 0.3, 0.2))
+        s.add(m, red, transform)
+        s.add(mesh, red, translate(-1.6, 0.0, -0.5))  # the same mesh and material unmirrored: a group of its own
+        cam = wc.Camera(position=(1.5, 2.5, 4.0), aspect=4 / 3)
+        cam.look_at((0.0, 0.5, 0.0))
+        sun = wc.DirectionalLight(direction=(0.5, -1.0, -0.4))
+        return renderers(160, 120).render(s, cam, [sun], shadows=wc.ShadowConfig(caster_cull="auto"),
+                                          outputs=("color", "depth", "normal", "visibility", "instance_id"))
+
+    want = frame(mirrored, np.eye(4))
+    got = frame(mesh, np.diag([-1.0, 1.0, 1.0, 1.0]))
+    assert (want.instance_id == 2).sum() > 400 and (want.instance_id == 3).sum() > 100  # both boxes in view
+    # The same triangles with their vertices in another order: interpolation may round differently in the last
+    # bits. Measured: colour, normals (to 1.5e-7) and visibility the same, depth to 2.2e-7 relative. Bounds: 0.1 %
+    # of pixels off by more than 2 levels (the old code: 1.9 %, most of the box), depth 1e-5 relative, normals 1e-4,
+    # visibility on 0.1 % of pixels.
+    off = np.abs(got.color.astype(int) - want.color.astype(int)).max(axis=-1) > 2
+    assert off.mean() < 0.001, off.mean()
+    finite = np.isfinite(want.depth)
+    assert np.array_equal(finite, np.isfinite(got.depth))
+    np.testing.assert_allclose(got.depth[finite], want.depth[finite], rtol=1e-5)
+    assert (np.abs(got.normal - want.normal).max(axis=-1) > 1e-4).mean() < 0.001
+    assert (np.abs(got.visibility - want.visibility) > 0.5).mean() < 0.001

@@ -30,6 +30,7 @@ class DrawGroups:
     group_of_sorted: np.ndarray  # (K,) group index of order[i]
     mesh: np.ndarray  # (G,) mesh id per group
     material: np.ndarray  # (G,) material id per group
+    mirrored: np.ndarray  # (G,) the group's transforms mirror (negative determinant): its winding is reversed
 
     @property
     def count(self) -> int:
@@ -47,20 +48,24 @@ class DrawGroups:
         return draws, start + n
 
 
-def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, material_sort_key: np.ndarray) -> DrawGroups:
-    """``material_sort_key[m]`` orders materials (alpha mode and double-sidedness first)."""
+def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, material_sort_key: np.ndarray,
+                 mirrored: np.ndarray | None = None) -> DrawGroups:
+    """``material_sort_key[m]`` orders materials (alpha mode and double-sidedness first); ``mirrored`` (K,) marks
+    the instances whose transform has a negative determinant, which get groups of their own (their triangles wind
+    the other way on screen, so they cull the other face)."""
     mesh_ids = np.asarray(mesh_ids, np.int64)
     material_ids = np.asarray(material_ids, np.int64)
     if len(mesh_ids) == 0:
         empty = np.zeros(0, np.int64)
-        return DrawGroups(empty, empty, empty, empty)
-    keys = np.stack([material_sort_key[material_ids], material_ids, mesh_ids], axis=1)
-    order = np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))
+        return DrawGroups(empty, empty, empty, empty, np.zeros(0, bool))
+    flip = np.zeros(len(mesh_ids), np.int64) if mirrored is None else np.asarray(mirrored, bool).astype(np.int64)
+    keys = np.stack([material_sort_key[material_ids], material_ids, mesh_ids, flip], axis=1)
+    order = np.lexsort((keys[:, 3], keys[:, 2], keys[:, 1], keys[:, 0]))
     sk = keys[order]
     new_group = np.concatenate([[True], np.any(sk[1:] != sk[:-1], axis=1)])
     group_of_sorted = np.cumsum(new_group) - 1
     starts = np.flatnonzero(new_group)
-    return DrawGroups(order, group_of_sorted, sk[starts, 2], sk[starts, 1])
+    return DrawGroups(order, group_of_sorted, sk[starts, 2], sk[starts, 1], sk[starts, 3].astype(bool))
 
 
 @dataclass(frozen=True)

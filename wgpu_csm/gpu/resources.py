@@ -100,6 +100,7 @@ class SceneGpu:
         self.group_alpha = np.zeros(0, np.int64)
         self.group_double_sided = np.zeros(0, bool)
         self.group_closed = np.zeros(0, bool)
+        self.group_back_face = np.zeros(0, "<U5")
         self.update(scene)
 
     def _material_bind_group(self, mat, index: int):
@@ -180,7 +181,8 @@ class SceneGpu:
             inst["material"] = scene.material_ids
             self._upload_instances(scene)
             sort_key = self.material_alpha * 2 + self.material_double_sided
-            self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key)
+            # A mirroring transform (glTF's negative scale) reverses the triangles' winding on screen.
+            self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key, np.linalg.det(t[:, :3, :3]) < 0)
             self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
             self.instance_lo, self.instance_hi = scene.instance_aabbs()  # world boxes (the depth fit's casters)
             # Planar instances (world plane point and normal), for shadow.planes_casting_nothing.
@@ -203,6 +205,9 @@ class SceneGpu:
         self.group_alpha = self.material_alpha[self.groups.material]
         self.group_double_sided = self.material_double_sided[self.groups.material]
         self.group_closed = self.mesh_closed[self.groups.mesh] if len(self.mesh_closed) else np.zeros(0, bool)
+        # The cull mode that removes each group's back faces: 'front' for mirrored instances, whose front faces wind
+        # clockwise on screen (the pipelines keep front_face 'ccw').
+        self.group_back_face = np.where(self.groups.mirrored, "front", "back")
         self.version = scene.version
 
     def _upload_instances(self, scene: Scene) -> None:

@@ -36,5 +36,6 @@ class DepthPrepass:
                                       "depth_load_op": wgpu.LoadOp.clear, "depth_store_op": wgpu.StoreOp.store},
         )
         cull = scene_gpu.group_double_sided
-        self.casters.draw(rp, scene_gpu, plan.draws.camera, CAMERA_SLOT, lambda g: "none" if cull[g] else "back")
+        back = scene_gpu.group_back_face
+        self.casters.draw(rp, scene_gpu, plan.draws.camera, CAMERA_SLOT, lambda g: "none" if cull[g] else back[g])
         rp.end()

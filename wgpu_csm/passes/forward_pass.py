@@ -306,7 +306,7 @@ class ForwardPass:
                 if blend and background:
                     self._draw_background(rp, plan, names, samples, material_bound)
                     background, current = False, None
-                cull = "none" if sg.group_double_sided[d.group] else "back"
+                cull = "none" if sg.group_double_sided[d.group] else sg.group_back_face[d.group]
                 masked = bool(sg.group_alpha[d.group] == MASK)
                 pipe = self.pipeline(names, blend, cull, (*constants, ("ALPHA_TESTED", int(masked))), samples,
                                      jitter, early_z)

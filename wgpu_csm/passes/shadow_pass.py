@@ -175,7 +175,7 @@ def _cull_policy(policy: str, scene_gpu):
     """Cull mode per draw group under a ShadowConfig.caster_cull policy: 'auto' culls back faces of closed
     meshes only (exact), 'material' follows the material's double_sided, 'none' culls nothing."""
     if policy == "auto":
-        return lambda g: "back" if scene_gpu.group_closed[g] else "none"
+        return lambda g: scene_gpu.group_back_face[g] if scene_gpu.group_closed[g] else "none"
     if policy == "material":
-        return lambda g: "none" if scene_gpu.group_double_sided[g] else "back"
+        return lambda g: "none" if scene_gpu.group_double_sided[g] else scene_gpu.group_back_face[g]
     return lambda g: "none"

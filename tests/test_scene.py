@@ -153,3 +153,29 @@ def test_shared_assets_load():
     modes = {m.alpha_mode for m in alpha.materials}
     assert modes == {"OPAQUE", "MASK", "BLEND"}
     assert {m.alpha_cutoff for m in alpha.materials if m.alpha_mode == "MASK"} >= {0.25, 0.75}
+
+
+def test_scene_meshes_and_materials_cannot_be_changed_behind_the_renderer():
+    """A renderer uploads a scene's meshes and materials once and follows the scene by ``version``: replacing an
+    entry of ``scene.materials`` left the image stale, byte for byte (found by an outside robustness check). The
+    lists refuse changes in place and the attributes replacement; a pickled copy (a Dask worker's) is the same."""
+    import pickle
+
+    s = wc.Scene(meshes=[wc.box(1.0)])
+    s.add(wc.box(1.0), wc.Material(name="red", base_color=(1, 0, 0)))
+    changes = [lambda: s.materials.__setitem__(0, wc.Material()), lambda: s.meshes.append(wc.sphere()),
+               lambda: s.materials.pop(), lambda: s.meshes.__delitem__(0), lambda: s.materials.extend([]),
+               lambda: s.meshes.clear()]
+    for change in changes:
+        with pytest.raises(TypeError, match=r"Scene\.(meshes|materials) cannot be changed in place.*Scene\.add"):
+            change()
+    for name in ("meshes", "materials"):
+        with pytest.raises(AttributeError, match=f"Scene.{name} cannot be replaced"):
+            setattr(s, name, [])
+    assert len(s.meshes) == 2 and len(s.materials) == 1 and s.instance_count == 1
+    copy = pickle.loads(pickle.dumps(s))
+    assert [m.name for m in copy.materials] == ["red"] and copy.instance_count == 1
+    with pytest.raises(TypeError, match="Scene.materials cannot be changed"):
+        copy.materials[0] = wc.Material()
+    copy.add(wc.sphere(), wc.Material())  # adding stays open
+    assert len(copy.meshes) == 3 and len(copy.materials) == 2

@@ -429,6 +429,30 @@ def _check_transform(m, what: str) -> np.ndarray:
     return t
 
 
+class _SceneItems(list):
+    """Scene.meshes / Scene.materials: a list that refuses changes in place. A renderer uploads the meshes and
+    materials once and follows a scene by its ``version``; an entry replaced or removed behind its back left the
+    image stale (found by an outside robustness check)."""
+
+    _name = "items"
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError(f"Scene.{self._name} cannot be changed in place (a renderer uploads them once): add meshes "
+                        "and materials with Scene.add, change a material through its fields, or build a new Scene")
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = _refuse
+    append = extend = insert = pop = remove = clear = sort = reverse = _refuse
+
+    def __reduce__(self):  # pickled (Dask workers) as a plain copy of the entries
+        return (_scene_items, (list(self), self._name))
+
+
+def _scene_items(items, name: str) -> _SceneItems:
+    out = _SceneItems(items)
+    out._name = name
+    return out
+
+
 @dataclass(eq=False)
 class Scene:
     """Meshes, materials and instances. One mesh drawn many times is one instanced draw.
@@ -448,8 +472,8 @@ class Scene:
             for i, item in enumerate(items):
                 if not isinstance(item, cls):
                     raise WrongTypeError(f"{what}[{i}] must be a wgpu_csm.{cls.__name__}, got {type(item).__name__}")
-        self.meshes = list(self.meshes)
-        self.materials = list(self.materials)
+        object.__setattr__(self, "meshes", _scene_items(self.meshes, "meshes"))
+        object.__setattr__(self, "materials", _scene_items(self.materials, "materials"))
         self.name = str(self.name)
         self._mesh_ids: list[int] = []
         self._material_ids: list[int] = []
@@ -458,6 +482,11 @@ class Scene:
         self._material_index: dict[int, int] = {id(m): i for i, m in enumerate(self.materials)}
         self._version = 0
         self._cache: dict[str, object] = {}
+
+    def __setattr__(self, name: str, value) -> None:
+        if name in ("meshes", "materials") and "_mesh_ids" in self.__dict__:
+            raise AttributeError(f"Scene.{name} cannot be replaced (a renderer uploads them once): build a new Scene")
+        object.__setattr__(self, name, value)
 
     @property
     def version(self) -> int:
@@ -470,7 +499,7 @@ class Scene:
         i = self._mesh_index.get(id(mesh))
         if i is None:
             i = len(self.meshes)
-            self.meshes.append(mesh)
+            list.append(self.meshes, mesh)
             self._mesh_index[id(mesh)] = i
         return i
 
@@ -478,7 +507,7 @@ class Scene:
         i = self._material_index.get(id(material))
         if i is None:
             i = len(self.materials)
-            self.materials.append(material)
+            list.append(self.materials, material)
             self._material_index[id(material)] = i
         return i
 

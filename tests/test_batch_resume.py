@@ -64,7 +64,8 @@ def test_the_manifest_records_the_jobs_identity_and_checksums(done):
     assert len(m["frame_hashes"]["camera"]) == 3 == len(set(m["frame_hashes"]["camera"]))
     assert len(set(m["frame_hashes"]["lights"])) == 1
     assert verified(folder, m)
-    assert m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 0, "temporaries_removed": 0}
+    assert m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 0, "temporaries_removed": 0,
+                           "previous_job_files_removed": 0}
 
 
 def test_the_same_job_resumes_without_rendering(done, tmp_path):
@@ -145,7 +146,8 @@ def test_resume_renders_again_what_is_missing_resized_or_changed(done, tmp_path)
     (folder / "00002_color.png").write_bytes(bytes(flipped))                            # same size, other bytes
     kept = os.stat(folder / "00001_color.png").st_mtime_ns
     m = job(folder, resume=True)
-    assert m["complete"] and m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 3, "temporaries_removed": 0}
+    assert m["complete"] and m["last_run"] == {"rendered": 3, "kept": 0, "invalid": 3, "temporaries_removed": 0,
+                                              "previous_job_files_removed": 0}
     assert frame_files(folder) == original, "re-rendered frames are byte-identical"
     assert verified(folder, m)
     assert os.stat(folder / "00001_color.png").st_mtime_ns != kept, "the whole frame is rendered again"
@@ -419,3 +421,32 @@ def test_a_second_job_on_a_folder_in_use_is_refused(tmp_path):
         held.close()
     m = job(folder)  # the lock is free again
     assert m["complete"]
+
+
+def test_a_job_started_over_a_folder_removes_the_previous_jobs_files(tmp_path):
+    """Without resume a folder's previous job starts over. Its frames beyond the new job's count, its outputs the new
+    job does not write and its transforms.json were left beside the new frames (found by an outside check: a
+    transforms.json of 4 frames at fov 50 pointing at the 2 new fov-30 images). Only files the old manifest lists,
+    of our names, and its transforms.json are removed: a file of the user's stays, and so does a frame-named file
+    the manifest does not list."""
+    folder = tmp_path / "out"
+    cams4 = camsets.orbit((0, 0.5, 0), 9.0, 4, aspect=SIZE[0] / SIZE[1])
+    job(folder, cams=cams4, transforms_json=True)
+    assert (folder / "transforms.json").is_file() and (folder / "00003_depth.npy").is_file()
+    (folder / "notes.txt").write_text("mine")
+    (folder / "00009_color.png").write_bytes(b"not listed")
+    cams2 = camsets.orbit((0, 0.5, 0), 9.0, 2, aspect=SIZE[0] / SIZE[1])
+    manifest = job(folder, cams=cams2, outputs=("color",))
+    assert manifest["last_run"]["previous_job_files_removed"] == 4 * 2 + 1
+    assert sorted(os.listdir(folder)) == ["00000_color.png", "00001_color.png", "00009_color.png", "manifest.json",
+                                          "notes.txt"]
+    assert verified(folder, manifest)
+    # A manifest naming files outside the folder, or of other names, removes nothing of them.
+    outside = tmp_path / "precious.png"
+    outside.write_bytes(b"keep")
+    doc = json.loads((folder / "manifest.json").read_text())
+    doc["frame_records"][0]["files"]["color"] = "../precious.png"
+    doc["frame_records"][1]["files"]["color"] = "notes.txt"
+    (folder / "manifest.json").write_text(json.dumps(doc))
+    job(folder, cams=cams2, outputs=("color",))
+    assert outside.read_bytes() == b"keep" and (folder / "notes.txt").read_text() == "mine"

@@ -52,6 +52,8 @@ OUTPUT_FORMATS = {name: tuple(f.name for f in out.file_formats) for name, out in
 # removed when a job starts in a folder (left over by a killed job).
 TEMP_PREFIX = ".wgpu-csm-tmp-"
 _TEMP_RE = re.compile(r"^\.wgpu-csm-tmp-\d+-[0-9a-f]{8}-")
+# The names of a job's frame files (_Job.file_names): only these are removed when a job starts over a folder.
+_FRAME_FILE_RE = re.compile(r"^\d{5,}(_[a-z_]+\d*)?\.[a-z0-9]+$")
 _DISK_FULL = (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
 # The one low-level write every file goes through (tests inject ENOSPC and short writes here).
 _os_write = os.write
@@ -162,6 +164,38 @@ def _file_sha256(path: str) -> str:
 def _write_error(exc: OSError, folder: str) -> BatchWriteError:
     what = os.strerror(exc.errno) if exc.errno else (exc.strerror or str(exc))
     return BatchWriteError(exc.errno, f"{what} writing {folder}")
+
+
+def _remove_previous_job(out_dir: str, manifest_path: str) -> int:
+    """A job started without resume over a folder holding another job's manifest starts over: the frame files that
+    manifest lists and its transforms.json are removed (files of our names only, in ``out_dir`` itself), so that
+    none of them is left beside the new job's frames looking like one of them (a stale transforms.json described
+    the old cameras for the new images). Files the manifest does not list are left alone. Returns the count."""
+    try:
+        with open(manifest_path, "rb") as fh:
+            old = json.loads(fh.read())
+    except (OSError, ValueError, RecursionError):
+        return 0  # no manifest, or not one we can read: nothing here is known to be ours
+    records = old.get("frame_records") if isinstance(old, dict) else None
+    if not isinstance(records, list):
+        return 0
+    names = {"transforms.json"}
+    for rec in records:
+        files = rec.get("files") if isinstance(rec, dict) else None
+        for value in (files.values() if isinstance(files, dict) else ()):
+            for name in (value if isinstance(value, list) else [value]):
+                if isinstance(name, str) and _FRAME_FILE_RE.match(name):
+                    names.add(name)
+    removed = 0
+    for name in sorted(names):
+        try:
+            os.unlink(os.path.join(out_dir, name))
+            removed += 1
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            raise _write_error(exc, os.path.join(out_dir, name)) from None
+    return removed
 
 
 def _clean_temporaries(out_dir: str) -> int:
@@ -423,7 +457,8 @@ class _Manifest:
         self.lock = threading.Lock()
         self._last = 0.0
         self.on_disk = 0
-        self.run = {"rendered": 0, "kept": len(done), "invalid": 0, "temporaries_removed": 0}
+        self.run = {"rendered": 0, "kept": len(done), "invalid": 0, "temporaries_removed": 0,
+                    "previous_job_files_removed": 0}
 
     def add(self, entry: dict) -> None:
         with self.lock:
@@ -871,7 +906,8 @@ def render_batch(
         resume: keep the frames of the folder's manifest whose files match their recorded size and SHA-256,
             render the rest. A manifest of another job (scene, cameras, lights, shadows, outputs, formats, size,
             seed, accumulation, package version, and the GPU adapter and driver unless Dask renders either run) is
-            refused with a BatchError naming what differs.
+            refused with a BatchError naming what differs. Without resume the folder's previous job starts over:
+            the frame files its manifest lists and its transforms.json are removed first (other files stay).
         writers: threads encoding and writing files while the next frame renders (0: write each frame before
             rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
@@ -965,10 +1001,11 @@ def render_batch(
                         raise ResumeError(f"cannot resume: {manifest_path}: frame_records[{k}] has index "
                                           f"{rec['index']}, outside [0, {len(frames) - 1}]")
                 done, invalid = _verified_frames(old, job, frames)
+        previous = 0 if resume else _remove_previous_job(out_dir, manifest_path)
         removed = _clean_temporaries(out_dir)
 
         manifest = _Manifest(manifest_path, header, dict(done))
-        manifest.run.update(invalid=invalid, temporaries_removed=removed)
+        manifest.run.update(invalid=invalid, temporaries_removed=removed, previous_job_files_removed=previous)
         manifest.write(complete=len(done) == len(frames))  # the job's identity is on disk before any frame
         todo = [i for i in range(len(frames)) if i not in done]
 

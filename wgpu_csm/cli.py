@@ -368,6 +368,8 @@ def _cmd_render(args) -> int:
         notes.append(f"rendered {run['invalid']} again: their files were missing or changed")
     if run["temporaries_removed"]:
         notes.append(f"removed {run['temporaries_removed']} temporary file(s) of an interrupted run")
+    if run.get("previous_job_files_removed"):
+        notes.append(f"removed {run['previous_job_files_removed']} file(s) of the folder's previous job")
     plural = "" if run["rendered"] == 1 else "s"
     print(f"wrote {run['rendered']} frame{plural}{' (' + '; '.join(notes) + ')' if notes else ''}: "
           f"{manifest['completed_frames']} of {manifest['frames']} frames in {os.path.abspath(args.out)} "

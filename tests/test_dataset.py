@@ -99,7 +99,7 @@ def test_exr_channels_and_types_follow_convention(tmp_path):
     assert set(rec["files"].values()) == {"00000.exr"}, "all exr outputs in one file"
     channels = exr_channel_names(tmp_path / "00000.exr")
     HALF, FLOAT, UINT = 1, 2, 0
-    assert channels == {"R": HALF, "G": HALF, "B": HALF, "Z": FLOAT, "N.X": FLOAT, "N.Y": FLOAT, "N.Z": FLOAT,
+    assert channels == {"R": FLOAT, "G": FLOAT, "B": FLOAT, "Z": FLOAT, "N.X": FLOAT, "N.Y": FLOAT, "N.Z": FLOAT,
                         "visibility.L0": FLOAT, "visibility.L1": FLOAT, "albedo.R": HALF, "albedo.G": HALF,
                         "albedo.B": HALF, "instance_id": UINT, "material_id": UINT}
     ids = m["ids"]

@@ -308,3 +308,34 @@ def test_a_mirroring_transform_renders_as_the_mirrored_geometry(renderers):
     np.testing.assert_allclose(got.depth[finite], want.depth[finite], rtol=1e-5)
     assert (np.abs(got.normal - want.normal).max(axis=-1) > 1e-4).mean() < 0.001
     assert (np.abs(got.visibility - want.visibility) > 0.5).mean() < 0.001
+
+
+def test_hdr_keeps_a_physical_suns_radiance_and_accumulation_its_colour():
+    """The HDR target is half float (65504 at most). It held plain radiance, so a sun of 4e5 lux (the allowed
+    intensities reach 1e6) saturated it, and an accumulated frame, whose colour is resolved from the HDR, came out
+    darker than the same frame unaccumulated (mean 202.6 against 223.9; found by an outside robustness check). It
+    holds radiance times the exposure: under an exposure that follows the light, the radiance scales with the
+    light exactly (a closed-form property: shading is linear in intensity) and the colour does not change."""
+    s = wc.Scene()
+    s.add(wc.plane(10.0), wc.Material(base_color=(1, 1, 1), roughness=1.0))
+    cam = wc.Camera(position=(0, 3, 3), aspect=4 / 3)
+    cam.look_at((0, 0, 0))
+    frames = {}
+    for intensity in (4e3, 4e5):
+        r = wc.Renderer(64, 48, environment=None, dither=False, msaa=1, exposure_ev=-17 + math.log2(4e5 / intensity))
+        sun = wc.DirectionalLight(direction=(0, -1, 0), intensity=intensity)
+        frames[intensity] = [r.render(s, cam, [sun], shadows=None, outputs=("color", "hdr"), accumulate=n)
+                             for n in (1, 4)]
+    (dim, dim_acc), (bright, bright_acc) = frames[4e3], frames[4e5]
+    assert bright.hdr.max() > 1e5
+    # Away from the plane's edge (the accumulation's sub-pixel jitter covers edge pixels in part).
+    covered = dim.hdr.max(axis=-1) > 0
+    inside = covered.copy()
+    inside[1:-1, 1:-1] &= covered[:-2, 1:-1] & covered[2:, 1:-1] & covered[1:-1, :-2] & covered[1:-1, 2:]
+    inside[[0, -1], :] = inside[:, [0, -1]] = False
+    assert inside.mean() > 0.5
+    # Half float rounds to 2**-11 of a value; the ambient light does not scale with the sun (0.1 % of the dim hdr).
+    np.testing.assert_allclose(bright.hdr[inside], 100 * dim.hdr[inside], rtol=3e-3)
+    np.testing.assert_allclose(bright_acc.hdr[inside], bright.hdr[inside], rtol=3e-3)
+    for f in (dim_acc, bright, bright_acc):
+        assert np.abs(f.color[inside].astype(int) - dim.color[inside].astype(int)).max() <= 1

@@ -22,8 +22,9 @@ __all__ = ["DirectionalLight", "GPU_DIRECTIONAL_LIGHT", "pack_lights", "sun_dire
 # intensity x BRDF, and the Cook-Torrance peak at the minimum roughness is below 1e9 (D_GGX < 1e5 times the
 # clamped visibility term < 5e3), so 1e6 x 1e6 x 1e9 = 1e21 stays far below float32's 3.4e38 and no inf reaches
 # an `inf * 0 = NaN` (an intensity of 1e39 is inf in float32 and turned every pixel black). 1e6 still covers
-# photometric units (the sun is about 1.2e5 lux). The 'hdr' output is float16 (max 65504): a diffuse white
-# surface reaches it near intensity x colour = 2e5 and saturates there (overexposure, never NaN).
+# photometric units (the sun is about 1.2e5 lux). The 'hdr' target is float16 holding radiance times the exposure
+# (max 65504): its range follows the exposure, so an image exposed for the sun keeps its radiance (a surface 16
+# stops brighter than the exposure's white saturates there, never NaN).
 MAX_INTENSITY = 1e6
 MAX_COLOR = 1e6
 

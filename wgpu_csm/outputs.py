@@ -74,6 +74,9 @@ class DecodeContext:
     shadow_slots: tuple[int, ...]  # light index of each shadow slot
     contact_drawn: bool = False
     size: tuple[int, int] = (0, 0)  # (width, height)
+    # The HDR target holds radiance times the exposure (forward.wgsl; half float, so that its range follows the
+    # image's): the factor back to radiance, 1 / exposure, or 1 where it comes from the accumulation's sums.
+    hdr_scale: float = 1.0
 
 
 def _visibility(raw: np.ndarray, ctx: DecodeContext) -> np.ndarray:
@@ -173,8 +176,9 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
     Output("cascade", "cascade", lambda raw, _ctx: raw[..., 0].astype(np.int8),
            "(H, W) int8 cascade of the primary shadow light, -1 where none",
            (_NPY, FileFormat("png", "png", lambda value, _options: [(value.astype(np.int16) + 1).astype(np.uint8)]))),
-    Output("hdr", "hdr", lambda raw, _ctx: np.ascontiguousarray(raw[..., :3], dtype=np.float32),
-           "(H, W, 3) float32 linear radiance before exposure and tone mapping", (_NPY, _exr_rgb("", np.float16))),
+    Output("hdr", "hdr", lambda raw, ctx: raw[..., :3].astype(np.float32) * np.float32(ctx.hdr_scale),
+           "(H, W, 3) float32 linear radiance before exposure and tone mapping (11 bits of precision from 2**-14 "
+           "to 65504 times the exposure's white)", (_NPY, _exr_rgb("", np.float32))),
     Output("instance_id", "ids", lambda raw, _ctx: raw[..., 0].copy(),
            "(H, W) uint32 instance k + 1 for scene instance k, 0 = background",
            (_NPY, FileFormat("png16", "png", _id_png16), FileFormat("preview", "png", _id_preview),

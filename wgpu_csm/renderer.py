@@ -289,8 +289,9 @@ class Renderer(RenderSettings):
             raw[name] = self.accumulate_pass.read(name) if accumulated else self.targets.read(name)
         fitted, stats = self.depth_fit_pass.read()  # the depth fit's cascades and the statistics, if recorded
         t_read = time.perf_counter()
+        hdr_summed = plan.subframe is not None and "hdr" in ACCUMULATED
         context = DecodeContext(len(lights), plan.shadow.slots if plan.shadow else (), plan.contact,
-                                (self.width, self.height))
+                                (self.width, self.height), 1.0 if hdr_summed else 1.0 / plan.exposure)
         frame = Frame.decode(raw, outputs if readback else (), context,
                              cascades=[_cascades_of(plan, i, fitted) for i in range(len(lights))],
                              shadow_stats=None if stats is None else [stats.get(i) for i in range(len(lights))])

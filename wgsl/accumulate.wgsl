@@ -17,7 +17,9 @@ fn accumulate(@builtin(global_invocation_id) id: vec3u) {
         return;
     }
     let i = id.y * params.size.x + id.x;
-    let h = textureLoad(hdr_frame, vec2i(id.xy), 0) * params.weight;
+    // The HDR target holds radiance times the exposure (forward.wgsl); the sums hold radiance, in float32.
+    let exposed = textureLoad(hdr_frame, vec2i(id.xy), 0);
+    let h = vec4f(exposed.rgb / params.exposure, exposed.a) * params.weight;
     let v = textureLoad(vis_frame, vec2i(id.xy), 0) * params.weight;
     if (params.first == 1u) {
         hdr_sum[i] = h;

@@ -123,6 +123,6 @@ fn shade_background(pixel: vec2f) -> BackgroundShaded {
     }
     var out: BackgroundShaded;
     out.color = vec4f(mapped, 1.0);
-    out.hdr = vec4f(radiance, 1.0);
+    out.hdr = vec4f(radiance * frame.camera_pos_exposure.w, 1.0);  // times the exposure, as forward.wgsl's
     return out;
 }

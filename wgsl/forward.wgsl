@@ -257,7 +257,9 @@ fn shade(in: VsOut) -> Shaded {
     out.depth = in.view_depth;
     out.visibility = vis_out;
     out.cascade = cascade;
-    out.hdr = vec4f(hdr, alpha);
+    // Stored times the exposure (the target is half float, max 65504): its range follows what the image shows, and
+    // a physical sun (1e5 lux) does not saturate it; outputs.py and accumulate.wgsl divide it back out.
+    out.hdr = vec4f(hdr * frame.camera_pos_exposure.w, alpha);
     out.ids = vec2u(in.instance + 1u, in.material + 1u);
     out.albedo = vec4f(base.rgb, alpha);
     out.texel_density = density;

@@ -283,15 +283,13 @@ class Renderer(RenderSettings):
                 self._submit(plan, sg)
         t_submit = time.perf_counter()
         maps_drawn, maps_cleared = (n - n0 for n, n0 in zip(self.shadow_pass.totals, maps_before, strict=True))
-        raw = {}
-        for name in plan.readback:
-            accumulated = plan.subframe is not None and name in ACCUMULATED
-            raw[name] = self.accumulate_pass.read(name) if accumulated else self.targets.read(name)
+        summed = plan.subframe is not None  # the accumulation's sums (its hdr: radiance) or the targets
+        raw = {name: self.accumulate_pass.read(name) if summed and name in ACCUMULATED else self.targets.read(name)
+               for name in plan.readback}
         fitted, stats = self.depth_fit_pass.read()  # the depth fit's cascades and the statistics, if recorded
         t_read = time.perf_counter()
-        hdr_summed = plan.subframe is not None and "hdr" in ACCUMULATED
         context = DecodeContext(len(lights), plan.shadow.slots if plan.shadow else (), plan.contact,
-                                (self.width, self.height), 1.0 if hdr_summed else 1.0 / plan.exposure)
+                                (self.width, self.height), 1.0 if summed else 1.0 / plan.exposure)
         frame = Frame.decode(raw, outputs if readback else (), context,
                              cascades=[_cascades_of(plan, i, fitted) for i in range(len(lights))],
                              shadow_stats=None if stats is None else [stats.get(i) for i in range(len(lights))])

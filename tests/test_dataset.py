@@ -9,6 +9,7 @@ import json
 import math
 import os
 import struct
+import warnings
 
 import numpy as np
 import pytest
@@ -155,3 +156,41 @@ def _with_aspect(cam):
     c = cam.copy()
     c.aspect = SIZE[0] / SIZE[1]
     return c
+
+
+def test_depth_beyond_a_16_bit_png_warns_and_a_larger_scale_holds_it(tmp_path):
+    """A 16-bit depth PNG holds 65534 units of depth_png_scale (65.5 m at millimetres); farther pixels are written
+    as 65535 ('beyond range'), which a transforms.json reader takes for 65.5 m. That was silent (found by an outside
+    check: a 1000 m ground seen from 2 m, pixels up to 143 m stored as 65535). Now it warns and the manifest counts
+    them per frame; a scale of centimetres holds them, to half a unit, against the frame's own float depth."""
+    from wgpu_csm import cli
+
+    s = wc.Scene()
+    s.add(wc.plane(1000.0), wc.Material())
+    cam = wc.Camera(position=(0, 2, 0), fov=math.radians(10), far=2000.0)  # rows 0.33 degrees apart: to 500 m
+    kw = dict(outputs=("depth",), formats={"depth": "png16"}, size=SIZE, progress=False)
+    with pytest.warns(UserWarning, match=r"pixels of 1 frame\(s\) lie beyond the 65.534 m a 16-bit depth PNG holds"):
+        m = wc.render_batch(s, [cam], [], out_dir=str(tmp_path / "mm"), **kw)
+    beyond = m["frame_records"][0]["depth_beyond_png_range"]
+    depth = wc.Renderer(*SIZE).render(s, cam, [], outputs=("depth",)).depth
+    far = np.isfinite(depth) & (depth > 65.5345)
+    assert beyond == far.sum() > 0
+    stored = np.asarray(Image.open(tmp_path / "mm" / "00000_depth.png"))
+    assert np.all(stored[far] == 65535)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = wc.render_batch(s, [cam], [], out_dir=str(tmp_path / "cm"), depth_png_scale=0.01, **kw)
+    assert "depth_beyond_png_range" not in m["frame_records"][0]
+    stored = np.asarray(Image.open(tmp_path / "cm" / "00000_depth.png")).astype(np.float64)
+    seen = np.isfinite(depth)
+    assert np.all(np.abs(stored[seen] * 0.01 - depth[seen]) <= 0.005 + 1e-6 * depth[seen])
+    # The CLI passes the scale through (it had no option for it) and into transforms.json.
+    args = ["render", "--orbit", "1", "--size", "40x30", "--outputs", "color,depth", "--format", "depth=png16",
+            "--depth-png-scale", "0.01", "--transforms-json", "--out", str(tmp_path / "cli"), "--no-progress"]
+    assert cli.main(args) == 0
+    tj = json.loads((tmp_path / "cli" / "transforms.json").read_text())
+    assert tj["depth_unit_scale_factor"] == 0.01
+    with pytest.raises(SystemExit) as usage:
+        cli.main([*args[:-3], "--depth-png-scale", "0", "--out", str(tmp_path / "bad")])
+    assert usage.value.code == 2
+

@@ -386,6 +386,13 @@ class _Job:
         for name, channels in merged.items():
             yield name, _exr_bytes(channels)
 
+    def depth_beyond_png(self, frame) -> int:
+        """Pixels whose depth a 16-bit depth PNG cannot hold (written as 65535, 'beyond range'); 0 for other
+        formats."""
+        if self.formats.get("depth") != "png16" or frame.depth is None:
+            return 0
+        return int(np.count_nonzero(np.isfinite(frame.depth) & (frame.depth / self.depth_png_scale >= 65534.5)))
+
     def write(self, index: int, frame, names: dict) -> dict[str, dict]:
         """Write a frame's files; returns {file name: {"bytes", "sha256"}}. If one file fails, the frame's files
         written so far are removed too (the frame is not in the manifest, resume renders it again) and a
@@ -780,10 +787,14 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
         try:
             t0 = time.perf_counter()
             checksums = job.write(i, frame, names)
-            on_done({"index": i, "camera": camera_record(cam), "lights": [light_record(lt) for lt in lights],
+            entry = {"index": i, "camera": camera_record(cam), "lights": [light_record(lt) for lt in lights],
                      "camera_conventions": conventions.camera_record(cam, *job.size),
                      "files": names, "checksums": checksums,
-                     "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0, **frame.timings}})
+                     "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0, **frame.timings}}
+            beyond = job.depth_beyond_png(frame)
+            if beyond:
+                entry["depth_beyond_png_range"] = beyond
+            on_done(entry)
         except BaseException as exc:  # noqa: BLE001 - re-raised on the rendering thread below
             errors.append(exc)
         finally:
@@ -1068,9 +1079,23 @@ def render_batch(
                                              f"{_remedy(exc)} and resume") from None
         if transforms_json and complete:
             _write_transforms_json(out_dir, frames, job)
+        _warn_depth_beyond_png(manifest.done.values(), job)
         return manifest.as_dict(complete)
     finally:
         lock.close()
+
+
+def _warn_depth_beyond_png(records, job: _Job) -> None:
+    """Warn when 16-bit depth PNGs hold pixels beyond their range (65534 x depth_png_scale metres): they were
+    written as 65535, which readers of depth_unit_scale_factor (transforms.json) take for 65.5 m at the default."""
+    counts = [r.get("depth_beyond_png_range", 0) for r in records]
+    frames = sum(1 for c in counts if c)
+    if frames:
+        reach = 65534 * job.depth_png_scale
+        warnings.warn(f"{sum(counts)} pixels of {frames} frame(s) lie beyond the {reach:.6g} m a 16-bit depth PNG "
+                      f"holds at depth_png_scale={job.depth_png_scale:g} and were written as 65535 (beyond range; "
+                      "counted per frame in the manifest): raise depth_png_scale or write depth as npy or exr",
+                      stacklevel=3)
 
 
 def _write_transforms_json(out_dir: str, frames, job: _Job) -> None:

@@ -74,6 +74,17 @@ def _degrees_in(lo: float | None, hi: float | None):
 _COUNT = _int_in(1, MAX_FRAMES, "a frame count")
 
 
+def _positive_metres(text: str) -> float:
+    """An argparse type: a finite number of metres > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of metres > 0, got {text!r}")
+    return v
+
+
 def _outputs_list(text: str) -> tuple[str, ...]:
     from .batch import BatchError, _check_outputs
 
@@ -349,7 +360,7 @@ def _cmd_render(args) -> int:
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
                                 scene_info=info, exr_multichannel=args.exr_multichannel,
-                                png_compression=args.png_compression,
+                                png_compression=args.png_compression, depth_png_scale=args.depth_png_scale,
                                 transforms_json=args.transforms_json, image=_image_settings(args), stop=stop)
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
@@ -414,7 +425,8 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--format", action="append", type=_format_setting, metavar="OUTPUT=FMT",
                    help="file format for an output: "
                    + "; ".join(f"{o}={'|'.join(f)}" for o, f in OUTPUT_FORMATS.items())
-                   + " (the first is the default; depth=png16 is 16-bit PNG in millimetres)")
+                   + " (the first is the default; depth=png16 is 16-bit PNG in --depth-png-scale units, "
+                   "millimetres by default: up to 65.5 m, farther pixels are written as 65535 with a warning)")
     p.add_argument("--shadow", action="append", type=_parse_shadow_setting, metavar="FIELD=VALUE",
                    help="set any ShadowConfig field, e.g. --shadow shadow_mode=pcss --shadow cascade_count=3")
     p.add_argument("--no-shadows", action="store_true", help="render without shadows")
@@ -431,6 +443,8 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
     p.add_argument("--resume", action="store_true",
                    help="keep the frames of the same job already in --out whose files match their checksums")
+    p.add_argument("--depth-png-scale", type=_positive_metres, default=0.001, metavar="METRES",
+                   help="metres per unit of depth=png16 (default 0.001: millimetres, up to 65.5 m; 0.01 reaches 655 m)")
     p.add_argument("--png-compression", type=_int_in(0, 9), default=3, metavar="LEVEL",
                    help="zlib level of the PNG files, 0 (none) to 9 (smallest, slowest) (default 3)")
     p.add_argument("--exr-multichannel", action="store_true",

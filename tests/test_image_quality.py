@@ -345,3 +345,18 @@ def test_bad_types_and_environment_arguments():
         wc.Environment.load("/nonexistent/map.hdr")
     with pytest.raises(AttributeError, match="immutable"):
         wc.Environment.sky().turbidity = 3
+
+
+def test_extract_sun_on_a_map_without_one_or_too_bright_says_so():
+    """A uniform or black map has no sun: env.sun was None without a word and `render(..., [env.sun])` then failed on
+    a NoneType light; a sun brighter than a DirectionalLight's 1e6 failed naming 'intensity', which the caller had
+    given as 1 (found by an outside robustness check)."""
+    for value in (0.0, 1.0):
+        with pytest.warns(UserWarning, match="extract_sun: the map has no region 4x brighter.*env.sun is None"):
+            assert wc.Environment.from_equirect(np.full((8, 16, 3), value, np.float32), extract_sun=True).sun is None
+    m = np.ones((16, 32, 3), np.float32)
+    m[3, 10] = 1e9
+    with pytest.raises(ValueError, match=r"extract_sun: the map's sun has an illuminance of .* \(x intensity 1\), more "
+                                         r"than a DirectionalLight's 1e\+06: pass intensity <= "):
+        wc.Environment.from_equirect(m, extract_sun=True)
+    assert 0.9e6 < wc.Environment.from_equirect(m, extract_sun=True, intensity=0.04).sun.intensity <= 1e6  # as told

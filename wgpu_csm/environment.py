@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
 from ._validate import boolean, real, vector
-from .light import DirectionalLight
+from .light import MAX_INTENSITY, DirectionalLight
 
 __all__ = ["Environment", "equirect_directions", "direction_to_equirect", "SUN_ANGULAR_DIAMETER"]
 
@@ -253,7 +254,14 @@ class Environment:
             lighting, direction, illuminance = _extract_sun(a, cone)
             direction = _rotate_y(direction, rotation_v)
             lum = float(_luminance(illuminance))
-            if lum > 0:
+            if not lum > 0:
+                warnings.warn("extract_sun: the map has no region 4x brighter than its surroundings (a uniform or "
+                              "black map): env.sun is None and the whole map lights the scene", stacklevel=2)
+            elif lum * intensity_v > MAX_INTENSITY:
+                raise ValueError(f"extract_sun: the map's sun has an illuminance of {lum:.4g} (x intensity "
+                                 f"{intensity_v:g}), more than a DirectionalLight's {MAX_INTENSITY:g}: pass intensity "
+                                 f"<= {MAX_INTENSITY / lum:.4g} or scale the map's radiance down")
+            else:
                 sun = DirectionalLight(direction=-direction, color=illuminance / lum, intensity=lum * intensity_v)
         return cls("map", intensity=intensity_v, rotation=rotation_v, specular_size=specular_size, equirect=a,
                    lighting=lighting, sun=sun, name=name)

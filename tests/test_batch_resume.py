@@ -327,6 +327,8 @@ def test_a_corrupt_manifest_of_the_same_job_is_refused(done, tmp_path):
     (dict(formats=["png16"]), "formats must be a dict"),
     (dict(accumulate=0), r"accumulate must be an integer in \[1, 1024\]"),
     (dict(seed=-1), "seed must be an integer >= 0"),
+    (dict(seed=2**32 - 2), r"seed must be an integer in \[0, 4294967295\] with accumulate=1 .*got 4294967296 \(the "
+                           r"last frame's: seed 4294967294 \+ 2 frames\)"),
     (dict(depth_png_scale=float("nan")), "depth_png_scale must be a finite number > 0"),
     (dict(writers=-1), r"writers must be an integer in \[0, 64\]"),
     (dict(png_compression=10), r"png_compression must be an integer in \[0, 9\] \(zlib level\), got 10"),

@@ -38,6 +38,12 @@ def test_check_accumulation_check_rgb_check_count_messages():
         v.check_accumulation(0, 0)
     with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
         v.check_accumulation(1, -1)
+    # Sub-frame i of a seed is frame seed * accumulate + i of a 32-bit index: 2**53, 2**64 gave seed 0's image.
+    v.check_accumulation(1, 2**32 - 1)
+    v.check_accumulation(1024, 2**22 - 1)
+    for accumulate, seed, top in ((1, 2**32, 2**32 - 1), (4, 2**53, 2**30 - 1), (1024, 2**22, 2**22 - 1)):
+        with pytest.raises(ValueError, match=rf"seed must be an integer in \[0, {top}\] with accumulate={accumulate}"):
+            v.check_accumulation(accumulate, seed)
     np.testing.assert_array_equal(v.check_rgb((0.1, 0.2, 0.3), "ambient"), [0.1, 0.2, 0.3])
     with pytest.raises(ValueError, match=r"ambient must be 3 .or 4. finite values in \[0, 1e\+06\]"):
         v.check_rgb((1, -1, 0), "ambient")

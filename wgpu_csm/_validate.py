@@ -48,11 +48,17 @@ def check_size(width: int, height: int) -> tuple[int, int]:
 
 
 def check_accumulation(accumulate, seed) -> None:
-    """ValueError unless accumulate is an integer in [1, 1024] and seed an integer >= 0."""
+    """ValueError unless accumulate is an integer in [1, 1024] and seed an integer in [0, 2**32 // accumulate - 1]:
+    sub-frame i of seed s is frame seed * accumulate + i of the shaders' 32-bit frame index, so a larger seed
+    would repeat a smaller one's image (2**53, 2**64 and 0 gave the same bytes)."""
     if not _is_int(accumulate) or not 1 <= accumulate <= MAX_ACCUMULATE:
-        raise ValueError(f"accumulate must be an integer in [1, {MAX_ACCUMULATE}], got {accumulate!r}")
+        raise ValueError(f"accumulate must be an integer in [1, {MAX_ACCUMULATE}], got {shown(accumulate)}")
     if not _is_int(seed) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        raise ValueError(f"seed must be an integer >= 0, got {shown(seed)}")
+    top = 2**32 // int(accumulate) - 1
+    if seed > top:
+        raise ValueError(f"seed must be an integer in [0, {top}] with accumulate={int(accumulate)} (seed x accumulate "
+                         f"indexes the 2**32 sub-frame patterns), got {shown(seed)}")
 
 
 def check_rgb(value, name: str) -> np.ndarray:

@@ -977,6 +977,10 @@ def render_batch(
         if not isinstance(flag, (bool, np.bool_)):
             raise BatchError(f"{name} must be True or False, got {flag!r}")
     frames = _frames(cameras, lights)
+    try:  # frame i renders with seed + i: the last one must be a valid seed too
+        check_accumulation(accumulate, seed + len(frames) - 1)
+    except ValueError as exc:
+        raise BatchError(f"{exc} (the last frame's: seed {seed} + {len(frames) - 1} frames)") from None
     if transforms_json:
         if "color" not in outputs:
             raise BatchError("transforms_json needs the 'color' output (its frames' file_path)")

@@ -320,6 +320,20 @@ def test_a_corrupt_manifest_of_the_same_job_is_refused(done, tmp_path):
         job(folder, resume=True)
 
 
+def test_render_batch_cameras_and_lights_of_the_wrong_type_are_named(tmp_path):
+    """lights=None raised a bare "'NoneType' object is not iterable" (Renderer.render names it)."""
+    for cams, lights, message in ((None, [], "cameras must be a list of wgpu_csm.Camera, got NoneType"),
+                                  ([wc.Camera()], None, r"lights must be a list of wgpu_csm.DirectionalLight \(\[\] "
+                                                        r"for none, or one list a frame\), got NoneType"),
+                                  ([wc.Camera()], "sun", "lights must be a list .* got str")):
+        with pytest.raises(batch.BatchError, match=message):
+            batch.render_batch(wc.demo_scene(), cams, lights, out_dir=str(tmp_path / "o"), size=SIZE, progress=False)
+    assert not (tmp_path / "o").exists()
+    m = batch.render_batch(wc.demo_scene(), wc.Camera(), wc.DirectionalLight(), out_dir=str(tmp_path / "one"),
+                           size=SIZE, progress=False)  # a single camera and a single light are taken as lists
+    assert m["complete"] and m["frames"] == 1
+
+
 @pytest.mark.parametrize(("kw", "message"), [
     (dict(size=(0, 24)), r"size: width must be an integer in \[1, 8192\], got 0"),
     (dict(size=640), r"size must be \(width, height\)"),

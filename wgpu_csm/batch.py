@@ -268,16 +268,24 @@ def scene_digest(scene: Scene) -> str:
     return h.hexdigest()
 
 
+def _as_list(items, name: str, kind: str, hint: str = "") -> list:
+    if isinstance(items, (str, bytes, dict)) or not hasattr(items, "__iter__"):
+        raise BatchError(f"{name} must be a list of wgpu_csm.{kind}{hint}, got {type(items).__name__}")
+    return list(items)
+
+
 def _frames(cameras, lights) -> list[tuple[Camera, list[DirectionalLight]]]:
     """Pair cameras with light sets: a flat list of lights applies to every camera; a list of lists is one
     set per frame; a single camera or a single set is broadcast to the other's length."""
-    cams = list(cameras)
+    cams = [cameras] if isinstance(cameras, Camera) else _as_list(cameras, "cameras", "Camera")
     if not cams:
         raise BatchError("cameras must hold at least one Camera")
     for i, c in enumerate(cams):
         if not isinstance(c, Camera):
             raise BatchError(f"cameras[{i}] must be a wgpu_csm.Camera, got {type(c).__name__}")
-    lights = list(lights)
+    if isinstance(lights, DirectionalLight):
+        lights = [lights]
+    lights = _as_list(lights, "lights", "DirectionalLight", " ([] for none, or one list a frame)")
     per_frame = bool(lights) and all(isinstance(x, (list, tuple)) for x in lights)
     sets = [list(x) for x in lights] if per_frame else [lights]
     for k, s in enumerate(sets):

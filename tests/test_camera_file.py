@@ -63,9 +63,12 @@ BAD = [
     ({"cameras": [{"position": [0, 1]}]}, "c.json", ["frame 0", "position must be 3 finite numbers"]),
     ({"cameras": [{"position": [0, 1, "x"]}]}, "c.json", ["frame 0", "position"]),
     ({"cameras": [CAM, CAM, {"position": [0, 1, 2], "fov_deg": "wide"}]}, "c.json",
-     ["frame 2", "cameras[2]", "fov_deg", "(0, 180)", "'wide'"]),
+     ["frame 2", "cameras[2]", "fov_deg", "[5.73e-05, 179.9999]", "'wide'"]),
     ({"cameras": [{"position": [0, 1, 2], "fov_deg": 0}]}, "c.json", ["frame 0", "fov_deg", "got 0"]),
     ({"cameras": [{"position": [0, 1, 2], "fov_deg": 180}]}, "c.json", ["fov_deg", "got 180"]),
+    # Inside (0, 180) but past the Camera's pi - 1e-6: it said 'fov must be in [1e-06, 3.14159] radians'
+    ({"cameras": [{"position": [0, 1, 2], "fov_deg": 179.9999999}]}, "c.json",
+     ["frame 0", "fov_deg must be a number of degrees in [5.73e-05, 179.9999]", "got 179.9999999"]),
     ({"cameras": [{"position": [0, 1, 2], "fov": 40}]}, "c.json", ["frame 0", "unknown field 'fov'", "fov_deg"]),
     ({"cameras": [{"position": [0, 1, 2], "yaw": "left"}]}, "c.json", ["frame 0", "yaw", "'left'"]),
     ({"cameras": [{"position": [0, 1, 2], "yaw": True}]}, "c.json", ["frame 0", "yaw", "True"]),

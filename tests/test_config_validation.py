@@ -81,6 +81,18 @@ def test_a_camera_file_with_an_integer_past_floats_range_names_the_field(tmp_pat
     (lambda: wc.add_ground(wc.demo_scene(), size_factor=0), "size_factor", ValueError),
     (lambda: __import__("wgpu_csm.cameras").cameras.orbit((0, 0, 0), None, 3), "radius", TypeError),
     (lambda: wc.Renderer(8, 8, adapter=3), "adapter", TypeError),
+    # These named the wrong thing: the camera's 'position' for the target, numpy's words for the seed, no frame.
+    (lambda: __import__("wgpu_csm.cameras").cameras.orbit((0, float("nan"), 0), 5, 3), "^target must be 3 finite",
+     ValueError),
+    (lambda: __import__("wgpu_csm.cameras").cameras.random_views((0, 0, 0), 5, 3, seed=-1),
+     "^seed must be an integer >= 0", ValueError),
+    (lambda: __import__("wgpu_csm.cameras").cameras.look_at_path([(0, 0, 0), (1, 0, 0), (2, 0, 0)], 3,
+                                                                 target=(1, 0, 0)),
+     r"^look_at_path, camera 1 of 3 at \[1.0, 0.0, 0.0\]: target must differ from the camera position \(1, 0, 0\)",
+     ValueError),
+    # At 90 degrees every camera of the orbit was the same one
+    (lambda: __import__("wgpu_csm.cameras").cameras.orbit((0, 0, 0), 5, 3, elevation=1.5707963267948966),
+     r"^elevation must be in \(-1.5708, 1.5708\) radians", ValueError),
 ])
 def test_helpers_name_a_bad_argument(call, name, error):
     """These raised an AttributeError or TypeError naming nothing (found by an outside robustness check)."""

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._validate import WrongTypeError, real, vector
+from ._validate import WrongTypeError, real, shown, vector
 from .bounds import AABB
 
 __all__ = ["Camera", "look_at", "perspective_reverse_z", "MAX_COORD", "MIN_NEAR", "MAX_FAR"]
@@ -283,7 +283,8 @@ class Camera:
         m = float(np.max(np.abs(d)))
         # Relative to the coordinates, not an absolute floor: a micrometre scene has micrometre offsets.
         if m <= 4.0 * np.finfo(np.float64).eps * max(float(np.max(np.abs(t))), float(np.max(np.abs(self._position)))):
-            raise ValueError(f"target must differ from the camera position {tuple(self._position)}, got {target!r}")
+            at = ", ".join(f"{v:.9g}" for v in self._position)
+            raise ValueError(f"target must differ from the camera position ({at}), got {shown(target)}")
         d = d / m
         d /= float(np.linalg.norm(d))
         self._yaw = math.atan2(d[0], -d[2])

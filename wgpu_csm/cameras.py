@@ -15,13 +15,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import check_count, real, shown
+from ._validate import check_count, real, shown, vector
 from .bounds import AABB
-from .camera import Camera
+from .camera import MAX_COORD, MAX_FOV, MIN_FOV, Camera
 from .light import DirectionalLight, sun_direction
 
 __all__ = ["orbit", "turntable", "look_at_path", "random_views", "sun_sweep", "time_of_day", "load_camera_file",
            "CameraFile", "CameraFileError"]
+
+
+def _target(target) -> np.ndarray:
+    """The point a set of cameras looks at, checked by that name (the cameras' positions derive from it)."""
+    return vector(target, "target", lo=-MAX_COORD, hi=MAX_COORD, what="numbers (metres)")
 
 
 def _camera_at(position, target, fov: float, aspect: float, near: float, far: float) -> Camera:
@@ -39,7 +44,9 @@ def orbit(target: Sequence[float], radius: float, n: int, *, elevation: float = 
     by default, without repeating the first view)."""
     n = check_count(n)
     radius = real(radius, "radius", 0.0, lo_open=True)
-    target = np.asarray(target, float)
+    # At +-90 degrees every camera of the circle is the same one, looking straight down or up.
+    elevation = real(elevation, "elevation", -math.pi / 2, math.pi / 2, lo_open=True, hi_open=True, unit="radians")
+    target = _target(target)
     step = sweep / n if math.isclose(abs(sweep), 2 * math.pi) else sweep / max(n - 1, 1)
     cams = []
     for i in range(n):
@@ -89,11 +96,14 @@ def look_at_path(key_points: Sequence[Sequence[float]], n: int, *, target: Seque
     cams = []
     for i, p in enumerate(path):
         if target is not None:
-            look = np.asarray(target, float)
+            look = _target(target)
         else:  # the direction of travel, from the densely sampled curve
             j = min(int(round(i / max(n - 1, 1) * (len(dense) - 1))), len(dense) - 2)
             look = p + (dense[j + 1] - dense[j])
-        cams.append(_camera_at(p, look, fov, aspect, near, far))
+        try:
+            cams.append(_camera_at(p, look, fov, aspect, near, far))
+        except ValueError as exc:
+            raise ValueError(f"look_at_path, camera {i} of {n} at {[round(float(v), 6) for v in p]}: {exc}") from None
     return cams
 
 
@@ -103,8 +113,10 @@ def random_views(target: Sequence[float], radius: float, n: int, *, seed: int = 
     """``n`` cameras at uniformly random directions on the sphere band between the elevations (radians),
     ``radius`` from ``target`` and looking at it; the same ``seed`` gives the same views."""
     n = check_count(n)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r:.60}")
     rng = np.random.default_rng(seed)
-    target = np.asarray(target, float)
+    target = _target(target)
     lo, hi = math.sin(min_elevation), math.sin(max_elevation)
     cams = []
     for _ in range(n):
@@ -231,9 +243,11 @@ def _camera_from(entry, where: str, aspect: float) -> Camera:
         raise CameraFileError(f"{where}: give look_at or yaw/pitch, not both")
     yaw = _number(entry.get("yaw", 0.0), where, "yaw", "a finite number of radians")
     pitch = _number(entry.get("pitch", 0.0), where, "pitch", "a finite number of radians")
-    fov_deg = _number(entry.get("fov_deg", 50.0), where, "fov_deg", "a number of degrees in (0, 180)")
-    if not 0.0 < fov_deg < 180.0:
-        raise CameraFileError(f"{where}: fov_deg must be a number of degrees in (0, 180), got {entry['fov_deg']!r}")
+    lo, hi = math.degrees(MIN_FOV), math.degrees(MAX_FOV)  # the Camera's range, in the file's degrees
+    fov_deg = _number(entry.get("fov_deg", 50.0), where, "fov_deg", f"a number of degrees in [{lo:.3g}, {hi:.7g}]")
+    if not lo <= fov_deg <= hi:
+        raise CameraFileError(f"{where}: fov_deg must be a number of degrees in [{lo:.3g}, {hi:.7g}], got "
+                              f"{entry['fov_deg']!r}")
     near = _number(entry.get("near", 0.1), where, "near", "a finite number of metres > 0")
     far = _number(entry.get("far", 1000.0), where, "far", "a finite number of metres > near")
     try:

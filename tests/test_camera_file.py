@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -121,4 +122,19 @@ def test_a_file_nested_too_deeply_is_a_camera_file_error(tmp_path, name):
     f.write_text(("position: " if name.endswith("yaml") else '{"position": ') + "[" * 100_000 + "]" * 100_000
                  + ("" if name.endswith("yaml") else "}"))
     with pytest.raises(camsets.CameraFileError, match=f"{name}: nested too deeply"):
+        camsets.load_camera_file(f, 1.0)
+
+
+@pytest.mark.parametrize(("name", "text", "fragment"), [
+    ("twice.json", '{"cameras": [{"position": [0, 1, 5]}], "cameras": [{"position": [0, 1, 9]}]}',
+     "twice.json: key 'cameras' appears twice"),
+    ("twice.json", '{"cameras": [{"position": [0, 1, 5], "position": [0, 1, 9]}]}', "key 'position' appears twice"),
+    ("twice.yaml", "cameras:\n  - position: [0, 1, 5]\ncameras:\n  - position: [0, 1, 9]\n",
+     "twice.yaml, line 3, column 1: not valid YAML (key 'cameras' appears twice"),
+])
+def test_a_key_given_twice_is_refused(tmp_path, name, text, fragment):
+    """JSON and YAML keep the last of two equal keys in silence: the first camera list was dropped unseen."""
+    f = tmp_path / name
+    f.write_text(text)
+    with pytest.raises(camsets.CameraFileError, match=re.escape(fragment)):
         camsets.load_camera_file(f, 1.0)

@@ -67,6 +67,10 @@ def test_material_validation():
     assert wc.Material(alpha_mode="mask").alpha_mode == "MASK"
     tex = wc.Material(base_color_texture=np.zeros((4, 4, 3), np.uint8)).base_color_texture
     assert tex.shape == (4, 4, 4) and tex.dtype == np.uint8 and np.all(tex[..., 3] == 255)
+    bad = np.full((2, 2, 3), 0.5)
+    bad[0, 0, 1] = np.nan  # turned black in silence before
+    with pytest.raises(ValueError, match="base_color_texture: a float image must hold finite values"):
+        wc.Material(base_color_texture=bad)
 
 
 def test_instances_share_meshes_and_bounds_cover_them():

@@ -12,7 +12,7 @@ from wgpu_csm import cameras as camsets
 SIZES = [(1, 1), (8192, 8192), (0, 5), (5, 0), (8193, 5), (-1, 5), (2.0, 5), (True, 5), (np.int64(7), 3), ("6", 4)]
 ACCUMULATIONS = [(1, 0), (1024, 5), (0, 0), (1025, 0), (2, -1), (1.0, 0), (True, 0), (2, True), (2, 2.0),
                  (np.int32(3), np.int64(4))]
-COLOURS = [(1, 2, 3), (1, 2, 3, 4), (1, 2), (-1, 0, 0), (np.nan, 0, 0), "red", [[1, 2, 3]]]
+COLOURS = [(1, 2, 3), (1, 2, 3, 1), (1, 2, 3, 4), (1, 2), (-1, 0, 0), (np.nan, 0, 0), "red", [[1, 2, 3]]]
 COUNTS = [1, 5, np.int64(3), 0, -2, 1.0, True, "3", None]
 
 
@@ -45,8 +45,10 @@ def test_check_accumulation_check_rgb_check_count_messages():
         with pytest.raises(ValueError, match=rf"seed must be an integer in \[0, {top}\] with accumulate={accumulate}"):
             v.check_accumulation(accumulate, seed)
     np.testing.assert_array_equal(v.check_rgb((0.1, 0.2, 0.3), "ambient"), [0.1, 0.2, 0.3])
-    with pytest.raises(ValueError, match=r"ambient must be 3 .or 4. finite values in \[0, 1e\+06\]"):
+    with pytest.raises(ValueError, match=r"ambient must be 3 finite values in \[0, 1e\+06\] \(or 4, the 4th an alpha"):
         v.check_rgb((1, -1, 0), "ambient")
+    with pytest.raises(ValueError, match=r"alpha in \[0, 1\]\), got \(1, 0, 0, 2\)"):  # was clamped to 1 in silence
+        v.check_rgb((1, 0, 0, 2), "background")
     assert v.check_count(np.int64(4), "frames") == 4
     with pytest.raises(ValueError, match="frames must be an integer >= 1, got 0"):
         v.check_count(0, "frames")
@@ -74,11 +76,11 @@ def test_check_size_accepts_integers_in_range_and_names_the_bad_side(args):
 
 @pytest.mark.parametrize("value", COLOURS, ids=repr)
 def test_check_rgb_names_the_colour(value):
-    good = value in [(1, 2, 3), (1, 2, 3, 4), [[1, 2, 3]]]  # nested lists flatten to 3 values
+    good = value in [(1, 2, 3), (1, 2, 3, 1), [[1, 2, 3]]]  # nested lists flatten to 3 values
     if good:
         assert v.check_rgb(value, "background").shape in ((3,), (4,))
     else:
-        with pytest.raises(ValueError, match=r"background must be 3 .or 4. finite values in \[0, 1e\+06\]"):
+        with pytest.raises(ValueError, match=r"background must be 3 finite values in \[0, 1e\+06\] \(or 4"):
             v.check_rgb(value, "background")
 
 

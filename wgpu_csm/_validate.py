@@ -62,16 +62,17 @@ def check_accumulation(accumulate, seed) -> None:
 
 
 def check_rgb(value, name: str) -> np.ndarray:
-    """A colour as a float64 array of 3 (or 4) finite values in [0, MAX_RGB]; ValueError naming ``name``
-    otherwise."""
-    want = f"{name} must be 3 (or 4) finite values in [0, {MAX_RGB:g}]"
+    """A colour as a float64 array of 3 finite values in [0, MAX_RGB], or 4 with an alpha in [0, 1]; ValueError
+    naming ``name`` otherwise (an alpha of 2 was clamped to 1 in silence)."""
+    want = f"{name} must be 3 finite values in [0, {MAX_RGB:g}] (or 4, the 4th an alpha in [0, 1])"
     if isinstance(value, (str, bytes)):
         raise ValueError(f"{want}, got {shown(value)}")
     try:
         c = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError, OverflowError):
         raise ValueError(f"{want}, got {shown(value)}") from None
-    if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0) or np.any(c > MAX_RGB):
+    if c.shape not in ((3,), (4,)) or not np.all(np.isfinite(c)) or np.any(c < 0) or np.any(c > MAX_RGB) \
+            or (len(c) == 4 and c[3] > 1.0):
         raise ValueError(f"{want}, got {shown(value)}")
     return c
 

@@ -169,6 +169,39 @@ class CameraFile(NamedTuple):
     lights: list[DirectionalLight] | list[list[DirectionalLight]] | None
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs):
+    """A JSON object's dict, refusing a key given twice (json keeps the last in silence: a second "cameras" list
+    replaced the first)."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(f"key {key!r} appears twice in one object (a camera file's keys are unique)")
+        out[key] = value
+    return out
+
+
+def _unique_keys_yaml_loader(yaml):
+    """PyYAML's SafeLoader refusing a mapping key given twice, at the second one's line."""
+
+    class UniqueKeyLoader(yaml.SafeLoader):
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} appears twice in one mapping (a camera file's keys are unique)",
+                        key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep=deep)
+
+    return UniqueKeyLoader
+
+
 def _parse_text(path: str, data: bytes):
     bad = [data.find(b"\x00")]  # the first NUL byte or invalid UTF-8 sequence
     try:
@@ -188,7 +221,7 @@ def _parse_text(path: str, data: bytes):
             raise CameraFileError(f"{path}: YAML camera files need PyYAML: pip install pyyaml "
                                   "(or use JSON)") from None
         try:
-            return yaml.safe_load(text)
+            return yaml.load(text, Loader=_unique_keys_yaml_loader(yaml))  # noqa: S506 - a SafeLoader subclass
         except RecursionError:
             raise CameraFileError(f"{path}: nested too deeply to be a camera file") from None
         except yaml.YAMLError as exc:
@@ -197,7 +230,9 @@ def _parse_text(path: str, data: bytes):
             problem = getattr(exc, "problem", None) or str(exc)
             raise CameraFileError(f"{path}{where}: not valid YAML ({problem})") from None
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
+    except _DuplicateKey as exc:
+        raise CameraFileError(f"{path}: {exc}") from None
     except RecursionError:
         raise CameraFileError(f"{path}: nested too deeply to be a camera file") from None
     except json.JSONDecodeError as exc:

@@ -55,8 +55,8 @@ class RenderSettings:
     def background(self, value) -> None:
         if isinstance(value, str):
             if value != "environment":
-                raise ValueError("background must be 'environment' or 3 (or 4) finite values in [0, 1e+06], "
-                                 f"got {value!r}")
+                raise ValueError("background must be 'environment' or 3 finite values in [0, 1e+06] (or 4, the 4th "
+                                 f"an alpha in [0, 1]), got {value!r}")
             self._show_environment = True
             self._background = DEFAULT_BACKGROUND
             return

@@ -307,9 +307,9 @@ class Material:
 
     ``base_color`` is a linear RGB or RGBA factor, each in [0, 1] (glTF's baseColorFactor; 8-bit colours must be
     divided by 255). ``base_color_texture`` is an (H, W, 4) uint8 sRGB image (alpha in channel 3; 3-channel,
-    grey, float [0, 1] and 16-bit images are converted) or None; the final base colour is texture x
-    ``base_color``. ``alpha_mode`` is 'OPAQUE', 'MASK' (alpha test at ``alpha_cutoff``) or 'BLEND'
-    (alpha-blended over opaque surfaces, drawn last; casts no shadow). ``metallic``, ``roughness`` and
+    grey, float [0, 1] (clamped; NaN or inf refused) and 16-bit images are converted) or None; the final base
+    colour is texture x ``base_color``. ``alpha_mode`` is 'OPAQUE', 'MASK' (alpha test at ``alpha_cutoff``) or
+    'BLEND' (alpha-blended over opaque surfaces, drawn last; casts no shadow). ``metallic``, ``roughness`` and
     ``alpha_cutoff`` are in [0, 1], ``emissive`` is linear RGB radiance in [0, 1e6], ``double_sided`` is True or
     False.
 
@@ -375,7 +375,9 @@ def _as_rgba8(image, name: str) -> np.ndarray:
         if arr.dtype == np.bool_:
             arr = arr.astype(np.uint8) * np.uint8(255)
         elif np.issubdtype(arr.dtype, np.floating):
-            arr = np.clip(np.nan_to_num(arr.astype(np.float64)) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+            if not np.all(np.isfinite(arr)):  # was turned black in silence
+                raise ValueError(f"{name}: a float image must hold finite values (0 to 1), got NaN or inf")
+            arr = np.clip(arr.astype(np.float64) * 255.0 + 0.5, 0, 255).astype(np.uint8)  # [0, 1], clamped
         elif arr.dtype == np.uint16:  # a 16-bit image: 65535 is white, not 255
             arr = ((arr.astype(np.uint32) + 128) // 257).astype(np.uint8)
         elif arr.dtype.kind in "iu":

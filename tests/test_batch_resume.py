@@ -341,8 +341,9 @@ def test_render_batch_cameras_and_lights_of_the_wrong_type_are_named(tmp_path):
     (dict(formats=["png16"]), "formats must be a dict"),
     (dict(accumulate=0), r"accumulate must be an integer in \[1, 1024\]"),
     (dict(seed=-1), "seed must be an integer >= 0"),
-    (dict(seed=2**32 - 2), r"seed must be an integer in \[0, 4294967295\] with accumulate=1 .*got 4294967296 \(the "
-                           r"last frame's: seed 4294967294 \+ 2 frames\)"),
+    (dict(seed=2**32 - 2), r"seed must be an integer in \[0, 4294967295\] with accumulate=1 .*got 4294967296 "
+                           r"\(frame 2's seed, 4294967294 \+ 2\)"),
+    (dict(seed=np.int32(2**31 - 1)), None),  # numpy's int32: seed + 2 must not wrap
     (dict(depth_png_scale=float("nan")), "depth_png_scale must be a finite number > 0"),
     (dict(writers=-1), r"writers must be an integer in \[0, 64\]"),
     (dict(png_compression=10), r"png_compression must be an integer in \[0, 9\] \(zlib level\), got 10"),
@@ -353,6 +354,9 @@ def test_render_batch_cameras_and_lights_of_the_wrong_type_are_named(tmp_path):
     (dict(shadows="pcss"), "shadows must be a ShadowConfig or None"),
 ], ids=lambda v: next(iter(v)) if isinstance(v, dict) else "")
 def test_render_batch_argument_errors_name_the_argument(tmp_path, kw, message):
+    if message is None:  # valid after all
+        assert job(tmp_path / "out", **kw)["complete"]
+        return
     with pytest.raises(batch.BatchError, match=message):
         job(tmp_path / "out", **kw)
     assert not (tmp_path / "out").exists(), "nothing is created for bad arguments"
@@ -440,29 +444,59 @@ def test_a_second_job_on_a_folder_in_use_is_refused(tmp_path):
 
 
 def test_a_job_started_over_a_folder_removes_the_previous_jobs_files(tmp_path):
-    """Without resume a folder's previous job starts over. Its frames beyond the new job's count, its outputs the new
-    job does not write and its transforms.json were left beside the new frames (found by an outside check: a
-    transforms.json of 4 frames at fov 50 pointing at the 2 new fov-30 images). Only files the old manifest lists,
-    of our names, and its transforms.json are removed: a file of the user's stays, and so does a frame-named file
-    the manifest does not list."""
+    """Without resume, a folder holding another job is refused unless overwrite=True (a quick run into the CLI's
+    default folder would otherwise lose an earlier job), and the same job starts over. Starting over removes the
+    previous job's frames and its transforms.json: its frames beyond the new count, its outputs the new job does not
+    write and its transforms.json were left beside the new frames (found by an outside check: a transforms.json of 4
+    frames at fov 50 pointing at 2 new fov-30 images). Only regular files the old manifest lists, of our names,
+    and a transforms.json that job wrote are removed: a file of the user's stays, and so does a frame-named file
+    the manifest does not list, a link, and a folder."""
     folder = tmp_path / "out"
     cams4 = camsets.orbit((0, 0.5, 0), 9.0, 4, aspect=SIZE[0] / SIZE[1])
     job(folder, cams=cams4, transforms_json=True)
     assert (folder / "transforms.json").is_file() and (folder / "00003_depth.npy").is_file()
     (folder / "notes.txt").write_text("mine")
     (folder / "00009_color.png").write_bytes(b"not listed")
+    before = sorted(os.listdir(folder))
     cams2 = camsets.orbit((0, 0.5, 0), 9.0, 2, aspect=SIZE[0] / SIZE[1])
-    manifest = job(folder, cams=cams2, outputs=("color",))
+    with pytest.raises(batch.BatchError, match=r"holds the frames of another wgpu-csm job \(frame count was 4, this "
+                                               r"job has 2.*overwrite=True \(--overwrite\) removes them"):
+        job(folder, cams=cams2, outputs=("color",))
+    assert sorted(os.listdir(folder)) == before, "a refused job changes nothing"
+    manifest = job(folder, cams=cams2, outputs=("color",), overwrite=True)
     assert manifest["last_run"]["previous_job_files_removed"] == 4 * 2 + 1
     assert sorted(os.listdir(folder)) == ["00000_color.png", "00001_color.png", "00009_color.png", "manifest.json",
                                           "notes.txt"]
     assert verified(folder, manifest)
-    # A manifest naming files outside the folder, or of other names, removes nothing of them.
+    # The same job started again (no resume) starts over without overwrite; a transforms.json it did not write,
+    # names outside the folder or of other patterns, a link and a folder of a listed name are left alone.
+    (folder / "transforms.json").write_text("{}")
     outside = tmp_path / "precious.png"
     outside.write_bytes(b"keep")
     doc = json.loads((folder / "manifest.json").read_text())
     doc["frame_records"][0]["files"]["color"] = "../precious.png"
     doc["frame_records"][1]["files"]["color"] = "notes.txt"
+    doc["frame_records"][1]["files"]["depth"] = "00001_color.png\n"
     (folder / "manifest.json").write_text(json.dumps(doc))
-    job(folder, cams=cams2, outputs=("color",))
+    os.symlink(outside, folder / "00007_color.png")
+    (folder / "00008_color.png").mkdir()
+    doc["frame_records"][0]["files"]["depth"] = ["00007_color.png", "00008_color.png"]
+    (folder / "manifest.json").write_text(json.dumps(doc))
+    manifest = job(folder, cams=cams2, outputs=("color",))
+    assert manifest["last_run"]["previous_job_files_removed"] == 0
     assert outside.read_bytes() == b"keep" and (folder / "notes.txt").read_text() == "mine"
+    assert (folder / "transforms.json").read_text() == "{}" and (folder / "00008_color.png").is_dir()
+    assert os.path.islink(folder / "00007_color.png")
+
+
+def test_the_cli_refuses_another_jobs_folder_without_overwrite(tmp_path, capsys):
+    out = str(tmp_path / "renders")
+    base = ["render", "--size", "32x24", "--out", out, "--no-progress"]
+    assert cli.main([*base, "--orbit", "3"]) == 0
+    assert cli.main([*base, "--orbit", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "holds the frames of another wgpu-csm job" in err and "--overwrite" in err, err
+    assert sorted(os.listdir(out)) == ["00000_color.png", "00001_color.png", "00002_color.png", "manifest.json"]
+    assert cli.main([*base, "--orbit", "1", "--overwrite"]) == 0
+    assert "removed 3 file(s) of the folder's previous job" in capsys.readouterr().out
+    assert sorted(os.listdir(out)) == ["00000_color.png", "manifest.json"]

@@ -138,3 +138,13 @@ def test_a_key_given_twice_is_refused(tmp_path, name, text, fragment):
     f.write_text(text)
     with pytest.raises(camsets.CameraFileError, match=re.escape(fragment)):
         camsets.load_camera_file(f, 1.0)
+
+
+def test_yaml_merge_keys_still_load(tmp_path):
+    """The duplicate-key check must leave YAML's merge keys alone (a second read found them refused): an explicit
+    key overrides a merged one."""
+    f = tmp_path / "merge.yaml"
+    f.write_text("cameras:\n  - &d {position: [0, 1, 5], fov_deg: 40}\n  - <<: *d\n    position: [0, 1, 9]\n")
+    cams = camsets.load_camera_file(f, 1.0).cameras
+    assert [list(c.position) for c in cams] == [[0, 1, 5], [0, 1, 9]]
+    assert cams[1].fov == pytest.approx(math.radians(40))

@@ -53,7 +53,7 @@ OUTPUT_FORMATS = {name: tuple(f.name for f in out.file_formats) for name, out in
 TEMP_PREFIX = ".wgpu-csm-tmp-"
 _TEMP_RE = re.compile(r"^\.wgpu-csm-tmp-\d+-[0-9a-f]{8}-")
 # The names of a job's frame files (_Job.file_names): only these are removed when a job starts over a folder.
-_FRAME_FILE_RE = re.compile(r"^\d{5,}(_[a-z_]+\d*)?\.[a-z0-9]+$")
+_FRAME_FILE_RE = re.compile(r"[0-9]{5,}(_[a-z_]+[0-9]*)?\.[a-z0-9]+", re.ASCII)
 _DISK_FULL = (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
 # The one low-level write every file goes through (tests inject ENOSPC and short writes here).
 _os_write = os.write
@@ -166,35 +166,43 @@ def _write_error(exc: OSError, folder: str) -> BatchWriteError:
     return BatchWriteError(exc.errno, f"{what} writing {folder}")
 
 
-def _remove_previous_job(out_dir: str, manifest_path: str) -> int:
-    """A job started without resume over a folder holding another job's manifest starts over: the frame files that
-    manifest lists and its transforms.json are removed (files of our names only, in ``out_dir`` itself), so that
-    none of them is left beside the new job's frames looking like one of them (a stale transforms.json described
-    the old cameras for the new images). Files the manifest does not list are left alone. Returns the count."""
+def _start_over(out_dir: str, manifest_path: str, header: dict, frames, overwrite: bool) -> int:
+    """A job started without resume over a folder holding a wgpu-csm job's manifest: the same job starts over, and
+    another job's folder is refused unless ``overwrite`` (a quick run into the default folder would otherwise
+    delete an earlier job's frames). Starting over removes the frame files that manifest lists and, if that job
+    wrote one, its transforms.json (regular files of our names, in ``out_dir`` itself), so that none is left
+    beside the new frames looking like one of them (a stale transforms.json described the old cameras for the new
+    images). A manifest that cannot be read as one of ours leaves the folder as it is. Returns the files removed."""
     try:
-        with open(manifest_path, "rb") as fh:
-            old = json.loads(fh.read())
-    except (OSError, ValueError, RecursionError):
-        return 0  # no manifest, or not one we can read: nothing here is known to be ours
-    records = old.get("frame_records") if isinstance(old, dict) else None
-    if not isinstance(records, list):
+        old = _read_manifest(manifest_path)
+    except ResumeError:
+        return 0  # not one we can read: nothing here is known to be ours
+    if old is None:
         return 0
-    names = {"transforms.json"}
-    for rec in records:
-        files = rec.get("files") if isinstance(rec, dict) else None
-        for value in (files.values() if isinstance(files, dict) else ()):
+    if not overwrite:
+        diffs = _identity_differences(old, header, frames)
+        if diffs:
+            raise BatchError(f"{out_dir} holds the frames of another wgpu-csm job ({'; '.join(diffs)}): "
+                             "overwrite=True (--overwrite) removes them and starts over; or use another folder")
+    names = {"transforms.json"} if old.get("transforms_json") is True else set()
+    for rec in old["frame_records"]:
+        for value in rec["files"].values():
             for name in (value if isinstance(value, list) else [value]):
-                if isinstance(name, str) and _FRAME_FILE_RE.match(name):
+                if isinstance(name, str) and _FRAME_FILE_RE.fullmatch(name):
                     names.add(name)
     removed = 0
     for name in sorted(names):
+        path = os.path.join(out_dir, name)
+        if not os.path.isfile(path) or os.path.islink(path):
+            continue  # a folder or a link of that name is not a frame this job wrote
         try:
-            os.unlink(os.path.join(out_dir, name))
+            os.unlink(path)
             removed += 1
         except FileNotFoundError:
             pass
         except OSError as exc:
-            raise _write_error(exc, os.path.join(out_dir, name)) from None
+            raise BatchWriteError(exc.errno, f"{exc.strerror} removing {path} (a frame of the folder's previous "
+                                             "job)") from None
     return removed
 
 
@@ -352,6 +360,7 @@ class _Job:
             "scene": scene,
             "frame_hashes": _frame_hashes(frames),
             "adapter": None,
+            "transforms_json": False,  # set by render_batch: whether the job writes one (removed on a start over)
         }
 
     def file_format(self, out: str):
@@ -896,6 +905,7 @@ def render_batch(
     png_compression: int = PNG_COMPRESSION,
     progress: bool = True,
     resume: bool = False,
+    overwrite: bool = False,
     writers: int = 2,
     client=None,
     chunk_size: int | None = None,
@@ -925,8 +935,10 @@ def render_batch(
         resume: keep the frames of the folder's manifest whose files match their recorded size and SHA-256,
             render the rest. A manifest of another job (scene, cameras, lights, shadows, outputs, formats, size,
             seed, accumulation, package version, and the GPU adapter and driver unless Dask renders either run) is
-            refused with a BatchError naming what differs. Without resume the folder's previous job starts over:
-            the frame files its manifest lists and its transforms.json are removed first (other files stay).
+            refused with a BatchError naming what differs.
+        overwrite: without resume, a folder holding another job's manifest is refused (BatchError naming what
+            differs) unless this is True; then, as for the same job started again, the frame files that manifest
+            lists and the transforms.json it wrote are removed first (other files stay).
         writers: threads encoding and writing files while the next frame renders (0: write each frame before
             rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each
@@ -981,14 +993,15 @@ def render_batch(
     info = _check_scene_info(scene_info)
     image = check_image(image)
     outputs, formats = _check_outputs(outputs, formats)
-    for name, flag in (("exr_multichannel", exr_multichannel), ("transforms_json", transforms_json)):
+    for name, flag in (("exr_multichannel", exr_multichannel), ("transforms_json", transforms_json),
+                       ("overwrite", overwrite)):
         if not isinstance(flag, (bool, np.bool_)):
             raise BatchError(f"{name} must be True or False, got {flag!r}")
     frames = _frames(cameras, lights)
     try:  # frame i renders with seed + i: the last one must be a valid seed too
-        check_accumulation(accumulate, seed + len(frames) - 1)
+        check_accumulation(accumulate, int(seed) + len(frames) - 1)
     except ValueError as exc:
-        raise BatchError(f"{exc} (the last frame's: seed {seed} + {len(frames) - 1} frames)") from None
+        raise BatchError(f"{exc} (frame {len(frames) - 1}'s seed, {int(seed)} + {len(frames) - 1})") from None
     if transforms_json:
         if "color" not in outputs:
             raise BatchError("transforms_json needs the 'color' output (its frames' file_path)")
@@ -1000,6 +1013,7 @@ def render_batch(
         job = _Job(out_dir, outputs, formats, size, shadows, int(accumulate), int(seed), bool(jitter_light),
                    float(depth_png_scale), bool(exr_multichannel), image, int(png_compression))
         header = job.header(frames, {"sha256": scene_digest(scene), **info})  # the scene is hashed once per job
+        header["transforms_json"] = bool(transforms_json)
         if {"instance_id", "material_id"} & set(outputs):
             header["ids"] = id_table(scene)
         manifest_path = os.path.join(out_dir, MANIFEST_NAME)
@@ -1024,7 +1038,7 @@ def render_batch(
                         raise ResumeError(f"cannot resume: {manifest_path}: frame_records[{k}] has index "
                                           f"{rec['index']}, outside [0, {len(frames) - 1}]")
                 done, invalid = _verified_frames(old, job, frames)
-        previous = 0 if resume else _remove_previous_job(out_dir, manifest_path)
+        previous = 0 if resume else _start_over(out_dir, manifest_path, header, frames, bool(overwrite))
         removed = _clean_temporaries(out_dir)
 
         manifest = _Manifest(manifest_path, header, dict(done))

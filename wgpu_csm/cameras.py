@@ -185,13 +185,18 @@ def _unique_keys(pairs):
 
 
 def _unique_keys_yaml_loader(yaml):
-    """PyYAML's SafeLoader refusing a mapping key given twice, at the second one's line."""
+    """PyYAML's SafeLoader refusing a mapping key written twice, at the second one's line. Merge keys (``<<: *a``)
+    are left to PyYAML (an explicit key may override a merged one), and so are unhashable keys (its own error)."""
 
     class UniqueKeyLoader(yaml.SafeLoader):
         def construct_mapping(self, node, deep=False):
             seen = set()
             for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
                 key = self.construct_object(key_node, deep=deep)
+                if not isinstance(key, (str, int, float, bool, type(None))):
+                    continue
                 if key in seen:
                     raise yaml.constructor.ConstructorError(
                         None, None, f"key {key!r} appears twice in one mapping (a camera file's keys are unique)",

@@ -359,6 +359,7 @@ def _cmd_render(args) -> int:
         manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out, size=(w, h),
                                 formats=args.format, accumulate=args.accumulate, seed=args.seed,
                                 jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
+                                overwrite=args.overwrite,
                                 scene_info=info, exr_multichannel=args.exr_multichannel,
                                 png_compression=args.png_compression, depth_png_scale=args.depth_png_scale,
                                 transforms_json=args.transforms_json, image=_image_settings(args), stop=stop)
@@ -443,6 +444,9 @@ def _add_render_parser(sub) -> None:
     p.add_argument("--out", default="renders", help="output folder (default renders/)")
     p.add_argument("--resume", action="store_true",
                    help="keep the frames of the same job already in --out whose files match their checksums")
+    p.add_argument("--overwrite", action="store_true",
+                   help="without --resume: remove the frames of another job in --out and start over (refused "
+                   "otherwise)")
     p.add_argument("--depth-png-scale", type=_positive_metres, default=0.001, metavar="METRES",
                    help="metres per unit of depth=png16 (default 0.001: millimetres, up to 65.5 m; 0.01 reaches 655 m)")
     p.add_argument("--png-compression", type=_int_in(0, 9), default=3, metavar="LEVEL",

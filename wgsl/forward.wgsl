@@ -47,7 +47,7 @@ struct Shaded {
     depth: f32,            // linear (planar) view depth
     visibility: vec4f,     // one lane per shadow slot: 1 lit, 0 shadowed
     cascade: i32,          // cascade of shadow slot 0, -1 beyond max_distance
-    hdr: vec4f,            // linear radiance before exposure and tone map
+    hdr: vec4f,            // linear radiance times the exposure (outputs.py divides it back), before the tone map
     ids: vec2u,            // instance + 1, material + 1 (0 = background)
     albedo: vec4f,         // linear base colour after textures
     texel_density: f32,    // shadow-map texels per pixel of slot 0's cascade (texel_density_at), 0 where none

@@ -352,11 +352,23 @@ def test_extract_sun_on_a_map_without_one_or_too_bright_says_so():
     a NoneType light; a sun brighter than a DirectionalLight's 1e6 failed naming 'intensity', which the caller had
     given as 1 (found by an outside robustness check)."""
     for value in (0.0, 1.0):
-        with pytest.warns(UserWarning, match="extract_sun: the map has no region 4x brighter.*env.sun is None"):
+        with pytest.warns(UserWarning, match="extract_sun: the map has no region 4x brighter.*env.sun is None") as w:
             assert wc.Environment.from_equirect(np.full((8, 16, 3), value, np.float32), extract_sun=True).sun is None
+        assert w[0].filename == __file__  # attributed to the caller, here and through Environment.load
     m = np.ones((16, 32, 3), np.float32)
     m[3, 10] = 1e9
     with pytest.raises(ValueError, match=r"extract_sun: the map's sun has an illuminance of .* \(x intensity 1\), more "
                                          r"than a DirectionalLight's 1e\+06: pass intensity <= "):
         wc.Environment.from_equirect(m, extract_sun=True)
     assert 0.9e6 < wc.Environment.from_equirect(m, extract_sun=True, intensity=0.04).sun.intensity <= 1e6  # as told
+
+
+def test_extract_sun_warning_through_load_names_the_callers_line(tmp_path):
+    openexr = pytest.importorskip("OpenEXR")
+    path = tmp_path / "grey.exr"
+    grey = np.full((8, 16, 3), 0.5, np.float32)
+    header = {"compression": openexr.ZIP_COMPRESSION, "type": openexr.scanlineimage}
+    openexr.File(header, {"RGB": grey}).write(str(path))
+    with pytest.warns(UserWarning, match="env.sun is None") as w:
+        wc.Environment.load(path, extract_sun=True)
+    assert w[0].filename == __file__

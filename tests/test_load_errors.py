@@ -106,6 +106,10 @@ def test_missing_file_is_a_scene_load_error_and_a_file_not_found_error(tmp_path)
         ("text.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n0 0\n", "text.ply"),
         # trimesh said 'FileNotFoundError: model.gltf', a name the user never gave
         ("text.gltf", b"this is not JSON", r"could not read .*text\.gltf: not glTF JSON"),
+        ("badjson.glb", b"glTF\x02\x00\x00\x00\x1f\x00\x00\x00\x0b\x00\x00\x00JSON{not json} ",
+         r"badjson\.glb: its GLB JSON chunk is not valid JSON"),
+        ("short.glb", b"glTF\x02\x00\x00\x00\x20\x00\x00\x00\x0f\x27\x00\x00JSON{}",
+         r"short\.glb: a broken glTF container: a chunk at byte 12 declares 9999 bytes, past the file's end"),
         # a model no camera can frame: the error named a camera position, not the file
         ("huge.obj", b"v 0 0 0\nv 1e30 0 0\nv 0 1e30 0\nf 1 2 3\n", r"huge\.obj: the model reaches 1e\+30 m.*1e\+15"),
     ],

@@ -183,3 +183,21 @@ def test_scene_meshes_and_materials_cannot_be_changed_behind_the_renderer():
         copy.materials[0] = wc.Material()
     copy.add(wc.sphere(), wc.Material())  # adding stays open
     assert len(copy.meshes) == 3 and len(copy.materials) == 2
+    copy.add(copy.meshes[0], copy.materials[0])  # the copy's own objects are found, not added a second time
+    assert len(copy.meshes) == 3 and len(copy.materials) == 2 and copy.instance_count == 3
+
+
+def test_pickled_meshes_and_boxes_stay_read_only():
+    """Dask workers get pickled scenes: a copy's mesh arrays and bounds must be as frozen as the original's."""
+    import copy
+    import pickle
+
+    m = wc.box(1.0)
+    for twin in (pickle.loads(pickle.dumps(m)), copy.deepcopy(m)):
+        assert np.array_equal(twin.positions, m.positions)
+        for arr in (twin.positions, twin.normals, twin.uvs, twin.indices, twin.aabb.min, twin.aabb.max):
+            assert not arr.flags.writeable
+    given = np.zeros(3)
+    box = wc.AABB(given, np.ones(3))
+    given[0] = 5.0  # the caller's array is copied, not frozen
+    assert box.min[0] == 0.0 and given.flags.writeable

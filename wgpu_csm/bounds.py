@@ -18,12 +18,17 @@ class AABB:
     max: np.ndarray
 
     def __post_init__(self) -> None:
-        lo = np.asarray(self.min, dtype=np.float64).reshape(3)
-        hi = np.asarray(self.max, dtype=np.float64).reshape(3)
+        lo = np.array(self.min, dtype=np.float64).reshape(3)  # copies, frozen: a box is a value (a mesh's bounds)
+        hi = np.array(self.max, dtype=np.float64).reshape(3)
         if np.isnan(lo).any() or np.isnan(hi).any():
             raise ValueError("AABB min/max must not contain NaN")
+        lo.setflags(write=False)
+        hi.setflags(write=False)
         object.__setattr__(self, "min", lo)
         object.__setattr__(self, "max", hi)
+
+    def __reduce__(self):  # pickled and copied through the constructor: the copy's arrays are frozen too
+        return (AABB, (self.min, self.max))
 
     @staticmethod
     def empty() -> AABB:

@@ -255,8 +255,8 @@ class Environment:
             direction = _rotate_y(direction, rotation_v)
             lum = float(_luminance(illuminance))
             if not lum > 0:
-                warnings.warn("extract_sun: the map has no region 4x brighter than its surroundings (a uniform or "
-                              "black map): env.sun is None and the whole map lights the scene", stacklevel=2)
+                _warn_caller("extract_sun: the map has no region 4x brighter than its surroundings (a uniform or "
+                             "black map): env.sun is None and the whole map lights the scene")
             elif lum * intensity_v > MAX_INTENSITY:
                 raise ValueError(f"extract_sun: the map's sun has an illuminance of {lum:.4g} (x intensity "
                                  f"{intensity_v:g}), more than a DirectionalLight's {MAX_INTENSITY:g}: pass intensity "
@@ -376,6 +376,16 @@ def _sky_map(travel: np.ndarray, turbidity: float, ground_albedo: float) -> np.n
     sky_irradiance = np.tensordot(np.where(up, omega * dirs[..., 1], 0.0), sky, axes=([0, 1], [0, 1]))
     ground = ground_albedo * (sky_irradiance + max(to_sun[1], 0.0)) / math.pi
     return np.where(up[..., None], sky, ground[None, None, :]).astype(np.float32)
+
+
+def _warn_caller(message: str) -> None:
+    """A UserWarning attributed to the first caller outside this module (from_equirect directly, or through load)."""
+    import sys
+
+    level, frame = 2, sys._getframe(1)
+    while frame is not None and frame.f_code.co_filename == __file__:
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, stacklevel=level)
 
 
 def _extract_sun(m: np.ndarray, cone: float):

@@ -193,6 +193,14 @@ class Mesh:
             object.__setattr__(self, key, arr)
         object.__setattr__(self, "aabb", AABB.from_points(pos))
 
+    def __setstate__(self, state: dict) -> None:  # a pickled or copied mesh (a Dask worker's) stays read-only
+        for key in ("positions", "normals", "uvs", "indices"):
+            arr = state.get(key)
+            if isinstance(arr, np.ndarray):
+                state[key] = arr = arr.copy() if arr.base is not None else arr
+                arr.setflags(write=False)
+        self.__dict__.update(state)
+
     def __setattr__(self, name: str, value) -> None:
         if name in _MESH_GEOMETRY:
             raise AttributeError(f"Mesh.{name} cannot be replaced (a renderer uploads a mesh once): build a new "
@@ -485,6 +493,13 @@ class Scene:
         self._version = 0
         self._cache: dict[str, object] = {}
 
+    def __setstate__(self, state: dict) -> None:
+        # A pickled copy's meshes and materials are new objects: the index by id() is rebuilt (the old ids would
+        # add a second copy of a mesh already there, or match an unrelated object).
+        self.__dict__.update(state)
+        self.__dict__["_mesh_index"] = {id(m): i for i, m in enumerate(self.meshes)}
+        self.__dict__["_material_index"] = {id(m): i for i, m in enumerate(self.materials)}
+
     def __setattr__(self, name: str, value) -> None:
         if name in ("meshes", "materials") and "_mesh_ids" in self.__dict__:
             raise AttributeError(f"Scene.{name} cannot be replaced (a renderer uploads them once): build a new Scene")
@@ -709,6 +724,8 @@ def _gltf_document(path: str) -> tuple[dict, bytes | None]:
     doc, bin_chunk, offset = None, None, 12
     while offset + 8 <= len(data):
         length, kind = struct.unpack_from("<II", data, offset)
+        if offset + 8 + length > len(data):
+            raise ValueError(f"a chunk at byte {offset} declares {length} bytes, past the file's end ({len(data)})")
         chunk = data[offset + 8:offset + 8 + length]
         offset += 8 + length
         if kind == 0x4E4F534A and doc is None:
@@ -953,8 +970,11 @@ def _check_gltf_container(path: str) -> None:
     try:
         _gltf_document(path)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        what = "a GLB file (its header is not 'glTF')" if path.lower().endswith(".glb") else "glTF JSON"
-        raise SceneLoadError(f"could not read {path}: not {what}: {exc}") from None
+        with open(path, "rb") as fh:
+            binary = fh.read(4) == b"glTF"
+        what = ("its GLB JSON chunk is not valid JSON" if binary else
+                "not a GLB file (its header is not 'glTF')" if path.lower().endswith(".glb") else "not glTF JSON")
+        raise SceneLoadError(f"could not read {path}: {what}: {exc}") from None
     except (ValueError, struct.error, RecursionError) as exc:
         raise SceneLoadError(f"could not read {path}: a broken glTF container: {exc}") from None
 

@@ -566,13 +566,18 @@ MAX_PENUMBRA_TEXELS = 64.0
 def _pcss_least_width(rot, lo_xy, hi_xy, res, reach, k, casters, receivers, slice_zmin, slice_zmax, scene_zmin,
                       scene_zmax) -> np.ndarray:
     """Per cascade, the narrowest map (metres) whose MAX_PENUMBRA_TEXELS texels hold the widest penumbra PCSS can
-    meet in it: the sun's 2 tan(theta/2) (``k``) times the depth from the highest caster over the cascade's column
-    down to the lowest point its slice can show (no pixel it serves lies below its slice's box, ``slice_zmin``).
+    meet in it: the sun's 2 tan(theta/2) (``k``) times the depth D from the highest caster over the cascade's column
+    (``top``) down to the lowest point its slice can show (``slice_zmin``: the slice's box holds the blend band).
 
-    The column is that of the boxes ``lo_xy``/``hi_xy`` before any clip to the casters (a superset of the final
-    column, so its highest caster is no lower); 5 % more covers the final range's rounding out (_round_out, at most
-    2/64) and margin. (The scene's whole light depth, used before, gave the first cascade of a fence 1-4 m from the
-    camera on a 400 m ground under a 10 degree sun a box 26 m wide against the casters' 4.3 m: docs/design.md.)"""
+    Conservative: a caster that can shadow a receiver the cascade serves lies in its final column, which the
+    column of the boxes before the clip to the casters (``lo_xy``/``hi_xy``) holds, so no blocker is above ``top``,
+    and no receiver is below ``slice_zmin``. A blocker h above a receiver reaches it from k h / 2 away and the
+    filter's radius is half the penumbra, so both fit in the 64 texels when k D does. The shader's blocker search
+    takes its radius from the final depth range's top, which can lie higher (the range is rounded out on a grid of
+    its whole span, _round_out); its clamp to 64 texels then cuts only reach no blocker needs. 5 % more for the
+    rounding of the boxes. (The scene's whole light depth, used before, gave the first cascade of a fence 1-4 m
+    from the camera on a 400 m ground under a 10 degree sun a box 26 m wide against the casters' 4.3 m:
+    docs/design.md.)"""
     top = np.maximum(slice_zmax, scene_zmax)
     if receivers is not None:
         _, top = column_depths(rot, lo_xy, hi_xy, res, reach, casters, receivers, slice_zmin, slice_zmax)

@@ -526,3 +526,27 @@ def test_the_second_fit_never_grows_a_cascade(mode):
         second = wc.compute_shadow_cascades(cam, light, cfg, scene, casters=(lo, hi), cascade_casters=masks)
         assert np.all(second.width_x <= first.width_x * (1 + 1e-9)), (trial, second.width_x, first.width_x)
         assert np.all(second.width_y <= first.width_y * (1 + 1e-9)), (trial, second.width_y, first.width_y)
+
+
+def test_the_default_range_ends_where_the_scene_does_in_the_view():
+    """max_distance=None: 1.5 x the diagonal, cut to the scene box's farthest view depth over 1 - fade_width (no
+    receiver lies farther, and none of them fades), on steps of 2**(1/4) below the full range: a small move keeps
+    the range (the maps are kept), a scaled scene scales it, an explicit range is left alone."""
+    cfg = wc.ShadowConfig()
+    box = wc.AABB((-150.0, 0.0, -150.0), (150.0, 25.0, 150.0))
+    full = 1.5 * box.diagonal
+    cam = wc.Camera(position=(0.0, 1.7, 0.0), far=5000.0)  # looking along -z: the farthest corner is 150 m deep
+    md = cfg.effective_max_distance(box, cam.far, cam)
+    need = 150.0 / (1.0 - cfg.distance_fade_width)
+    assert need <= md < need * 2 ** 0.25 and md < full
+    assert math.log2(full / md) * 4 == pytest.approx(round(math.log2(full / md) * 4), abs=1e-9)
+    moved = cam.copy()
+    moved.position = (0.01, 1.7, -0.01)
+    assert cfg.effective_max_distance(box, cam.far, moved) == md
+    big = wc.AABB(box.min * 1000, box.max * 1000)
+    far_cam = wc.Camera(position=(0.0, 1700.0, 0.0), far=5e6)
+    assert cfg.effective_max_distance(big, far_cam.far, far_cam) == pytest.approx(1000 * md, rel=1e-12)
+    assert cfg.effective_max_distance(box, cam.far) == full  # without a camera: the full range
+    assert wc.ShadowConfig(max_distance=900.0).effective_max_distance(box, cam.far, cam) == 900.0
+    behind = wc.Camera(position=(0.0, 1.0, 400.0), yaw=math.pi)  # facing away from the scene
+    assert cfg.effective_max_distance(box, behind.far, behind) == min(full, behind.far)

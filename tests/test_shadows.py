@@ -196,9 +196,10 @@ def test_shadow_map_layers_and_rebuild_only_on_change(renderers):
     # not drawn, shadow.planes_casting_nothing).
     s.add(wc.box(1.0), wc.Material(), translate(0, -2.0, 0))
     sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
-    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024))
+    full = 1.5 * s.aabb.diagonal  # the default range before its cut to the view (cascade 0 then serves pixels)
+    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024, max_distance=full))
     tex = r.shadow_pass.texture
-    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024, pcf_radius=3))
+    r.render(s, cam, [sun], shadows=wc.ShadowConfig(resolution=1024, pcf_radius=3, max_distance=full))
     assert r.shadow_pass.texture is tex, "changing a filter setting must not rebuild the shadow map"
     layer = r.shadow_map_layer(0)
     assert layer.shape == (1024, 1024) and 0.0 <= layer.min() and layer.max() <= 1.0
@@ -226,7 +227,8 @@ def test_shadow_maps_are_reused_only_while_nothing_they_depend_on_changes(render
     r = renderers(W, H)
     fresh = wc.Renderer(W, H)  # draws its maps anew for every state below
     s, cam = caster_scene(), view_camera()
-    cfg = wc.ShadowConfig(resolution=1024)
+    # The default range before its cut to the view: every layer serves pixels, so a fresh renderer draws all 4.
+    cfg = wc.ShadowConfig(resolution=1024, max_distance=1.5 * s.aabb.diagonal)
     sun = wc.DirectionalLight(direction=(0.3, -1, 0.2))
 
     other_sun = wc.DirectionalLight(direction=(1.0, -0.2, 0.0))
@@ -274,9 +276,9 @@ def test_thin_casters_near_the_camera_keep_their_shadows_on_any_ground(renderers
     casters' light-space footprint (the ground casts nothing), each map covers only where a shadow can fall, so
     the fence keeps the same texels on a 60 m and a 400 m ground. Measured at 320 x 180 (the defaults, sun at 9 /
     25 degrees): IoU 0.982 / 0.986 and 0.46 / 0.24 % of pixels wrong on either ground; without the clip
-    (clip_to_scene=False, the scene-wide box) 0.940 / 0.950 and 1.6 / 0.9 % on 60 m, 0.65 / 0.56 and 10.2 / 8.7 %
-    on 400 m. Bounds: 0.6 % wrong (the 1 % of the project's target, with room for rasterisation) and the two grounds
-    within 0.005 of IoU of each other."""
+    (clip_to_scene=False, the scene-wide box, over the full default range) 0.940 / 0.950 and 1.6 / 0.9 % on 60 m,
+    0.65 / 0.56 and 10.2 / 8.7 % on 400 m. Bounds: 0.6 % wrong (the 1 % of the project's target, with room for
+    rasterisation) and the two grounds within 0.005 of IoU of each other."""
     w, h = 320, 180
     r = renderers(w, h)
     d = wc.sun_direction(math.radians(60), math.radians(elevation))
@@ -290,7 +292,7 @@ def test_thin_casters_near_the_camera_keep_their_shadows_on_any_ground(renderers
         assert c["wrong_rate"] < 0.006, (ground, c)
         ious.append(c["iou"])
         whole = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",),
-                         shadows=wc.ShadowConfig(clip_to_scene=False))
+                         shadows=wc.ShadowConfig(clip_to_scene=False, max_distance=1.5 * s.aabb.diagonal))
         assert compare(whole.visibility[0], ref)["wrong_rate"] > 0.008, "the scene-wide box must lose the fence"
     assert abs(ious[0] - ious[1]) < 0.005, ious
 
@@ -348,3 +350,24 @@ def test_near_casters_get_their_own_footprint_though_far_buildings_cast_too(rend
     ref = RayReference(s, cam, w, h).visibility(d)
     f = r.render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
     assert compare(f.visibility[0], ref)["wrong_rate"] < 0.003
+
+
+@pytest.mark.parametrize("elevation", [9, 25])
+def test_a_ground_something_pierces_keeps_the_near_shadows(renderers, elevation):
+    """A ground with nothing behind it casts nothing and is left out of the maps and their footprint; one thing
+    reaching below it (a post sunk into the ground, a foundation) made it a caster, and its box, the whole ground,
+    took every cascade's footprint to the scene's size: the fence near the camera lost its shadows (a railing on an
+    800 m ground read IoU 0.13-0.67 in an outside accuracy check). The ground is still drawn, but in the footprint it
+    stands for the boxes it can shadow (plan.caster_boxes). Judged against ray casting at 320 x 180 on the 400 m
+    ground with a 1 m box half sunk 30 m away, sun at 9 / 25 degrees: measured 0.43 / 0.22 % of pixels wrong (0.44 /
+    0.22 % without the box), 4.13 / 2.19 % with the ground's own box in the footprint. Bound: 0.6 %, as the fence
+    test's."""
+    w, h = 320, 180
+    s, cam = fence_scene(400.0)
+    s.add(wc.box(1.0), wc.Material(), translate(20.0, 0.0, -30.0))  # half below the ground
+    cam.aspect = w / h
+    d = wc.sun_direction(math.radians(60), math.radians(elevation))
+    ref = RayReference(s, cam, w, h).visibility(d)
+    f = renderers(w, h).render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
+    c = compare(f.visibility[0], ref)
+    assert c["wrong_rate"] < 0.006, c

@@ -25,6 +25,7 @@ from .shadow import (
     cascade_depth_ranges,
     filter_reach_texels,
     plan_shadows,
+    planes_behind,
     planes_casting_nothing,
     shadow_slots,
     shadow_volume_boxes,
@@ -104,6 +105,49 @@ def layer_casters(scene, scene_gpu, directions, lo, hi) -> np.ndarray:
     return out
 
 
+def caster_boxes(scene, scene_gpu, directions, lo, hi, slot_casters) -> list[tuple]:
+    """Per shadow slot, its casters' world boxes (lo, hi) and what stands for them in the cascades' footprint
+    (``shadow._cascade_footprints``): None, or (lo, hi, owner) where a plane with something reaching behind it
+    (a pole through the ground, a foundation below it) is replaced by the boxes it can shadow. Such a plane is
+    drawn (its shadow on them is real), but its own box, the whole ground, took every cascade's footprint to the
+    scene's size: a railing near the camera on an 800 m ground lost its shadows (IoU 0.13-0.67, found by an
+    outside accuracy check). Its shadow falls only on those boxes, which a shadow keeps in light-space XY.
+    (Each ``owner`` is a column of the slot's casters, whose per-cascade masks then pick the box.)"""
+    out = []
+    owners = scene_gpu.plane_owners
+    tol = 1e-6 * max(scene.aabb.diagonal, 1e-30)
+    for slot, mask in enumerate(slot_casters):
+        ids = np.flatnonzero(mask)
+        entry = (lo[mask], hi[mask], None)
+        drawn = mask[owners] if len(owners) else np.zeros(0, bool)
+        if drawn.any() and len(owners) * len(lo) <= 4_000_000:
+            facing, behind = planes_behind(scene_gpu.plane_points[drawn], scene_gpu.plane_normals[drawn],
+                                           owners[drawn], lo, hi, directions[slot], tol)
+            planes = owners[drawn][facing]
+            if len(planes):
+                # A box the plane can shadow follows its own caster column where it casts too (so a cascade takes
+                # it only where its slice tests keep it: a receiver inside a slice passes them), else the plane's.
+                column = np.full(len(lo), -1, np.int64)
+                column[ids] = np.arange(len(ids))
+                kept = ~np.isin(ids, planes)
+                rows, own = [ids[kept]], [np.flatnonzero(kept)]
+                size = np.linalg.norm(hi - lo, axis=1)
+                for plane, targets in zip(planes, behind[facing], strict=True):
+                    # The plane's shadow falls on each target inside the plane's own light-space footprint too: a
+                    # target larger than the plane (the ground behind a wall) is taken by the plane's own box.
+                    t = np.flatnonzero(targets)
+                    small = t[size[t] < size[plane]]
+                    rows.append(small)
+                    own.append(np.where(column[small] >= 0, column[small], column[plane]))
+                    if len(small) < len(t):
+                        rows.append(np.array([plane]))
+                        own.append(np.array([column[plane]]))
+                rows = np.concatenate(rows)
+                entry = (lo[mask], hi[mask], (lo[rows], hi[rows], np.concatenate(own)))
+        out.append(entry)
+    return out
+
+
 def slice_caster_tests(camera, shadow, lo, hi, scene_box):
     """Per shadow layer, what a caster (instance boxes ``lo``/``hi``) must pass to shadow its cascade's slice, as
     (box planes, (volume planes, volume lo, volume hi)), or (None, None): its box inside the slice faces the light
@@ -157,8 +201,8 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
     # The cascades are clipped to the light-space footprint of each light's casters (compute_shadow_cascades).
     aabb = scene.aabb if scene.instance_count else None
     receivers = None if slot_casters is None else (lo, hi)
-    shadow = plan_shadows(camera, lights, config, aabb,
-                          None if slot_casters is None else [(lo[m], hi[m]) for m in slot_casters], receivers)
+    boxes = None if slot_casters is None else caster_boxes(scene, scene_gpu, directions, lo, hi, slot_casters)
+    shadow = plan_shadows(camera, lights, config, aabb, boxes, receivers)
     if scene.instance_count:
         tests = slice_caster_tests(camera, shadow, lo, hi, scene.aabb)
         casters = scene_gpu.casts_shadow
@@ -175,7 +219,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
                 tight = tests if tests[0] is not None else slice_caster_tests(
                     camera, dataclasses.replace(shadow, depth_fit=None), lo, hi, scene.aabb)
                 fitted = casters & slice_caster_masks(*tight, lo, hi)
-                shadow = plan_shadows(camera, lights, config, aabb, [(lo[m], hi[m]) for m in slot_casters], receivers,
+                shadow = plan_shadows(camera, lights, config, aabb, boxes, receivers,
                                       [fitted[s * n:(s + 1) * n][:, m] for s, m in enumerate(slot_casters)])
                 if tests[0] is not None:
                     casters = fitted

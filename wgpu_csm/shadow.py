@@ -188,7 +188,10 @@ class ShadowConfig:
         cascade_count: number of cascades, 1-4.
         split_lambda: PSSM blend, 0 = linear splits, 1 = logarithmic.
         max_distance: shadow coverage in metres of view depth; ``None`` = 1.5 x the scene's diagonal
-            (100 m for an empty or zero-size scene), always capped by the camera's far plane.
+            (100 m for an empty or zero-size scene), and no farther than the scene reaches in the view (the
+            farthest view depth of its box, over 1 - distance_fade_width so that no point of it fades; rounded up
+            to a step of 2**(1/4), so the splits hold while the camera moves); always capped by the camera's far
+            plane.
         resolution: shadow map size per cascade layer, a power of two in [512, 4096].
         pcf_radius: PCF kernel radius r: a (2r+1)^2 grid of bilinear 2x2 taps, each texel compared with the
             receiver plane at that texel, 0-5.
@@ -267,14 +270,18 @@ class ShadowConfig:
         values.update(changes)
         return ShadowConfig(**values)
 
-    def effective_max_distance(self, scene_aabb: AABB | None, camera_far: float) -> float:
-        """max_distance, or 1.5 x the scene diagonal when unset; capped by the camera's far plane."""
+    def effective_max_distance(self, scene_aabb: AABB | None, camera_far: float, camera=None) -> float:
+        """max_distance, or when unset 1.5 x the scene diagonal, no farther than the scene reaches in ``camera``'s
+        view (``view_reach``); capped by the camera's far plane."""
         md = self.max_distance
         if md is None:
             diag = 0.0 if scene_aabb is None else scene_aabb.diagonal
             # Any scene with a size sets the distance (a micrometre scene gets micrometres); only a point or an
             # empty scene falls back to the default.
-            md = 1.5 * diag if diag > 0.0 and math.isfinite(diag) else DEFAULT_MAX_DISTANCE
+            sized = diag > 0.0 and math.isfinite(diag)
+            md = 1.5 * diag if sized else DEFAULT_MAX_DISTANCE
+            if camera is not None and sized:
+                md = view_reach(camera, scene_aabb, self.distance_fade_width, md)
         return min(md, camera_far)
 
     @property
@@ -452,7 +459,7 @@ def compute_shadow_cascades(
     n = config.cascade_count
     res = config.resolution
     near = camera.near
-    shadow_far = max(config.effective_max_distance(scene_aabb, camera.far), near * 1.001)
+    shadow_far = max(config.effective_max_distance(scene_aabb, camera.far, camera), near * 1.001)
     splits = pssm_splits(near, shadow_far, n, config.split_lambda)
     nears = np.concatenate([[near], splits[:-1]])
     rot = light_rotation(light_dir)  # light view rotation rows
@@ -559,6 +566,25 @@ def compute_shadow_cascades(
     )
 
 
+def view_reach(camera, scene_aabb: AABB, fade_width: float, full: float) -> float:
+    """The default shadow range ``full`` (1.5 x the scene's diagonal), cut to reach the scene's farthest point in
+    the view: the largest view depth of the scene box's corners, over 1 - fade_width (no point of the scene lies
+    in the distance fade), rounded up to a step of 2**(1/4) below ``full`` (a camera moving a little keeps the same
+    splits and its maps, and a scaled scene the same splits scaled). ``full`` when the box is empty or behind the
+    camera. Beyond that depth no receiver is drawn, so the full range spent the cascades on empty view depth: a
+    lattice 1.5 m from the camera on a 300 m ground with buildings 120 m away had its first slice 40 m deep and 3 %
+    of its pixels wrong under a 2.5 degree sun, 0.55 % with the range cut here (benchmarks/shadow_accuracy.py's
+    close-up)."""
+    if scene_aabb is None or scene_aabb.is_empty or not full > 0.0:
+        return full
+    corners = np.hstack([scene_aabb.corners(), np.ones((8, 1))])
+    depth = float(np.max(-(corners @ np.asarray(camera.view, np.float64).T)[:, 2]))
+    need = depth / max(1.0 - float(fade_width), 0.05)
+    if not (need > 0.0 and math.isfinite(need)) or need >= full:
+        return full
+    return float(full * 2.0 ** (-math.floor(4.0 * math.log2(full / need)) / 4.0))
+
+
 # The widest PCSS filter and blocker-search radius in texels (MAX_PENUMBRA_TEXELS in shadow.wgsl).
 MAX_PENUMBRA_TEXELS = 64.0
 
@@ -636,9 +662,14 @@ def _clip_boxes(lo_xy, hi_xy, bound, least=None):
 
 def _cascade_footprints(rot, casters, cascade_casters, n: int, resolution: int, reach_texels: float):
     """Per cascade, ``caster_footprint`` of its casters (``_caster_masks``) as (lo, hi) of (n, 2), infinities where
-    a cascade has none or the reach takes the map; None when no cascade has a footprint."""
+    a cascade has none or the reach takes the map; None when no cascade has a footprint. ``casters`` may carry a
+    third item, (lo, hi, owner): the boxes that stand for the casters in the footprint, each standing for caster
+    ``owner`` (a ground that something pierces: the boxes it can shadow, plan.caster_boxes)."""
     lo, hi = np.asarray(casters[0], np.float64), np.asarray(casters[1], np.float64)
     masks = _caster_masks(casters, cascade_casters, n)
+    if len(casters) > 2 and casters[2] is not None:
+        lo, hi, owner = casters[2]
+        masks = masks[:, owner]
     f_lo, f_hi = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
     rows = {}
     for c in range(n):
@@ -922,6 +953,15 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
     """
     if len(points) == 0:
         return np.zeros(0, bool)
+    facing, behind = planes_behind(points, normals, owners, lo, hi, light_dir, tol)
+    return facing & ~np.any(behind, axis=1)
+
+
+def planes_behind(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  light_dir, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """For planar instances (as ``planes_casting_nothing``): (P,) whether each plane faces the light by more than
+    1e-3 (not along its rays), and (P, K) which other instance boxes reach behind it, away from the light, by
+    more than ``tol``: the only places its shadow can fall."""
     to_light = -np.asarray(light_dir, np.float64)
     to_light = to_light / np.linalg.norm(to_light)
     n = np.asarray(normals, np.float64)
@@ -931,7 +971,7 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
     low = np.where(n[:, None, :] >= 0, lo[None, :, :], hi[None, :, :])  # (P, K, 3)
     dist = np.einsum("pkj,pj->pk", low, n) - np.einsum("pj,pj->p", np.asarray(points, np.float64), n)[:, None]
     dist[np.arange(len(owners)), owners] = np.inf  # not itself
-    return (np.abs(facing) > 1e-3) & np.all(dist >= -tol, axis=1)
+    return np.abs(facing) > 1e-3, dist < -tol
 
 
 # Corner indices (see _slice_corners: index = far * 4 + (sx > 0) * 2 + (sy > 0)) of each face of a slice.

@@ -41,6 +41,7 @@ class RayReference:
     def __init__(self, scene: wc.Scene, camera: wc.Camera, width: int, height: int) -> None:
         self.mesh = scene.to_trimesh()
         self.rays = _intersector(self.mesh)
+        self.size = float(scene.aabb.diagonal) if scene.instance_count else 1.0
         self.width, self.height = width, height
         origin, d = pixel_rays(camera, width, height)
         locs, ray_idx, tri_idx = self.rays.intersects_location(origin, d, multiple_hits=False)
@@ -68,8 +69,10 @@ class RayReference:
         idx = np.flatnonzero(self.hit)
         n = self.normals[idx]
         facing = n @ to_light > 0
-        # Start a little off the surface (1 mm plus a relative term) so a ray does not hit its own triangle.
-        scale = 1e-3 + 1e-5 * np.abs(self.points[idx]).max(axis=1, keepdims=True)
+        # Start a little off the surface so a ray does not hit its own triangle: 1 mm, or 1e-4 of the scene's
+        # diagonal when that is smaller (1 mm was 8 % of a 12 mm ball in a centimetre scene, found by an outside
+        # check), plus a term relative to the coordinates (Embree intersects in float32).
+        scale = min(1e-3, 1e-4 * self.size) + 1e-5 * np.abs(self.points[idx]).max(axis=1, keepdims=True)
         origins = self.points[idx] + n * scale
         dirs = np.broadcast_to(to_light, origins.shape)
         blocked = np.zeros(len(idx), bool)

@@ -371,3 +371,25 @@ def test_a_ground_something_pierces_keeps_the_near_shadows(renderers, elevation)
     f = renderers(w, h).render(s, cam, [wc.DirectionalLight(direction=d)], outputs=("visibility",))
     c = compare(f.visibility[0], ref)
     assert c["wrong_rate"] < 0.006, c
+
+
+def test_the_ray_reference_judges_a_centimetre_scene_as_the_same_scene_in_metres():
+    """The judge itself: its shadow rays started 1 mm off the surface, 8 % of a 12 mm ball's radius in a centimetre
+    scene, and it then disagreed with the same scene in metres on 0.1-0.8 % of pixels (found by an outside check;
+    2.0 % here). Its offset follows the scene's size now: the two must agree but for a few pixels (float32 ray
+    casting on the two scales; measured 3 of 31,129). Bound: 0.1 %."""
+    def scene(k: float) -> tuple[wc.Scene, wc.Camera]:
+        s = wc.Scene()
+        s.add(wc.plane(10.0 * k), wc.Material())
+        s.add(wc.sphere(1.2 * k), wc.Material(), translate(0.0, 1.2 * k, 0.0))
+        s.add(wc.box((0.05 * k, 2.0 * k, 0.05 * k)), wc.Material(), translate(1.5 * k, 1.0 * k, 0.5 * k))
+        cam = wc.Camera(position=(0.0, 3.0 * k, 6.0 * k), aspect=16 / 9, near=0.01 * k)
+        cam.look_at((0.0, 0.5 * k, 0.0))
+        return s, cam
+
+    d = wc.sun_direction(math.radians(40), math.radians(30))
+    metres = RayReference(*scene(1.0), 320, 180).visibility(d)
+    centimetres = RayReference(*scene(0.01), 320, 180).visibility(d)
+    seen = ~np.isnan(metres) & ~np.isnan(centimetres)
+    assert seen.mean() > 0.5
+    assert (metres[seen] != centimetres[seen]).mean() < 0.001

@@ -384,7 +384,8 @@ def test_pcss_keeps_a_thin_fence_near_the_camera_on_a_large_ground(renderers):
     highest caster over the cascade to the bottom of its slice, much less. Judged against the ray-traced area light
     (the sun's 0.00925 rad, 32 rays over its disc) at 256 x 144: measured 0.116 mean absolute error in the
     penumbrae and 0.77 % of pixels grossly wrong (|error| > 0.5), against 0.298 and 10.8 % with the scene's depth;
-    PCF on the same view, for scale, 0.46-0.69 % wrong against hard shadows. Bounds: 2 % wrong and 0.2 of error."""
+    0.041 and 0.08 % once the default range also ends where the scene does in the view (shadow.view_reach). PCF on
+    the same view, for scale, 0.46-0.69 % wrong against hard shadows. Bounds: 2 % wrong and 0.2 of error."""
     from test_shadows import fence_scene
 
     w, h = 256, 144

@@ -548,5 +548,7 @@ def test_the_default_range_ends_where_the_scene_does_in_the_view():
     assert cfg.effective_max_distance(big, far_cam.far, far_cam) == pytest.approx(1000 * md, rel=1e-12)
     assert cfg.effective_max_distance(box, cam.far) == full  # without a camera: the full range
     assert wc.ShadowConfig(max_distance=900.0).effective_max_distance(box, cam.far, cam) == 900.0
+    # A fade over nearly the whole range would start inside the scene at any cut: the full range is kept.
+    assert wc.ShadowConfig(distance_fade_width=0.99).effective_max_distance(box, cam.far, cam) == full
     behind = wc.Camera(position=(0.0, 1.0, 400.0), yaw=math.pi)  # facing away from the scene
     assert cfg.effective_max_distance(box, behind.far, behind) == min(full, behind.far)

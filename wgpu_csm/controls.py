@@ -40,7 +40,7 @@ _TIPS = {
     "shadow_mode": "hard: one comparison; pcf: a filtered grid; pcss: soft, contact-hardening",
     "fit": "stable keeps the texel grid fixed while the camera turns (no shimmer)",
     "split_lambda": "0 linear, 1 logarithmic cascade splits",
-    "max_distance": "shadow range in metres of view depth (auto: 1.5 x the scene)",
+    "max_distance": "shadow range in metres of view depth (auto: 1.5 x the scene, cut where it ends in view)",
     "light_angular_diameter": "the light's size for PCSS (the sun is 0.53 degrees)",
     "normal_offset": "receiver offset in cascade texels",
     "receiver_plane_bias": "compare each shadow texel with the receiver's plane",

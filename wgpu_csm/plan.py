@@ -26,7 +26,6 @@ from .shadow import (
     filter_reach_texels,
     plan_shadows,
     planes_behind,
-    planes_casting_nothing,
     shadow_slots,
     shadow_volume_boxes,
     slice_planes,
@@ -89,23 +88,26 @@ class ViewPlan:
                 or (self.shadow is not None and self.shadow.depth_fit is not None))
 
 
-def layer_casters(scene, scene_gpu, directions, lo, hi) -> np.ndarray:
+def layer_casters(scene, scene_gpu, directions, lo, hi) -> tuple[np.ndarray, list]:
     """(slots, K) shadow casters per shadow slot (``directions``: each slot's light direction): planes with every
     other instance on their light's side (a ground under the objects) cast nothing under that light and are left
-    out of its maps (``shadow.planes_casting_nothing``, exact). (The plane test is (planes x instances); past a few
-    million pairs it would cost more than it saves, and every instance that may cast is kept.)"""
+    out of its maps (exact: ``shadow.planes_behind``); and per slot the planes' (facing, behind) of that test, for
+    ``caster_boxes`` (None where it was not run). (The plane test is (planes x instances); past a few million
+    pairs it would cost more than it saves, and every instance that may cast is kept.)"""
     out = np.repeat(scene_gpu.casts_shadow[None, :], len(directions), axis=0)
     if not 0 < len(scene_gpu.plane_owners) * len(lo) <= 4_000_000:
-        return out
+        return out, [None] * len(directions)
     tol = 1e-6 * max(scene.aabb.diagonal, 1e-30)
+    tests = []
     for slot, direction in enumerate(directions):
-        idle = planes_casting_nothing(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
-                                      lo, hi, direction, tol)
-        out[slot, scene_gpu.plane_owners[idle]] = False
-    return out
+        facing, behind = planes_behind(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
+                                       lo, hi, direction, tol)
+        out[slot, scene_gpu.plane_owners[facing & ~np.any(behind, axis=1)]] = False  # planes_casting_nothing
+        tests.append((facing, behind))
+    return out, tests
 
 
-def caster_boxes(scene, scene_gpu, directions, lo, hi, slot_casters) -> list[tuple]:
+def caster_boxes(scene_gpu, lo, hi, slot_casters, plane_tests) -> list[tuple]:
     """Per shadow slot, its casters' world boxes (lo, hi) and what stands for them in the cascades' footprint
     (``shadow._cascade_footprints``): None, or (lo, hi, owner) where a plane with something reaching behind it
     (a pole through the ground, a foundation below it) is replaced by the boxes it can shadow. Such a plane is
@@ -115,14 +117,12 @@ def caster_boxes(scene, scene_gpu, directions, lo, hi, slot_casters) -> list[tup
     (Each ``owner`` is a column of the slot's casters, whose per-cascade masks then pick the box.)"""
     out = []
     owners = scene_gpu.plane_owners
-    tol = 1e-6 * max(scene.aabb.diagonal, 1e-30)
     for slot, mask in enumerate(slot_casters):
         ids = np.flatnonzero(mask)
         entry = (lo[mask], hi[mask], None)
         drawn = mask[owners] if len(owners) else np.zeros(0, bool)
-        if drawn.any() and len(owners) * len(lo) <= 4_000_000:
-            facing, behind = planes_behind(scene_gpu.plane_points[drawn], scene_gpu.plane_normals[drawn],
-                                           owners[drawn], lo, hi, directions[slot], tol)
+        if drawn.any() and plane_tests[slot] is not None:
+            facing, behind = (v[drawn] for v in plane_tests[slot])
             planes = owners[drawn][facing]
             if len(planes):
                 # A box the plane can shadow follows its own caster column where it casts too (so a cascade takes
@@ -197,11 +197,15 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         slots = shadow_slots(lights) if config is not None else ()
         if slots:
             directions = np.array([lights[i].direction for i in slots], np.float64)
-            slot_casters = layer_casters(scene, scene_gpu, directions, lo, hi)
+            slot_casters, plane_tests = layer_casters(scene, scene_gpu, directions, lo, hi)
     # The cascades are clipped to the light-space footprint of each light's casters (compute_shadow_cascades).
     aabb = scene.aabb if scene.instance_count else None
     receivers = None if slot_casters is None else (lo, hi)
-    boxes = None if slot_casters is None else caster_boxes(scene, scene_gpu, directions, lo, hi, slot_casters)
+    boxes = None
+    if slot_casters is not None:
+        clips = config.clip_to_scene and config.fit.value != "stable"  # else no footprint is taken
+        boxes = caster_boxes(scene_gpu, lo, hi, slot_casters, plane_tests) if clips else \
+            [(lo[m], hi[m]) for m in slot_casters]
     shadow = plan_shadows(camera, lights, config, aabb, boxes, receivers)
     if scene.instance_count:
         tests = slice_caster_tests(camera, shadow, lo, hi, scene.aabb)

@@ -575,11 +575,12 @@ def view_reach(camera, scene_aabb: AABB, fade_width: float, full: float) -> floa
     lattice 1.5 m from the camera on a 300 m ground with buildings 120 m away had its first slice 40 m deep and 3 %
     of its pixels wrong under a 2.5 degree sun, 0.55 % with the range cut here (benchmarks/shadow_accuracy.py's
     close-up)."""
-    if scene_aabb is None or scene_aabb.is_empty or not full > 0.0:
-        return full
+    if scene_aabb is None or scene_aabb.is_empty or not full > 0.0 or not fade_width <= 0.95:
+        return full  # (a fade over nearly the whole range would start inside the scene at any cut)
     corners = np.hstack([scene_aabb.corners(), np.ones((8, 1))])
     depth = float(np.max(-(corners @ np.asarray(camera.view, np.float64).T)[:, 2]))
-    need = depth / max(1.0 - float(fade_width), 0.05)
+    # (1 + 1e-6): the shaders compare the view depth with the range in float32; the farthest corner stays inside.
+    need = depth * (1.0 + 1e-6) / (1.0 - float(fade_width))
     if not (need > 0.0 and math.isfinite(need)) or need >= full:
         return full
     return float(full * 2.0 ** (-math.floor(4.0 * math.log2(full / need)) / 4.0))

@@ -573,7 +573,7 @@ def view_reach(camera, scene_aabb: AABB, fade_width: float, full: float) -> floa
     splits and its maps, and a scaled scene the same splits scaled). ``full`` when the box is empty or behind the
     camera. Beyond that depth no receiver is drawn, so the full range spent the cascades on empty view depth: a
     lattice 1.5 m from the camera on a 300 m ground with buildings 120 m away had its first slice 40 m deep and 3 %
-    of its pixels wrong under a 2.5 degree sun, 0.55 % with the range cut here (benchmarks/shadow_accuracy.py's
+    of its pixels wrong under a 2.5 degree sun, 0.59 % with the range cut here (benchmarks/shadow_accuracy.py's
     close-up)."""
     if scene_aabb is None or scene_aabb.is_empty or not full > 0.0 or not fade_width <= 0.95:
         return full  # (a fade over nearly the whole range would start inside the scene at any cut)

@@ -179,3 +179,15 @@ def test_view_without_a_display_says_so(monkeypatch, capsys):
     assert cli.main(["view"]) == 2
     err = capsys.readouterr().err
     assert "no display" in err and "Jupyter viewer" in err and "Traceback" not in err
+
+
+def test_view_on_a_display_that_cannot_be_reached_says_so(tmp_path):
+    """A DISPLAY set but dead (a stale ssh X forward) failed deep in rendercanvas with a ZeroDivisionError
+    traceback (found by an outside check); it is one message and exit 2, as with no DISPLAY."""
+    env = {**os.environ, "DISPLAY": ":97", "XAUTHORITY": str(tmp_path / "none")}
+    env.pop("WAYLAND_DISPLAY", None)
+    p = subprocess.run([sys.executable, "-m", "wgpu_csm", "view", "--size", "64x48"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=300, env=env)
+    assert p.returncode == 2, p.stderr
+    assert "could not open a window on :97" in p.stderr and "Jupyter viewer" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr, p.stderr

@@ -165,15 +165,25 @@ def _cmd_view(args) -> int:
     else:
         scene, cam, sun = demo_view(aspect=args.size[0] / args.size[1])
         viewer = Viewer(scene, camera=cam, lights=[sun], size=args.size)
+    from wgpu_csm.viewer import WindowError
+
     try:
         import imgui_bundle  # noqa: F401
     except ImportError:
         print("imgui-bundle is not installed: no settings panel (pip install 'wgpu-csm[window]')", file=sys.stderr)
-        viewer.run()
+        try:
+            viewer.run()
+        except WindowError as exc:
+            print(f"wgpu_csm view: {exc}", file=sys.stderr)
+            return 2
         return 0
     from wgpu_csm.window import run_window
 
-    win = run_window(viewer, max_frames=args.frames)
+    try:
+        win = run_window(viewer, max_frames=args.frames)
+    except WindowError as exc:
+        print(f"wgpu_csm view: {exc}", file=sys.stderr)
+        return 2
     print(f"drew {win.frames} frames ({win.scene_renders} scene renders) with the settings panel")
     return 0
 

@@ -339,11 +339,30 @@ class Viewer(AdaptiveDrawing):
 
     def run(self) -> None:
         """Open a desktop window (rendercanvas.auto: glfw, Qt, ...) and run its event loop."""
-        from rendercanvas.auto import RenderCanvas, loop
+        from rendercanvas.auto import loop
 
-        canvas = RenderCanvas(size=self.size, title="wgpu-csm")
+        canvas = open_canvas(self.size)
         self.attach(canvas)
         loop.run()
+
+
+class WindowError(RuntimeError):
+    """No desktop window could be opened (a display that cannot be reached, no GUI backend)."""
+
+
+def open_canvas(size, **options):
+    """A rendercanvas.auto window of ``size``, or WindowError saying why not: with a DISPLAY set but unreachable
+    (a dead ssh X forward) the backend failed deep inside rendercanvas (a ZeroDivisionError from its size code)."""
+    import os
+
+    from rendercanvas.auto import RenderCanvas
+
+    try:
+        return RenderCanvas(size=size, title="wgpu-csm", **options)
+    except Exception as exc:  # noqa: BLE001 - backends fail in many ways; all mean no window
+        where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or "this system's display"
+        raise WindowError(f"could not open a window on {where} ({type(exc).__name__}: {exc}); use the Jupyter "
+                          "viewer (wgpu_csm.viewer.Viewer(scene).show()) or render offscreen (demo, render)") from None
 
 
 def _upscale(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:

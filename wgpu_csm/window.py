@@ -263,9 +263,11 @@ class WindowViewer(WindowPanel):
 def run_window(viewer: Viewer, max_frames: int | None = None, frame_model: bool = True) -> WindowViewer:
     """Open a window on ``viewer``'s scene; with ``max_frames``, close after that many frames (smoke tests) and
     print what was drawn (frames, scene renders, panel size) on stderr."""
-    from rendercanvas.auto import RenderCanvas, loop
+    from rendercanvas.auto import loop
 
-    canvas = RenderCanvas(size=viewer.size, title="wgpu-csm", update_mode="ondemand", max_fps=60)
+    from .viewer import open_canvas
+
+    canvas = open_canvas(viewer.size, update_mode="ondemand", max_fps=60)
     win = WindowViewer(viewer, canvas, frame_model=frame_model)
     if max_frames is not None:
         def stop_when_done():  # draws on demand: ask for frames until there are enough

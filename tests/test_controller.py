@@ -254,6 +254,34 @@ def test_left_drag_orbits_round_the_pivot():
     assert c.dragging is None
 
 
+def test_a_move_the_camera_refuses_leaves_everything_as_it_was():
+    """A move the camera refused (a NaN yaw) stayed the drag's last point: the next ordinary move then turned the
+    camera by -3e197 rad (found by an outside check). A refused or non-finite event now changes nothing (a jump from
+    1e308 to -1e308 px is an infinite turn), a huge but finite one turns the yaw within [-pi, pi]; a huge wheel
+    scroll is clamped (2 ** (1e6 / 500) overflowed); orbit() names a non-finite angle; a resize to an infinite
+    width is not stored."""
+    cam, c = make()
+    c.viewport = (800.0, 400.0)
+    c.handle_event(pointer("down", 1e308, 0, button=1, buttons=(1,)))
+    state = (cam.position.copy(), cam.yaw, cam.pitch)
+    assert not c.handle_event(pointer("move", -1e308, 0, button=0, buttons=(1,)))
+    assert not c.handle_event(pointer("move", float("nan"), 0, button=0, buttons=(1,)))
+    assert np.array_equal(cam.position, state[0]) and (cam.yaw, cam.pitch) == state[1:]
+    assert c.handle_event(pointer("move", 1e308 - 1e292, 0, button=0, buttons=(1,)))  # finite: a turn, wrapped
+    assert -math.pi <= cam.yaw <= math.pi and np.all(np.isfinite(cam.position))
+    yaw = cam.yaw
+    assert c.handle_event(pointer("move", 1e308 - 1e292, 10, button=0, buttons=(1,)))
+    assert cam.yaw == yaw and cam.pitch == pytest.approx(state[2] - 10 * 0.003)  # from the last accepted point
+    c.handle_event(pointer("up", 1, 0, button=1, buttons=()))
+    for dy in (1e6, -1e6, float("inf")):
+        c.handle_event({"event_type": "wheel", "dy": dy, "x": 400, "y": 200})
+        assert np.all(np.isfinite(cam.position)) and np.all(np.abs(cam.position) <= 1e15)
+    with pytest.raises(ValueError, match="d_yaw must be a finite number"):
+        c.orbit(float("inf"), 0.0)
+    c.handle_event({"event_type": "resize", "width": float("inf"), "height": 100})
+    assert c.viewport == (800.0, 400.0)
+
+
 @pytest.mark.parametrize("how", ["middle", "shift-left"])
 def test_pan_keeps_the_pivot_depth_under_the_cursor(how):
     cam, c = make()

@@ -37,6 +37,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from ._validate import real
 from .bounds import AABB
 from .camera import Camera
 from .framing import camera_basis, fit_box
@@ -96,18 +97,19 @@ class CameraMotions:
         cam = self.camera
         pitch = float(np.clip(cam.pitch + d_pitch, -PITCH_LIMIT, PITCH_LIMIT))
         applied = pitch - cam.pitch
-        cam.yaw = cam.yaw + d_yaw
+        cam.yaw = math.remainder(cam.yaw + d_yaw, 2.0 * math.pi)  # kept in [-pi, pi]: no precision lost to turns
         cam.pitch = pitch
         return applied
 
     def orbit(self, d_yaw: float, d_pitch: float) -> None:
         """Swing the camera round the pivot: yaw and pitch change by these angles (pitch clamped to +/-89 deg)
         and the camera moves so the pivot stays where it is on screen and at the same distance."""
+        d_yaw, d_pitch = real(d_yaw, "d_yaw", unit="radians"), real(d_pitch, "d_pitch", unit="radians")
         cam = self.camera
         pivot = self.pivot
         offset = cam.position - pivot
         offset = _rotate(offset, np.array([0.0, 1.0, 0.0]), -d_yaw)  # yaw turns forward from -Z toward +X
-        cam.yaw = cam.yaw + d_yaw
+        cam.yaw = math.remainder(cam.yaw + d_yaw, 2.0 * math.pi)
         pitch = float(np.clip(cam.pitch + d_pitch, -PITCH_LIMIT, PITCH_LIMIT))
         offset = _rotate(offset, cam.right(), pitch - cam.pitch)
         cam.pitch = pitch
@@ -165,6 +167,19 @@ class CameraMotions:
         if self.on_frame is not None:
             self.on_frame()
         return True
+
+
+def _coordinate(event: Mapping, name: str, default: float | None = None) -> float | None:
+    """An event's number ``name`` as a finite float; ``default`` when absent; None when it is not a finite number
+    (such an event is dropped: it moved no pointer)."""
+    value = event.get(name, default)
+    if value is None:
+        return default
+    try:
+        v = float(value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return v if math.isfinite(v) else None
 
 
 class CameraController(CameraMotions):
@@ -280,8 +295,8 @@ class CameraController(CameraMotions):
         if kind == "wheel":
             return self._wheel(event)
         if kind == "resize":
-            w, h = float(event.get("width", 0) or 0), float(event.get("height", 0) or 0)
-            if w > 0 and h > 0:
+            w, h = _coordinate(event, "width"), _coordinate(event, "height")
+            if w is not None and h is not None and w > 0 and h > 0:
                 self.viewport = (w, h)
             return False
         if kind in ("blur", "close"):
@@ -321,9 +336,12 @@ class CameraController(CameraMotions):
             drag = "orbit"
         else:
             return False
+        x, y = _coordinate(event, "x", 0.0), _coordinate(event, "y", 0.0)
+        if x is None or y is None:
+            return False  # a position no pointer has: the event is dropped
         self._drag, self._drag_button = drag, button
         self._down_time = event.get("time_stamp")
-        self._last = (float(event.get("x", 0.0)), float(event.get("y", 0.0)))
+        self._last = (x, y)
         if drag == "look" and self.capture_cursor is not None:
             self.capture_cursor(True)
         return True
@@ -338,16 +356,32 @@ class CameraController(CameraMotions):
                 return False  # a move from before the press, delivered late (rendercanvas coalesces moves)
             self._end_drag()  # the release happened outside the canvas
             return False
-        x, y = float(event.get("x", 0.0)), float(event.get("y", 0.0))
+        x, y = _coordinate(event, "x", 0.0), _coordinate(event, "y", 0.0)
+        if x is None or y is None:
+            return False
         lx, ly = self._last if self._last is not None else (x, y)
-        self._last = (x, y)
         dx, dy = x - lx, y - ly
         if self._drag == "look":
-            self._turn(dx * self._sensitivity, -dy * self._sensitivity)
+            moved = self._atomic(self._turn, dx * self._sensitivity, -dy * self._sensitivity)
         elif self._drag == "orbit":
-            self.orbit(dx * self._sensitivity, -dy * self._sensitivity)
+            moved = self._atomic(self.orbit, dx * self._sensitivity, -dy * self._sensitivity)
         else:
-            self.pan(dx, dy)
+            moved = self._atomic(self.pan, dx, dy)
+        if moved:
+            self._last = (x, y)  # a move the camera refused (a point 1e200 px away) is not where the drag is
+        return moved
+
+    def _atomic(self, motion, *args) -> bool:
+        """Apply ``motion``; if the camera refuses where it would take it (past its coordinate range), leave the
+        camera and the pivot as they were and return False."""
+        cam = self.camera
+        saved = (cam.position.copy(), cam.yaw, cam.pitch, self._pivot_local.copy())
+        try:
+            motion(*args)
+        except ValueError:
+            cam.position, cam.yaw, cam.pitch = saved[:3]
+            self._pivot_local = saved[3]
+            return False
         return True
 
     def _pointer_up(self, event: Mapping) -> bool:
@@ -365,12 +399,13 @@ class CameraController(CameraMotions):
     def _wheel(self, event: Mapping) -> bool:
         if _flag(self.ui_wants_mouse):
             return False
-        dy = float(event.get("dy", 0.0) or 0.0)
-        if dy == 0.0:
+        dy = _coordinate(event, "dy", 0.0)
+        if not dy:
             return False
-        x, y = event.get("x"), event.get("y")
-        self.zoom(2.0 ** (dy * self._zoom_rate), None if x is None or y is None else (float(x), float(y)))
-        return True
+        x, y = _coordinate(event, "x"), _coordinate(event, "y")
+        at = None if x is None or y is None else (x, y)
+        # A scroll of more than 64 doublings (any real wheel's is a few) is clamped: 2 ** (1e6 / 500) overflowed.
+        return self._atomic(self.zoom, 2.0 ** float(np.clip(dy * self._zoom_rate, -64.0, 64.0)), at)
 
     def reset(self, t: float | None = None) -> None:
         """Release every held key (at time ``t``, default now) and end any drag (focus lost, window closed)."""

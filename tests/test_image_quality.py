@@ -337,6 +337,10 @@ def test_bad_types_and_environment_arguments():
         wc.Environment.uniform((-1, 0, 0))
     with pytest.raises(ValueError, match="radiance must be an"):
         wc.Environment.from_equirect(np.zeros((4, 4)))
+    with pytest.raises(ValueError, match=r"with H >= 2 and W >= 4, got shape \(2, 2, 3\)"):  # said only '(H, W, 3)'
+        wc.Environment.from_equirect(np.zeros((2, 2, 3)))
+    with pytest.warns(UserWarning, match="radiance is 5 x 3, not 2:1"):  # stretched in silence before
+        wc.Environment.from_equirect(np.zeros((3, 5, 3)))
     with pytest.raises(ValueError, match="specular_size must be one of"):
         wc.Environment.from_equirect(np.zeros((4, 8, 3)), specular_size=100)
     with pytest.raises(ValueError, match="sun_cone must be"):

@@ -71,6 +71,9 @@ def test_material_validation():
     bad[0, 0, 1] = np.nan  # turned black in silence before
     with pytest.raises(ValueError, match="base_color_texture: a float image must hold finite values"):
         wc.Material(base_color_texture=bad)
+    for shape in ((0, 0, 4), (2, 2, 5)):  # the message named only (H, W, 3|4), though grey images are taken too
+        with pytest.raises(ValueError, match=r"an \(H, W\) or \(H, W, 1-4\) image of at least 1 x 1 pixels"):
+            wc.Material(base_color_texture=np.zeros(shape, np.uint8))
 
 
 def test_instances_share_meshes_and_bounds_cover_them():

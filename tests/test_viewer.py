@@ -215,3 +215,23 @@ def test_jupyter_panel_cascade_table_follows_the_camera_and_errors_show(panel):
     viewer.shadows = None  # a change the panel cannot apply: the exception is shown, not lost
     p.controls["pcf_radius"].value = 3
     assert p.errors.outputs and "AttributeError" in p.errors.outputs[-1]["text"]
+
+
+@pytest.mark.parametrize(("kw", "error", "message"), [
+    (dict(size=(0, 0)), ValueError, r"size: width must be an integer in \[1, 8192\], got 0"),  # ZeroDivisionError
+    (dict(size=(64, 0)), ValueError, r"size: height must be an integer"),
+    (dict(size=(-64, 48)), ValueError, r"size: width must be"),  # named 'aspect' before
+    (dict(size=(10**9, 48)), ValueError, r"size: width must be"),
+    (dict(size=64), ValueError, r"size must be \(width, height\)"),
+    (dict(camera="x"), TypeError, "camera must be a wgpu_csm.Camera or None, got str"),  # an AttributeError
+    (dict(lights=[1, 2]), TypeError, r"lights\[0\] must be a wgpu_csm.DirectionalLight, got int"),  # first draw
+    (dict(shadows="pcf"), TypeError, "shadows must be a wgpu_csm.ShadowConfig or None, got str"),
+])
+def test_viewer_arguments_are_checked_before_the_scene_changes(kw, error, message):
+    """Bad Viewer arguments failed with bare errors, or only at the first draw (found by an outside check), and a
+    ground had already been added to the user's scene."""
+    scene = wc.Scene()
+    scene.add(wc.box(1.0), wc.Material())
+    with pytest.raises(error, match=message):
+        Viewer(scene, **kw)
+    assert scene.instance_count == 1, "no ground added for a refused viewer"

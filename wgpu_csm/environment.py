@@ -241,7 +241,11 @@ class Environment:
         """
         a = np.asarray(radiance)
         if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 2 or a.shape[1] < 4:
-            raise ValueError(f"radiance must be an (H, W, 3 or 4) equirectangular array, got shape {a.shape}")
+            raise ValueError(f"radiance must be an (H, W, 3 or 4) equirectangular array with H >= 2 and W >= 4, "
+                             f"got shape {a.shape}")
+        if a.shape[1] != 2 * a.shape[0]:
+            _warn_caller(f"radiance is {a.shape[1]} x {a.shape[0]}, not 2:1: an equirectangular map spans 360 x 180 "
+                         "degrees, so this one is stretched over the sphere")
         a = np.ascontiguousarray(a[..., :3], dtype=np.float32)
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError("radiance must hold finite values >= 0 (linear radiance)")

@@ -378,7 +378,8 @@ def _as_rgba8(image, name: str) -> np.ndarray:
     if arr.ndim == 2:
         arr = np.stack([arr] * 3, axis=-1)
     if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ValueError(f"{name} must be an (H, W, 3|4) image, got shape {arr.shape}")
+        raise ValueError(f"{name} must be an (H, W) or (H, W, 1-4) image of at least 1 x 1 pixels, got shape "
+                         f"{np.shape(image)}")
     if arr.dtype != np.uint8:
         if arr.dtype == np.bool_:
             arr = arr.astype(np.uint8) * np.uint8(255)

@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ._validate import check_size
 from .adaptive import AdaptiveDrawing
 from .camera import Camera
 from .controller import CameraController
@@ -95,6 +96,26 @@ class Viewer(AdaptiveDrawing):
             raise TypeError(f"scene must be a wgpu_csm.Scene, got {type(scene).__name__}")
         if ground not in (True, False, "auto"):
             raise ValueError(f"ground must be True, False or 'auto', got {ground!r}")
+        # Every argument is checked before the scene gains a ground (a bad size left it with one).
+        if size is not None:
+            if isinstance(size, (str, bytes)) or not hasattr(size, "__len__") or len(size) != 2:
+                raise ValueError(f"size must be (width, height), got {size!r:.60}")
+            try:
+                size = check_size(*size)
+            except ValueError as exc:
+                raise ValueError(f"size: {exc}") from None
+        if camera is not None and not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a wgpu_csm.Camera or None, got {type(camera).__name__}")
+        if lights is not None:
+            if isinstance(lights, (str, bytes)) or not hasattr(lights, "__iter__"):
+                raise TypeError(f"lights must be a list of wgpu_csm.DirectionalLight or None, got "
+                                f"{type(lights).__name__}")
+            lights = list(lights)
+            for i, light in enumerate(lights):
+                if not isinstance(light, DirectionalLight):
+                    raise TypeError(f"lights[{i}] must be a wgpu_csm.DirectionalLight, got {type(light).__name__}")
+        if shadows is not None and not isinstance(shadows, ShadowConfig):
+            raise TypeError(f"shadows must be a wgpu_csm.ShadowConfig or None, got {type(shadows).__name__}")
         self.scene = scene
         found = find_ground(scene)
         if found is None and scene.instance_count and (ground is True or ground == "auto"):

@@ -45,3 +45,18 @@ def test_viewer_statistics_show_the_pixels_each_cascade_serves():
     # The ranges are the cascades the frame used.
     used = v.last_frame.cascades[0]
     assert [s["far_m"] for s in stats] == [float(x) for x in used.splits]
+
+
+def test_shadow_stats_is_a_list_per_light_even_without_shadows(renderers):
+    """frame.shadow_stats[0] is documented as None for a light without shadows; without any shadow it was None
+    itself and the README's frame.shadow_stats[0] raised TypeError (found by an outside check)."""
+    import wgpu_csm as wc
+
+    r = renderers(64, 48)
+    s, cam = wc.demo_scene(), wc.Camera(position=(0, 2, 8), aspect=4 / 3)
+    off = wc.DirectionalLight(cast_shadows=False)
+    assert r.render(s, cam, [off], shadow_stats=True).shadow_stats == [None]
+    assert r.render(s, cam, [wc.DirectionalLight(), off], shadows=None, shadow_stats=True).shadow_stats == [None, None]
+    both = r.render(s, cam, [wc.DirectionalLight(), off], shadow_stats=True).shadow_stats
+    assert len(both) == 2 and both[0] is not None and both[1] is None
+    assert r.render(s, cam, [off]).shadow_stats is None  # not asked for

@@ -292,7 +292,7 @@ class Renderer(RenderSettings):
                                 (self.width, self.height), 1.0 if summed else 1.0 / plan.exposure)
         frame = Frame.decode(raw, outputs if readback else (), context,
                              cascades=[_cascades_of(plan, i, fitted) for i in range(len(lights))],
-                             shadow_stats=None if stats is None else [stats.get(i) for i in range(len(lights))])
+                             shadow_stats=[(stats or {}).get(i) for i in range(len(lights))] if shadow_stats else None)
         self.last_timings = _timings((t_start, t_submit, t_read, time.perf_counter()), maps_drawn, maps_cleared,
                                      self.depth_fit_pass.ran, len(plan.draws.camera))
         frame.timings = dict(self.last_timings)

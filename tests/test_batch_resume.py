@@ -500,3 +500,14 @@ def test_the_cli_refuses_another_jobs_folder_without_overwrite(tmp_path, capsys)
     assert cli.main([*base, "--orbit", "1", "--overwrite"]) == 0
     assert "removed 3 file(s) of the folder's previous job" in capsys.readouterr().out
     assert sorted(os.listdir(out)) == ["00000_color.png", "manifest.json"]
+
+
+def test_a_hand_edited_shadow_record_is_named_on_resume(done, tmp_path):
+    """A manifest whose shadows record was replaced by a string was refused as 'shadow config differs ()', naming
+    nothing (found by an outside check)."""
+    folder = copy_of(done, tmp_path)
+    doc = json.loads((folder / "manifest.json").read_text())
+    doc["shadows"] = "junk"
+    (folder / "manifest.json").write_text(json.dumps(doc))
+    with pytest.raises(batch.ResumeError, match=r"shadow config differs \(its record is 'junk'\)"):
+        job(folder, resume=True)

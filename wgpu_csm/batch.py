@@ -29,7 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import conventions
-from ._validate import check_accumulation, check_size
+from ._validate import check_accumulation, check_size, shown
 from .camera import Camera
 from .light import DirectionalLight
 from .outputs import OUTPUTS, id_table
@@ -651,7 +651,8 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
         diffs.append("it was rendered without shadows, this job has shadows" if os_ is None
                      else "it was rendered with shadows, this job has none")
     elif os_ != ns:
-        diffs.append(f"shadow config differs ({_record_diff(os_, ns)})")
+        # A record that is not a dict (a hand-edited manifest) has no fields to compare: show it.
+        diffs.append(f"shadow config differs ({_record_diff(os_, ns) or f'its record is {shown(os_)}'})")
     old_hashes = old.get("frame_hashes") or {}
     records = {r["index"]: r for r in old.get("frame_records", [])}
     for kind, label, record in (("camera", "camera", lambda f: camera_record(f[0])),

@@ -578,3 +578,17 @@ def test_a_resize_fits_again_and_the_maps_follow(renderers):
         for got_c, want_c in zip(f.cascades, want.cascades, strict=True):
             np.testing.assert_array_equal(got_c.view_proj, want_c.view_proj)
         assert np.array_equal(f.visibility.view(np.uint8), want.visibility.view(np.uint8)), (i, f.timings)
+
+
+def test_a_scene_of_no_size_fits_without_numpy_warnings(renderers):
+    """One degenerate triangle (every vertex at the origin): the depth fit's cull box had zero width and numpy
+    warned of a division by zero while building a NaN matrix (found by an outside check)."""
+    import warnings
+
+    s = wc.Scene()
+    s.add(wc.Mesh(np.zeros((3, 3), np.float32), [0, 2, 1]), wc.Material())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        f = renderers(64, 48).render(s, wc.Camera(position=(0, 1, 3), aspect=4 / 3), [wc.DirectionalLight()],
+                                     shadows=wc.ShadowConfig(fit="depth"), outputs=("color", "visibility"))
+    assert np.all(np.isfinite(f.visibility))

@@ -163,8 +163,9 @@ def plan_depth_fit(camera, directions, config: ShadowConfig, scene_aabb: AABB, s
         ls = corners @ rot.T
         lo, hi = ls.min(axis=0), ls.max(axis=0)
         extent = float(np.max(hi - lo))
-        # A margin so that casters exactly on the boundary are kept (0.1 mm, relative for tiny scenes).
-        pad = 1e-3 * (hi - lo) + min(1e-4, 1e-4 * extent)
+        # A margin so that casters exactly on the boundary are kept (0.1 mm, relative for tiny scenes; 0.1 mm for a
+        # scene of no size, whose box would otherwise divide by zero: a single degenerate triangle).
+        pad = 1e-3 * (hi - lo) + (min(1e-4, 1e-4 * extent) if extent > 0.0 else 1e-4)
         lo, hi = lo - pad, hi + pad
         # The shadow maps are read only within a filter's reach of a visible sample, and the samples lie in the
         # shadow range's frustum: casters outside that region widened by the largest margin are never seen, and

@@ -197,7 +197,6 @@ class Mesh:
         for key in ("positions", "normals", "uvs", "indices"):
             arr = state.get(key)
             if isinstance(arr, np.ndarray):
-                state[key] = arr = arr.copy() if arr.base is not None else arr
                 arr.setflags(write=False)
         self.__dict__.update(state)
 

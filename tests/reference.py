@@ -1,4 +1,10 @@
-"""Ray-cast references for shadow tests: trimesh (Embree when installed) is the judge of visibility."""
+"""Ray-cast references for shadow tests: trimesh (Embree when installed) is the judge of visibility.
+
+Alpha-masked ('MASK') materials are alpha-tested at every hit, primary and shadow rays alike: a hit whose texture
+alpha (the nearest texel of the material's own image at the hit's interpolated UV, times the factor's alpha) is
+below the cutoff lets the ray through, as the renderer's masked pipelines discard there. 'BLEND' surfaces are left
+out, as the renderer draws them after the opaque ones and casts no shadow with them.
+"""
 
 from __future__ import annotations
 
@@ -35,16 +41,80 @@ def pixel_rays(camera: wc.Camera, width: int, height: int) -> tuple[np.ndarray, 
     return origin, d
 
 
+class _AlphaMask:
+    """Per face of the flat mesh (``Scene.to_trimesh``'s order: instances without BLEND materials), whether a hit
+    is cut out by its material's alpha test."""
+
+    def __init__(self, scene: wc.Scene) -> None:
+        uvs, owners, self.materials = [], [], []
+        for mi, ma in zip(scene.mesh_ids, scene.material_ids, strict=True):
+            material = scene.materials[ma]
+            if material.alpha_mode == "BLEND":
+                continue
+            mesh = scene.meshes[mi]
+            tri = mesh.indices.reshape(-1, 3)
+            uvs.append(mesh.uvs.astype(np.float64)[tri])  # (F, 3, 2), WebGPU convention (v down)
+            owners.append(np.full(len(tri), len(self.materials)))
+            self.materials.append(material)
+        self.face_uvs = np.concatenate(uvs) if uvs else np.zeros((0, 3, 2))
+        self.face_material = np.concatenate(owners) if owners else np.zeros(0, int)
+        self.masked = np.array([m.alpha_mode == "MASK" for m in self.materials], bool)
+
+    @property
+    def any(self) -> bool:
+        return bool(self.masked.any())
+
+    def cut(self, mesh: trimesh.Trimesh, points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+        """True where the hit ``points`` on ``faces`` fall on texels below their material's cutoff."""
+        out = np.zeros(len(faces), bool)
+        idx = np.flatnonzero(self.masked[self.face_material[faces]])
+        if not len(idx):
+            return out
+        f = faces[idx]
+        bary = trimesh.triangles.points_to_barycentric(mesh.triangles[f], points[idx])
+        uv = np.einsum("ij,ijk->ik", bary, self.face_uvs[f])
+        for k in np.unique(self.face_material[f]):
+            m = self.materials[k]
+            sel = self.face_material[f] == k
+            alpha = np.full(int(sel.sum()), 1.0)
+            if m.base_color_texture is not None:
+                tex = m.base_color_texture
+                h, w = tex.shape[:2]
+                col = np.floor(np.mod(uv[sel, 0], 1.0) * w).astype(int) % w  # repeat wrap, nearest texel
+                row = np.floor(np.mod(uv[sel, 1], 1.0) * h).astype(int) % h
+                alpha = tex[row, col, 3] / 255.0
+            alpha = alpha * (m.base_color[3] if len(m.base_color) > 3 else 1.0)
+            out[idx[sel]] = alpha < m.alpha_cutoff
+        return out
+
+
+def _first_kept_hits(rays, mask, mesh, origins, dirs):
+    """(locations, ray indices, face indices) of each ray's nearest hit that ``mask`` does not cut out."""
+    locs, ray_idx, tri_idx = rays.intersects_location(origins, dirs, multiple_hits=True)
+    if not len(ray_idx):
+        return locs, ray_idx, tri_idx
+    keep = ~mask.cut(mesh, locs, tri_idx)
+    locs, ray_idx, tri_idx = locs[keep], ray_idx[keep], tri_idx[keep]
+    dist = np.einsum("ij,ij->i", locs - origins[ray_idx], dirs[ray_idx])
+    order = np.lexsort((dist, ray_idx))
+    first = order[np.r_[True, ray_idx[order][1:] != ray_idx[order][:-1]]] if len(order) else order
+    return locs[first], ray_idx[first], tri_idx[first]
+
+
 class RayReference:
     """Primary hits and shadow-ray visibility for a scene seen by a camera."""
 
     def __init__(self, scene: wc.Scene, camera: wc.Camera, width: int, height: int) -> None:
         self.mesh = scene.to_trimesh()
         self.rays = _intersector(self.mesh)
+        self.alpha = _AlphaMask(scene)
         self.size = float(scene.aabb.diagonal) if scene.instance_count else 1.0
         self.width, self.height = width, height
         origin, d = pixel_rays(camera, width, height)
-        locs, ray_idx, tri_idx = self.rays.intersects_location(origin, d, multiple_hits=False)
+        if self.alpha.any:
+            locs, ray_idx, tri_idx = _first_kept_hits(self.rays, self.alpha, self.mesh, origin, d)
+        else:
+            locs, ray_idx, tri_idx = self.rays.intersects_location(origin, d, multiple_hits=False)
         self.hit = np.zeros(width * height, bool)
         self.hit[ray_idx] = True
         self.points = np.zeros((width * height, 3))
@@ -77,7 +147,10 @@ class RayReference:
         dirs = np.broadcast_to(to_light, origins.shape)
         blocked = np.zeros(len(idx), bool)
         test = np.flatnonzero(facing)
-        if len(test):
+        if len(test) and self.alpha.any:
+            _, hit_rays, _ = _first_kept_hits(self.rays, self.alpha, self.mesh, origins[test], dirs[test])
+            blocked[test[hit_rays]] = True
+        elif len(test):
             blocked[test] = self.rays.intersects_any(origins[test], dirs[test])
         vis = np.full(self.width * self.height, np.nan)
         vis[idx] = np.where(facing & ~blocked, 1.0, 0.0)

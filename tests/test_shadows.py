@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import translate
+from conftest import asset, translate
 from reference import RayReference, compare
 
 import wgpu_csm as wc
@@ -107,6 +107,59 @@ def test_alpha_modes_of_shadow_casters(renderers, mode, holes, solid):
     v = f.visibility[0]
     assert bool(v[left].mean() > 0.95) == holes, f"{mode}: light through the transparent half: {v[left].mean()}"
     assert bool(v[right].mean() < 0.05) == solid, f"{mode}: shadow of the opaque half: {v[right].mean()}"
+    # The judge of the next test agrees with this closed form: its alpha test lets the rays through the cut half.
+    v_ref = ref.visibility(sun.direction)
+    assert bool(np.all(v_ref[left] == 1.0)) == holes and bool(np.all(v_ref[right] == 0.0)) == solid, mode
+
+
+def _alpha_test_model_scene() -> wc.Scene:
+    """glTF-Sample-Assets' AlphaBlendModeTest without its backdrop, on a ground: three MASK quads cutting one alpha
+    gradient at 0.25, 0.5 and 0.75 (with opaque frames and ticks), an OPAQUE and two BLEND ones."""
+    src = wc.load(asset("AlphaBlendModeTest.glb"))
+    s = wc.Scene()
+    for mi, ma, t in zip(src.mesh_ids, src.material_ids, src.transforms, strict=True):
+        if src.meshes[mi].name != "BedMesh":  # the backdrop would hide the quads' shadows
+            s.add(src.meshes[mi], src.materials[ma], t)
+    s.add(wc.plane(30.0), wc.Material(base_color=(0.6, 0.6, 0.6, 1.0)))
+    return s
+
+
+@pytest.mark.parametrize("mode", ["hard", "pcf"])
+@pytest.mark.parametrize(("azimuth", "elevation"), [(200, 35), (150, 20)])
+def test_shadows_of_a_real_models_alpha_masked_quads_match_alpha_tested_rays(renderers, mode, azimuth, elevation):
+    """The masked caster pipeline cuts each quad's shadow where the file's own texture alpha crosses that material's
+    cutoff: judged by rays alpha-tested at the nearest texel of the same image (tests/reference.py)."""
+    w, h = 256, 192
+    r = renderers(w, h)
+    s = _alpha_test_model_scene()
+    cam = wc.Camera(position=(0.0, 5.0, 5.0), aspect=w / h, fov=math.radians(55))
+    cam.look_at((0.0, 0.0, -2.0))
+    d = wc.sun_direction(math.radians(azimuth), math.radians(elevation))
+    f = r.render(s, cam, [wc.DirectionalLight(direction=d)], shadows=wc.ShadowConfig(shadow_mode=mode),
+                 outputs=("visibility", "depth"))
+    ref = RayReference(s, cam, w, h)
+    # Pixels where the two see the same surface: the quads' cut edges seen from the camera differ by a texel of
+    # the texture's filtering (the renderer samples it bilinearly with mipmaps, the rays take the nearest texel),
+    # and there one sees the quad and the other the ground (244 of 49,152 pixels).
+    with np.errstate(invalid="ignore"):
+        same = np.isfinite(f.depth) & ref.hit_mask & (np.abs(f.depth - ref.view_depth) < 0.02 * ref.view_depth)
+    v_ref = ref.visibility(d)
+    # The same filtering moves where a gradient crosses the cutoff by up to a texel of the mip level the shadow map
+    # samples, so the shadow edges a cut makes may shift by a pixel: judged away from the reference's edges (pixels
+    # whose 4-neighbours all share their visibility), and loosely over every pixel.
+    lit = np.nan_to_num(v_ref, nan=1.0) > 0.5
+    edge = np.zeros_like(lit)
+    for axis in (0, 1):
+        for step in (1, -1):
+            edge |= lit != np.roll(lit, step, axis=axis)
+    core = compare(f.visibility[0], v_ref, same & ~edge)
+    every = compare(f.visibility[0], v_ref, same)
+    # Measured (256 x 192 / 320 x 240 / 480 x 360): away from edges IoU 0.995-1.0 / 0.999 / 0.990-0.998 and at most
+    # 5 / 1 / 31 pixels wrong; over every pixel IoU 0.970-0.992 / 0.992-0.994 / 0.979-0.988. Against rays that
+    # ignore the alpha test (each quad's whole rectangle casting) the same images score IoU 0.53-0.57 and 1.6-2.8 %
+    # wrong away from edges: the bounds tell a shadow cut at the cutoff from one that is not.
+    assert core["iou"] > 0.98 and core["wrong_rate"] < 0.001, core
+    assert every["iou"] > 0.95, every
 
 
 def test_cascade_output_matches_cpu_select_cascade(renderers):

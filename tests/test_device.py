@@ -82,3 +82,35 @@ def test_a_cpu_adapter_keeps_freed_memory_instead_of_faulting_it_in_every_frame(
     glibc, glibc_kept = _faults_per_frame({**env, "MALLOC_TRIM_THRESHOLD_": "131072"})
     assert kept and not glibc_kept, "the user's MALLOC_TRIM_THRESHOLD_ wins over the renderer's setting"
     assert glibc > 1000 and ours * 20 < glibc, (ours, glibc)  # medians of the frames' minor page faults
+
+
+def test_opengl_backend_is_refused_with_its_reason(monkeypatch):
+    monkeypatch.setenv("WGPU_CSM_BACKEND", "GL")
+    with pytest.raises(ValueError, match="WGPU_CSM_BACKEND=GL is not supported: wgpu's OpenGL backend is a downlevel"):
+        device._configure_instance()
+
+
+OPENGL_CHILD = """
+import wgpu_csm.gpu.device as device
+adapters = device._adapters()
+gl = [a for a in adapters if a.info.get("backend_type") == "OpenGL"]
+print(len(gl), device.get_context().adapter.info.get("backend_type"))
+try:
+    device._choose(gl, None)
+    print("chosen")
+except device.NoAdapterError as e:
+    print(e)
+"""
+
+
+def test_all_backends_never_picks_an_opengl_adapter():
+    """With WGPU_CSM_BACKEND=All, this machine's Mesa offers llvmpipe on OpenGL beside lavapipe on Vulkan (an OpenGL
+    context failed at its first float32 render target before); a fresh process, since the backend is set once."""
+    env = {**os.environ, "WGPU_CSM_BACKEND": "All"}
+    out = subprocess.run([sys.executable, "-c", OPENGL_CHILD], env=env, capture_output=True, text=True, check=True)
+    first, message = out.stdout.splitlines()[:2]
+    count, chosen = first.split()
+    if count == "0":
+        pytest.skip("this machine offers no OpenGL adapter to leave out")
+    assert chosen != "OpenGL"
+    assert message.startswith("only OpenGL adapters were found, and wgpu's OpenGL backend is a downlevel one"), message

@@ -4,7 +4,9 @@ By default the first Vulkan adapter is used, preferring a discrete GPU, then an 
 else, and Mesa's CPU driver (lavapipe / llvmpipe) last. Choose another with the ``adapter`` argument or the
 ``WGPU_CSM_ADAPTER`` environment variable: ``"cpu"``, ``"gpu"``, or a case-insensitive substring of the
 adapter's name (e.g. ``"llvmpipe"``, ``"nvidia"``). ``WGPU_CSM_BACKEND`` (default ``Vulkan``) picks the
-backend: ``Vulkan``, ``Metal``, ``D3D12``, ``GL`` or ``All``.
+backend: ``Vulkan``, ``Metal``, ``D3D12`` or ``All``. wgpu's OpenGL backend is a downlevel one (no float32 render
+targets, which the depth and normal outputs are), so ``GL`` is refused with that reason and ``All`` never picks an
+OpenGL adapter.
 """
 
 from __future__ import annotations
@@ -87,7 +89,9 @@ def _configure_instance() -> str:
     backend = os.environ.get("WGPU_CSM_BACKEND", "Vulkan").strip() or "Vulkan"
     names = {"vulkan": "Vulkan", "metal": "Metal", "d3d12": "DX12", "dx12": "DX12", "gl": "GL", "all": "All"}
     if backend.lower() not in names:
-        raise ValueError(f"WGPU_CSM_BACKEND must be one of Vulkan, Metal, D3D12, GL, All; got {backend!r}")
+        raise ValueError(f"WGPU_CSM_BACKEND must be one of Vulkan, Metal, D3D12, All; got {backend!r}")
+    if names[backend.lower()] == "GL":
+        raise ValueError(f"WGPU_CSM_BACKEND={backend} is not supported: {_GL_REASON}")
     if not _instance_configured:
         try:
             from wgpu.backends.wgpu_native.extras import set_instance_extras
@@ -100,27 +104,45 @@ def _configure_instance() -> str:
     return names[backend.lower()]
 
 
+# What wgpu-native reports as an adapter's backend_type for each WGPU_CSM_BACKEND value.
+_REPORTED_BACKEND = {"Vulkan": ("Vulkan",), "Metal": ("Metal",), "DX12": ("D3D12",)}
+_OPENGL = ("OpenGL", "GL")
+_GL_REASON = ("wgpu's OpenGL backend is a downlevel one (no float32 render targets, which the depth and normal "
+              "outputs are); use Vulkan (Mesa's lavapipe CPU driver runs anywhere), Metal or D3D12")
+
+
 def _adapters() -> list[wgpu.GPUAdapter]:
     backend = _configure_instance()
     adapters = wgpu.gpu.enumerate_adapters_sync()
     if backend != "All":
-        want = {"DX12": "D3D12"}.get(backend, backend)
-        adapters = [a for a in adapters if a.info.get("backend_type") == want]
+        adapters = [a for a in adapters if a.info.get("backend_type") in _REPORTED_BACKEND[backend]]
     return adapters
+
+
+def _no_adapter_message() -> str:
+    backend = os.environ.get("WGPU_CSM_BACKEND", "Vulkan").strip() or "Vulkan"
+    if backend.lower() == "vulkan":
+        return INSTALL_HINT
+    return (f"No adapter of the {backend!r} backend was found (WGPU_CSM_BACKEND={backend}). "
+            "'python -m wgpu_csm info' with WGPU_CSM_BACKEND=All lists every adapter this machine has.")
 
 
 def describe_adapters() -> list[str]:
     """One line per adapter that the current backend setting can see."""
     return [
         f"{a.info.get('device')} [{a.info.get('adapter_type')}, {a.info.get('backend_type')}] "
-        f"{a.info.get('description')}"
+        f"{a.info.get('description')}{' (not supported: downlevel)' if a.info.get('backend_type') in _OPENGL else ''}"
         for a in _adapters()
     ]
 
 
 def _choose(adapters: list[wgpu.GPUAdapter], choice: str | None) -> wgpu.GPUAdapter:
+    usable = [a for a in adapters if a.info.get("backend_type") not in _OPENGL]
+    if adapters and not usable:
+        raise NoAdapterError(f"only OpenGL adapters were found, and {_GL_REASON}")
+    adapters = usable
     if not adapters:
-        raise NoAdapterError(INSTALL_HINT)
+        raise NoAdapterError(_no_adapter_message())
     ranked = sorted(adapters, key=lambda a: _TYPE_RANK.get(a.info.get("adapter_type", "Unknown"), 3))
     if not choice:
         return ranked[0]

@@ -214,6 +214,23 @@ def test_bad_render_arguments(renderers):
         r.exposure = 0.0
 
 
+def test_renderer_default_shadows_none_means_no_shadows_until_a_render_asks():
+    s = wc.Scene()
+    s.add(wc.plane(20.0), wc.Material())
+    s.add(wc.box(1.0), wc.Material(), translate(0, 1.0, 0))
+    cam = top_down_camera(aspect=64 / 48)
+    sun = [wc.DirectionalLight(direction=(0.6, -1.0, 0.4))]  # every visible face (ground, box top) faces it
+    off, on = wc.Renderer(64, 48, shadows=None), wc.Renderer(64, 48)
+    assert off.shadows is None and isinstance(on.shadows, wc.ShadowConfig)
+    shadowed = lambda f: int(np.count_nonzero(f.visibility[0] < 0.5))  # noqa: E731
+    assert shadowed(off.render(s, cam, sun, outputs=("visibility",))) == 0
+    assert shadowed(on.render(s, cam, sun, outputs=("visibility",))) > 20  # the box's shadow beside it: 51 pixels
+    assert shadowed(off.render(s, cam, sun, shadows=wc.ShadowConfig(), outputs=("visibility",))) > 20
+    assert shadowed(on.render(s, cam, sun, shadows=None, outputs=("visibility",))) == 0
+    with pytest.raises(TypeError, match="shadows must be a ShadowConfig, None"):
+        wc.Renderer(64, 48, shadows="pcf")
+
+
 def test_empty_scene_and_no_lights_render(renderers):
     r = renderers(W, H)
     f = r.render(wc.Scene(), wc.Camera(), [], outputs=("color", "depth", "visibility", "cascade"))

@@ -53,7 +53,8 @@ class Renderer(RenderSettings):
 
     Args:
         width, height: image size in pixels (1-8192).
-        shadows: default ShadowConfig for ``render`` (``None`` disables shadows).
+        shadows: the ShadowConfig ``render`` takes when it is given none (``"default"``: ``ShadowConfig()``;
+            ``None``: no shadows unless a render asks for them).
         exposure: linear multiplier before the tone map (> 0).
         exposure_ev: the same in stops (exposure = 2 ** exposure_ev, -24 to 24); give one of the two.
         ambient_sky, ambient_ground: hemisphere ambient radiance (linear RGB), used when ``environment`` is None.
@@ -83,7 +84,7 @@ class Renderer(RenderSettings):
         width: int = 1280,
         height: int = 720,
         *,
-        shadows: ShadowConfig | None = None,
+        shadows: ShadowConfig | None | str = "default",
         exposure: float = 1.0,
         exposure_ev: float | None = None,
         ambient_sky: Sequence[float] = (0.16, 0.18, 0.22),
@@ -96,9 +97,11 @@ class Renderer(RenderSettings):
         adapter: str | None = None,
     ) -> None:
         self.width, self.height = check_size(width, height)
-        if shadows is not None and not isinstance(shadows, ShadowConfig):
-            raise TypeError(f"shadows must be a ShadowConfig or None, got {type(shadows).__name__}")
-        self.shadows = ShadowConfig() if shadows is None else shadows
+        is_default = isinstance(shadows, str) and shadows == "default"
+        if not (is_default or shadows is None or isinstance(shadows, ShadowConfig)):
+            raise TypeError(f"shadows must be a ShadowConfig, None (no shadows) or 'default', got {shadows!r} "
+                            f"({type(shadows).__name__})")
+        self.shadows = ShadowConfig() if is_default else shadows
         self.exposure = exposure
         if exposure_ev is not None:
             if exposure != 1.0:

@@ -129,6 +129,30 @@ def test_resume_refuses_another_jobs_folder_naming_what_differs(done, tmp_path, 
     assert (folder / "manifest.json").read_bytes() == before, "a refused resume writes nothing"
 
 
+def test_another_frame_count_is_not_reported_as_an_edited_manifest(done, tmp_path):
+    """A job of 2 frames over this 3-frame job's folder: the frame count differs, its frames in common are
+    compared; the hashes are not called edited or truncated (they were, found by an outside check), unless they are:
+    a manifest whose hash list does not match its own frame count."""
+    folder = copy_of(done, tmp_path)
+    two = camsets.orbit((0, 0.5, 0), 9.0, 3, aspect=SIZE[0] / SIZE[1])[:2]
+    with pytest.raises(batch.ResumeError) as err:
+        job(folder, cams=two, resume=True)
+    assert "frame count was 3, this job has 2" in str(err.value) and "edited" not in str(err.value), str(err.value)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["frame_hashes"]["camera"] = manifest["frame_hashes"]["camera"][:1]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(batch.ResumeError, match=r"holds 1 camera hashes for its 3 frames \(edited or truncated\)"):
+        job(folder, resume=True)
+
+
+def test_resume_and_overwrite_together_are_refused(done, tmp_path):
+    folder = copy_of(done, tmp_path)
+    before = sorted(p.name for p in folder.iterdir())
+    with pytest.raises(batch.BatchError, match="resume and overwrite: choose one"):
+        job(folder, resume=True, overwrite=True)
+    assert sorted(p.name for p in folder.iterdir()) == before
+
+
 def test_resume_refuses_another_package_version(done, tmp_path, monkeypatch):
     folder = copy_of(done, tmp_path)
     monkeypatch.setattr(wc, "__version__", "9.9.9")
@@ -404,7 +428,7 @@ def test_resume_refuses_a_manifest_whose_frame_hashes_were_cut(done, tmp_path, k
     for cut in ([], m["frame_hashes"][kind][:2]):
         m["frame_hashes"][kind] = cut
         path.write_text(json.dumps(m))
-        with pytest.raises(batch.ResumeError, match=f"holds {len(cut)} {kind} hashes for 3 frames"):
+        with pytest.raises(batch.ResumeError, match=f"holds {len(cut)} {kind} hashes for its 3 frames"):
             job(folder, resume=True)
 
 

@@ -49,3 +49,21 @@ def test_bad_input_is_one_clear_message(tmp_path):
     assert p.returncode != 0 and "not found" in p.stderr and "Traceback" not in p.stderr
     p = run("demo", "--size", "0x10")
     assert p.returncode != 0 and "size" in p.stderr
+
+
+def test_render_frames_the_demo_scenes_objects_not_its_ground(tmp_path):
+    """`render` without a model orbits the demo scene's objects as `demo` frames them (it framed the whole 24 m
+    ground before, 40 m away: the objects filled 0.3 % of each frame, found by an outside check)."""
+    from wgpu_csm import cli
+    from wgpu_csm.ground import find_ground
+    from wgpu_csm.scene import demo_scene
+
+    out = tmp_path / "r"
+    assert cli.main(["render", "--orbit", "2", "--size", "80x60", "--outputs", "instance_id", "--no-progress",
+                     "--out", str(out)]) == 0
+    ground = find_ground(demo_scene()) + 1  # instance_id holds instance + 1, 0 where empty
+    for k in range(2):
+        ids = np.load(out / f"{k:05d}_instance_id.npy")
+        objects = np.mean((ids != 0) & (ids != ground))
+        # Measured 4.4-5.0 % (demo's own view of the spread-out objects: 4.7 %); 0.3 % before.
+        assert objects > 0.03, f"frame {k}: the objects cover {objects:.1%} of it"

@@ -111,6 +111,14 @@ CASES = [
      _write("c.json", {**GOOD_CAMS, "lights": [{"direction": [0, -1, 0]}]})),
     ("out-is-a-file", ["--out", "{d}/file"], ["--out", "not a writable folder"], _write("file", "x")),
     ("out-unwritable", ["--out", "/proc/wgpu-csm-cannot-write"], ["--out", "writable"], None),
+    ("exposure-ev-range", ["--exposure-ev", "30"], ["--exposure-ev", "[-24, 24]", "'30'"], None),
+    ("exposure-ev-nan", ["--exposure-ev", "nan"], ["--exposure-ev"], None),
+    ("transforms-json-without-color", ["--transforms-json", "--outputs", "depth"],
+     ["--transforms-json needs the color output", "--outputs"], None),
+    ("transforms-json-two-fovs", ["--cameras", "{d}/c.json", "--transforms-json"],
+     ["--transforms-json holds one set of intrinsics", "same fov"],
+     _write("c.json", {"cameras": [{"position": [0, 3, 8]}, {"position": [0, 3, 8], "fov_deg": 30}]})),
+    ("resume-and-overwrite", ["--resume", "--overwrite"], ["--resume and --overwrite: choose one"], None),
     ("manifest-list", ["--resume"], ["cannot resume", "manifest.json", "not a wgpu-csm batch manifest", "list"],
      _manifest([])),
     ("manifest-not-json", ["--resume"], ["cannot resume", "unreadable"], _manifest("{\"version\": 2,")),
@@ -152,8 +160,8 @@ def test_bad_render_input_is_one_message_naming_the_option(tmp_path, capsys, arg
     assert "Traceback" not in err
     for fragment in fragments:
         assert fragment in err, err
-    assert not any(n.endswith(".png") for n in os.listdir(tmp_path / "out")) if (tmp_path / "out").is_dir() \
-        else True, "nothing rendered"
+    assert not (tmp_path / "out").exists() or "--out" in " ".join(args) or "--resume" in args, \
+        "a refused job leaves no folder it made behind"
 
 
 @pytest.mark.parametrize(("args", "fragment"), [(["--fov", "-10"], "--fov"), (["--orbit", "0"], "--orbit")])
@@ -179,6 +187,12 @@ def test_view_without_a_display_says_so(monkeypatch, capsys):
     assert cli.main(["view"]) == 2
     err = capsys.readouterr().err
     assert "no display" in err and "Jupyter viewer" in err and "Traceback" not in err
+    # A missing model is named first: no display would not be the user's only problem.
+    assert cli.main(["view", "no-such-model.glb"]) == 2
+    assert "model file not found: no-such-model.glb" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["view", "--frames", "0"])
+    assert exc.value.code == 2 and "--frames: must be an integer >= 1" in capsys.readouterr().err
 
 
 def test_view_on_a_display_that_cannot_be_reached_says_so(tmp_path):

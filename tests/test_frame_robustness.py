@@ -151,8 +151,11 @@ def test_save_replaces_a_file_whole_or_leaves_it(tmp_path, monkeypatch):
 
     with monkeypatch.context() as m:
         m.setattr(Image.Image, "save", full_disk)
-        with pytest.raises(OSError, match="No space"):
+        with pytest.raises(OSError, match="No space") as failed:
             Frame(6, 4, {"color": new}).save(str(path))
+    # It names the file asked for, not the temporary one beside it (which `demo --out /proc/x.png` reported).
+    assert str(failed.value) == f"[Errno 28] cannot write {path}: No space left on device"
+    assert failed.value.errno == 28
     assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
     Frame(6, 4, {"color": new}).save(str(path))
     assert np.array_equal(np.asarray(Image.open(path)), new)

@@ -658,11 +658,13 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
     for kind, label, record in (("camera", "camera", lambda f: camera_record(f[0])),
                                 ("lights", "lights", lambda f: [light_record(lt) for lt in f[1]])):
         before, now = old_hashes.get(kind) or [], header["frame_hashes"][kind]
-        if not isinstance(before, list) or len(before) != len(now):
+        if not isinstance(before, list) or len(before) != old.get("frames"):
             count = len(before) if isinstance(before, list) else "no"
-            diffs.append(f"its manifest holds {count} {label} hashes for {len(now)} frames (edited or truncated)")
+            diffs.append(f"its manifest holds {count} {label} hashes for its {_fmt(old.get('frames'))} frames "
+                         "(edited or truncated)")
             continue
-        bad = [i for i in range(len(now)) if before[i] != now[i]]
+        # (A job of another frame count: that is reported above; its frames in common are compared here.)
+        bad = [i for i in range(min(len(before), len(now))) if before[i] != now[i]]
         if not bad:
             continue
         i = bad[0]
@@ -998,6 +1000,9 @@ def render_batch(
                        ("overwrite", overwrite)):
         if not isinstance(flag, (bool, np.bool_)):
             raise BatchError(f"{name} must be True or False, got {flag!r}")
+    if overwrite and resume:
+        raise BatchError("resume and overwrite: choose one (resume keeps this job's verified frames, overwrite "
+                         "removes another job's frames and starts over)")
     frames = _frames(cameras, lights)
     try:  # frame i renders with seed + i: the last one must be a valid seed too
         check_accumulation(accumulate, int(seed) + len(frames) - 1)

@@ -7,8 +7,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -74,6 +76,20 @@ def _degrees_in(lo: float | None, hi: float | None):
 _COUNT = _int_in(1, MAX_FRAMES, "a frame count")
 
 
+def _number_in(lo: float, hi: float, unit: str):
+    """An argparse type: a finite number in the closed interval [lo, hi]."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f"must be a finite number of {unit} in [{lo:g}, {hi:g}], got {text!r}")
+        return v
+
+    return parse
+
+
 def _positive_metres(text: str) -> float:
     """An argparse type: a finite number of metres > 0."""
     try:
@@ -106,6 +122,16 @@ def _format_setting(text: str) -> tuple[str, str]:
         raise argparse.ArgumentTypeError(f"{out} can be written as {' or '.join(OUTPUT_FORMATS[out])}, "
                                          f"got {fmt!r}")
     return out, fmt
+
+
+# render_batch's parameters that are render options of another spelling, for its messages.
+_OPTION_OF = {name: "--" + name.replace("_", "-") for name in (
+    "transforms_json", "exr_multichannel", "png_compression", "depth_png_scale", "jitter_light", "exposure_ev")}
+
+
+def _option_names(message: str) -> str:
+    """A render_batch message in the command's terms: its parameter names as the options that set them."""
+    return re.sub(r"\b(" + "|".join(_OPTION_OF) + r")\b", lambda m: _OPTION_OF[m.group(1)], message)
 
 
 def _cmd_info(_args) -> int:
@@ -155,6 +181,9 @@ def _cmd_view(args) -> int:
     from wgpu_csm.framing import demo_view
     from wgpu_csm.viewer import Viewer
 
+    if args.model is not None and not os.path.isfile(args.model):
+        raise UsageError(f"model {'path is a folder' if os.path.isdir(args.model) else 'file not found'}: "
+                         f"{args.model}")
     if not _has_display():
         print("wgpu_csm view: no display (DISPLAY / WAYLAND_DISPLAY unset): use the Jupyter viewer "
               "(wgpu_csm.viewer.Viewer(scene).show()) or render offscreen (demo, render)", file=sys.stderr)
@@ -242,6 +271,11 @@ def _check_render_args(args) -> None:
             raise UsageError(f"--sun: elevation must be in [-90, 90] degrees, got {args.sun[1]:g}")
     if args.no_shadows and args.shadow:
         raise UsageError("--shadow has no effect with --no-shadows: choose one")
+    if args.resume and args.overwrite:
+        raise UsageError("--resume and --overwrite: choose one (--resume keeps this job's verified frames, "
+                         "--overwrite removes another job's frames and starts over)")
+    if args.transforms_json and "color" not in args.outputs:
+        raise UsageError("--transforms-json needs the color output (its frames' file_path): add color to --outputs")
     if args.jitter_light and args.accumulate == 1:
         raise UsageError("--jitter-light needs --accumulate N with N >= 2 (it spreads the sun over the sub-frames)")
     formats: dict[str, str] = {}
@@ -357,22 +391,30 @@ def _cmd_render(args) -> int:
         else:
             scene = wc.demo_scene()
             info = {"model": "demo scene"}
-        box = scene.aabb  # frame the model itself, not the ground added under it
+        # Frame the model itself: a loaded one before its ground goes under it, the demo scene without its ground.
+        box = scene.aabb if args.model else wc.model_bounds(scene)
         if args.model and not args.no_ground:
             wc.add_ground(scene)
         cams, lights = _cameras_and_lights(args, box, aspect)
+        created = not os.path.exists(args.out)
         try:
             _prepare_dir(args.out)
         except BatchError as exc:
             raise UsageError(f"--out {args.out} is not a writable folder ({exc.reason})") from None
         rendering[0] = True  # from here a signal stops the job between frames (``stop``)
-        manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out, size=(w, h),
-                                formats=args.format, accumulate=args.accumulate, seed=args.seed,
-                                jitter_light=args.jitter_light, progress=not args.no_progress, resume=args.resume,
-                                overwrite=args.overwrite,
-                                scene_info=info, exr_multichannel=args.exr_multichannel,
-                                png_compression=args.png_compression, depth_png_scale=args.depth_png_scale,
-                                transforms_json=args.transforms_json, image=_image_settings(args), stop=stop)
+        try:
+            manifest = render_batch(scene, cams, lights, shadows, outputs=args.outputs, out_dir=args.out,
+                                    size=(w, h), formats=args.format, accumulate=args.accumulate, seed=args.seed,
+                                    jitter_light=args.jitter_light, progress=not args.no_progress,
+                                    resume=args.resume, overwrite=args.overwrite, scene_info=info,
+                                    exr_multichannel=args.exr_multichannel, png_compression=args.png_compression,
+                                    depth_png_scale=args.depth_png_scale, transforms_json=args.transforms_json,
+                                    image=_image_settings(args), stop=stop)
+        except BatchError as exc:  # refused before any frame: a folder this call made is not left behind, empty
+            if created:
+                with contextlib.suppress(OSError):
+                    os.rmdir(args.out)
+            raise UsageError(_option_names(str(exc))) from None
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)
         return 130
@@ -409,6 +451,7 @@ def _framing_radius(box, fov: float, aspect: float) -> float:
 def _add_render_parser(sub) -> None:
     from ._validate import MAX_ACCUMULATE
     from .batch import OUTPUT_FORMATS
+    from .imaging import EV_RANGE
 
     p = sub.add_parser(
         "render", help="render many views of a model (or the demo scene) to files with a manifest",
@@ -418,7 +461,7 @@ def _add_render_parser(sub) -> None:
                     "and renders the rest. Ctrl-C or SIGTERM stop after the frames in flight (exit 130).",
     )
     p.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
-    cams = p.add_argument_group("camera set (one of)")
+    cams = p.add_argument_group("camera set (one of; default: --orbit 1, one view of the scene)")
     cams.add_argument("--orbit", type=_COUNT, metavar="N", help="N views on a circle around the scene")
     cams.add_argument("--turntable", type=_COUNT, metavar="N", help="same as --orbit (a turntable of the model)")
     cams.add_argument("--random", type=_COUNT, metavar="N", help="N random views on a sphere (uses --seed)")
@@ -446,7 +489,8 @@ def _add_render_parser(sub) -> None:
     look.add_argument("--environment", choices=("sky", "hemisphere"),
                       help="ambient light: the sky environment or the flat hemisphere ambient")
     look.add_argument("--tonemap", choices=("aces", "agx", "linear"), help="tone map")
-    look.add_argument("--exposure-ev", type=float, metavar="EV", help="exposure in stops (-24 to 24)")
+    look.add_argument("--exposure-ev", type=_number_in(*EV_RANGE, "stops"), metavar="EV",
+                      help=f"exposure in stops ({EV_RANGE[0]:g} to {EV_RANGE[1]:g})")
     p.add_argument("--accumulate", type=_int_in(1, MAX_ACCUMULATE), default=1,
                    help=f"sub-frames averaged per frame, 1-{MAX_ACCUMULATE} (default 1)")
     p.add_argument("--jitter-light", action="store_true", help="with --accumulate: spread the sun over its disc")
@@ -486,7 +530,8 @@ def main(argv: list[str] | None = None) -> int:
     p_view = sub.add_parser("view", help="open an interactive window (orbit, fly, F) on a model or the demo")
     p_view.add_argument("model", nargs="?", help="glTF/GLB/OBJ/PLY file; default: the demo scene")
     p_view.add_argument("--size", type=_size, default=(1280, 720), help="WxH (default 1280x720)")
-    p_view.add_argument("--frames", type=int, help="close after this many frames (for scripted smoke tests)")
+    p_view.add_argument("--frames", type=_int_in(1), metavar="N",
+                        help="close after at least N frames, N >= 1 (for scripted smoke tests)")
     p_view.set_defaults(func=_cmd_view)
     args = parser.parse_args(argv)
     try:

@@ -115,11 +115,15 @@ class Frame:
         try:
             Image.fromarray(self.color, "RGBA").save(tmp, format="PNG")
             os.replace(tmp, target)
-        except BaseException:
+        except BaseException as exc:
             try:
                 os.remove(tmp)
             except OSError:
                 pass
+            if isinstance(exc, OSError):  # name the file asked for, not the temporary one beside it
+                if exc.errno is None:
+                    raise OSError(f"cannot write {path}: {exc}") from exc
+                raise type(exc)(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
             raise
         return path
 

@@ -43,9 +43,31 @@ hash="$(sha1sum < pyproject.toml | cut -c1-16)"
 have_hash="" have_extras=""
 if [ -f "$stamp" ]; then read -r have_hash have_extras < "$stamp" || true; fi
 have_extras="${have_extras//[\[\]]/}"  # stamps of older set-ups wrote "[extras]"
+# Whether every requirement of extra $1 in pyproject.toml is already installed (e.g. --jupyter after --test, whose
+# extra holds jupyter's packages): no reinstall then. Any doubt (no tomllib, an unknown marker) answers no.
+extra_installed() {
+  .venv/bin/python - "$1" 2>/dev/null <<'PY'
+import importlib.metadata as md, sys, tomllib
+from packaging.requirements import Requirement
+for text in tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"][sys.argv[1]]:
+    req = Requirement(text)
+    if req.marker is None or req.marker.evaluate():
+        if md.version(req.name) not in req.specifier:
+            sys.exit(1)
+PY
+}
 missing=0
 [ "$have_hash" = "$hash" ] || missing=1
-for e in ${extras//,/ }; do [[ ",$have_extras," == *",$e,"* ]] || missing=1; done
+for e in ${extras//,/ }; do
+  if [[ ",$have_extras," != *",$e,"* ]]; then
+    if [ "$missing" = 0 ] && extra_installed "$e"; then
+      have_extras="${have_extras:+$have_extras,}$e"  # recorded, so the next run need not look again
+      echo "$have_hash $have_extras" > "$stamp"
+    else
+      missing=1
+    fi
+  fi
+done
 if [ "$missing" = 1 ]; then
   [ "$have_hash" = "$hash" ] && extras="$(printf '%s\n' ${have_extras//,/ } ${extras//,/ } | sort -u | paste -sd, -)"
   echo "setup: installing wgpu-csm${extras:+ [$extras]} into .venv" >&2

@@ -13,6 +13,8 @@ import trimesh
 
 import wgpu_csm as wc
 
+EDGE_ON_N_DOT_L = 1e-4  # the visibility output's cutoff: a face closer than this to the light's rays is dark
+
 
 def _intersector(mesh: trimesh.Trimesh):
     try:
@@ -138,12 +140,19 @@ class RayReference:
         to_light = -np.asarray(light_dir, float) / np.linalg.norm(light_dir)
         idx = np.flatnonzero(self.hit)
         n = self.normals[idx]
-        facing = n @ to_light > 0
-        # Start a little off the surface so a ray does not hit its own triangle: 1 mm, or 1e-4 of the scene's
-        # diagonal when that is smaller (1 mm was 8 % of a 12 mm ball in a centimetre scene, found by an outside
-        # check), plus a term relative to the coordinates (Embree intersects in float32).
-        scale = min(1e-3, 1e-4 * self.size) + 1e-5 * np.abs(self.points[idx]).max(axis=1, keepdims=True)
-        origins = self.points[idx] + n * scale
+        # A face within EDGE_ON_N_DOT_L of the light's rays is dark, as the visibility output defines it (N.L <
+        # 1e-4): a box face exactly edge-on to a sun at a multiple of 90 degrees of azimuth has N.L ~ 1e-16 here,
+        # which `> 0` called lit (found by an outside check: IoU 0.54 on a tower the renderer had right).
+        facing = n @ to_light > EDGE_ON_N_DOT_L
+        # Start a little off the surface so a ray does not hit its own triangle, stepping along the ray itself: a
+        # step along the normal moved the point judged by step / tan(elevation) across the surface (1 mm: 19 mm
+        # under a 3 degree sun, a shadow edge judged several texels off; found by an outside check). The step: 1 mm,
+        # or 1e-4 of the scene's diagonal when that is smaller (1 mm was 8 % of a 12 mm ball in a centimetre scene),
+        # plus a term relative to the coordinates (Embree intersects in float32); and 1e-6 of the scene's size
+        # along the normal, for faces nearly along the rays, whose step gains them little height.
+        extent = np.abs(self.points[idx]).max(axis=1, keepdims=True)
+        along = min(1e-3, 1e-4 * self.size) + 1e-5 * extent
+        origins = self.points[idx] + to_light * along + n * (1e-6 * (extent + self.size))
         dirs = np.broadcast_to(to_light, origins.shape)
         blocked = np.zeros(len(idx), bool)
         test = np.flatnonzero(facing)

@@ -446,3 +446,32 @@ def test_the_ray_reference_judges_a_centimetre_scene_as_the_same_scene_in_metres
     seen = ~np.isnan(metres) & ~np.isnan(centimetres)
     assert seen.mean() > 0.5
     assert (metres[seen] != centimetres[seen]).mean() < 0.001
+
+
+def test_the_ray_judge_puts_a_grazing_shadow_edge_where_geometry_does():
+    """The judge itself against closed form: a wall 0.2 m high and 0.1 m thick under a sun 3 degrees up ends its
+    shadow on the ground at z = 0.05 + 0.2 / tan(3 deg) = 3.866 m. Seen at 2.6 mm a pixel, every ground pixel more
+    than 3 mm from that line is judged as geometry says. (Shadow rays stepped 1 mm along the normal judged the
+    ground 19 mm away, 1 mm / tan(3 deg): seven rows of pixels wrong.) And a face exactly edge-on to the sun is dark,
+    as the visibility output defines it (N.L < 1e-4), whatever sign float noise gives its N.L."""
+    w = h = 200
+    s = wc.Scene()
+    s.add(wc.plane(40.0), wc.Material())
+    s.add(wc.box((10.0, 0.2, 0.1)), wc.Material(), translate(0.0, 0.1, 0.0))
+    edge = 0.05 + 0.2 / math.tan(math.radians(3.0))
+    cam = wc.Camera(position=(0.0, 3.0, edge + 0.01), pitch=-math.pi / 2 + 1e-3, fov=math.radians(10.0), aspect=1.0)
+    ref = RayReference(s, cam, w, h)
+    p = ref.points.reshape(h, w, 3)
+    ground = ref.hit_mask & (np.abs(p[..., 1]) < 1e-6)
+    v = ref.visibility(wc.sun_direction(0.0, math.radians(3.0)))  # the sun toward -z: its light travels +z
+    away = ground & (np.abs(p[..., 2] - edge) > 3e-3)
+    assert away.sum() > 0.9 * w * h and (ground & (p[..., 2] < edge)).sum() > 1000
+    np.testing.assert_array_equal(v[away], np.where(p[..., 2][away] > edge, 1.0, 0.0))
+
+    side = wc.Camera(position=(0.0, 0.1, -3.0), aspect=1.0, fov=math.radians(20.0))
+    side.look_at((0.0, 0.1, 0.0))  # the wall's -z face
+    ref = RayReference(s, side, 64, 64)
+    face = ref.hit_mask & (np.abs(ref.points.reshape(64, 64, 3)[..., 2] + 0.05) < 1e-6)
+    d = wc.sun_direction(math.radians(90.0), math.radians(25.0))  # along x: N.L of the z faces is float noise,
+    assert face.sum() > 100 and 0.0 < d[2] < 1e-15  # here +5.5e-17 for this face (`N.L > 0` called it lit)
+    assert np.all(ref.visibility(d)[face] == 0.0)

@@ -152,3 +152,12 @@ def check_render_args(scene, camera, lights, config, outputs, debug_view, frame_
     if accumulate > 1 and not readback:
         raise ValueError("readback=False works on single frames; use accumulate=1")
     return lights, outputs, config
+
+
+def default_shadows(shadows) -> ShadowConfig | None:
+    """Renderer(shadows=...): a ShadowConfig, None (no shadows unless a render asks) or "default" (ShadowConfig())."""
+    is_default = isinstance(shadows, str) and shadows == "default"
+    if not (is_default or shadows is None or isinstance(shadows, ShadowConfig)):
+        raise TypeError(f"shadows must be a ShadowConfig, None (no shadows) or 'default', got {shadows!r} "
+                        f"({type(shadows).__name__})")
+    return ShadowConfig() if is_default else shadows

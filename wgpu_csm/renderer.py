@@ -40,7 +40,7 @@ from .passes.environment_pass import EnvironmentPass
 from .passes.forward_pass import ForwardPass
 from .passes.shadow_pass import ShadowPass
 from .plan import ViewPlan, plan_view
-from .render_settings import RenderSettings, check_render_args
+from .render_settings import RenderSettings, check_render_args, default_shadows
 from .scene import Scene
 from .shadow import ShadowConfig
 
@@ -97,11 +97,7 @@ class Renderer(RenderSettings):
         adapter: str | None = None,
     ) -> None:
         self.width, self.height = check_size(width, height)
-        is_default = isinstance(shadows, str) and shadows == "default"
-        if not (is_default or shadows is None or isinstance(shadows, ShadowConfig)):
-            raise TypeError(f"shadows must be a ShadowConfig, None (no shadows) or 'default', got {shadows!r} "
-                            f"({type(shadows).__name__})")
-        self.shadows = ShadowConfig() if is_default else shadows
+        self.shadows = default_shadows(shadows)
         self.exposure = exposure
         if exposure_ev is not None:
             if exposure != 1.0:

@@ -14,7 +14,7 @@ import numpy as np
 
 from .shadow import box_plane_distances, frustum_planes
 
-__all__ = ["DrawGroups", "Draw", "ViewDraws", "build_groups", "cull_view"]
+__all__ = ["DrawGroups", "Draw", "ViewDraws", "build_groups", "cull_view", "screen_cover"]
 
 
 @dataclass(frozen=True)
@@ -48,18 +48,19 @@ class DrawGroups:
         return draws, start + n
 
 
-def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, material_sort_key: np.ndarray,
+def build_groups(mesh_ids: np.ndarray, material_ids: np.ndarray, sort_key: np.ndarray,
                  mirrored: np.ndarray | None = None) -> DrawGroups:
-    """``material_sort_key[m]`` orders materials (alpha mode and double-sidedness first); ``mirrored`` (K,) marks
-    the instances whose transform has a negative determinant, which get groups of their own (their triangles wind
-    the other way on screen, so they cull the other face)."""
+    """``sort_key`` (K,) orders the instances' groups (the scene's: alpha mode, then planar meshes after the others,
+    then double-sidedness; ``SceneGpu``); ``mirrored`` (K,) marks the instances whose transform has a negative
+    determinant, which get groups of their own (their triangles wind the other way on screen, so they cull the
+    other face)."""
     mesh_ids = np.asarray(mesh_ids, np.int64)
     material_ids = np.asarray(material_ids, np.int64)
     if len(mesh_ids) == 0:
         empty = np.zeros(0, np.int64)
         return DrawGroups(empty, empty, empty, empty, np.zeros(0, bool))
     flip = np.zeros(len(mesh_ids), np.int64) if mirrored is None else np.asarray(mirrored, bool).astype(np.int64)
-    keys = np.stack([material_sort_key[material_ids], material_ids, mesh_ids, flip], axis=1)
+    keys = np.stack([np.asarray(sort_key, np.int64), material_ids, mesh_ids, flip], axis=1)
     order = np.lexsort((keys[:, 3], keys[:, 2], keys[:, 1], keys[:, 0]))
     sk = keys[order]
     new_group = np.concatenate([[True], np.any(sk[1:] != sk[:-1], axis=1)])
@@ -115,6 +116,22 @@ def cull_view(groups: DrawGroups, lo: np.ndarray, hi: np.ndarray, casts_shadow: 
         draws, end = groups.select(mask, ids, end)
         lists.append(draws)
     return ViewDraws(lists[0], lists[1:], ids)
+
+
+def screen_cover(view_proj: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Sum over the boxes ``lo``/``hi`` (K, 3) of the share of the screen their projected bounding rectangles cover
+    (a box reaching behind the eye counts as the whole screen): an upper bound of the depth complexity they can
+    add, for the depth prepass's choice (``ViewPlan.early_z``)."""
+    if len(lo) == 0:
+        return 0.0
+    corners = np.stack(np.broadcast_arrays(*[np.where(np.array(b, bool), hi, lo) for b in np.ndindex(2, 2, 2)]),
+                       axis=1)  # (K, 8, 3)
+    clip = corners @ np.asarray(view_proj, np.float64)[:3, :3].T + np.asarray(view_proj, np.float64)[:3, 3]
+    w = corners @ np.asarray(view_proj, np.float64)[3, :3] + view_proj[3, 3]
+    front = np.all(w > 1e-9, axis=1)
+    ndc = clip[..., :2] / np.where(w > 1e-9, w, 1.0)[..., None]
+    span = np.clip(ndc.max(axis=1), -1.0, 1.0) - np.clip(ndc.min(axis=1), -1.0, 1.0)  # (K, 2)
+    return float(np.sum(np.where(front, span[:, 0] * span[:, 1] / 4.0, 1.0)))
 
 
 def outside_any(plane_sets, lo, hi) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .bounds import AABB
 from .camera import Camera
-from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view, outside_any
+from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view, outside_any, screen_cover
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
@@ -39,6 +39,9 @@ __all__ = ["ViewPlan", "plan_view", "render_origin", "ORIGIN_GRID"]
 # ~ORIGIN_GRID of the camera plus the distance seen, and instance transforms are re-uploaded only when the camera
 # crosses a grid line, not on every move. float32 keeps ~3e-5 m steps at 256 m.
 ORIGIN_GRID = 256.0
+# The depth prepass pays for itself (ViewPlan.early_z) only where the objects' projected boxes cover more than this
+# many screens: below, they cannot hide much of one another.
+EARLY_Z_MIN_COVER = 1.0
 
 
 def render_origin(camera_position) -> np.ndarray:
@@ -69,14 +72,19 @@ class ViewPlan:
     shadow_stats: bool = False  # gather Frame.shadow_stats (docs/design.md, "Depth fit")
     translucent_box: AABB | None = None  # depth fit: world box of the translucent surfaces in view
     idle_layers: frozenset[int] = frozenset()  # shadow layers no visible surface reads (idle_shadow_layers)
+    occluder_cover: float = np.inf  # screens the camera's non-planar instances' boxes cover (drawlist.screen_cover)
 
     @property
     def early_z(self) -> bool:
         """Whether the single-sample forward pass of this frame (the whole frame without MSAA or jitter, else the
         data pass) depth-tests equal against the prepass: each pixel is then shaded once, and fragments hidden by
-        nearer ones never run the shading (and the shadow filter). Measured on the matched benchmark, shadow-free
-        frames gain from it as well at N=1000 (overdraw), see the commit."""
-        if not self.draws.camera:
+        nearer ones never run the shading (and the shadow filter). Only where the objects can hide one another
+        much (``occluder_cover`` above EARLY_Z_MIN_COVER screens): else the prepass costs more than the overdraw it
+        saves, since the forward pass draws planar meshes (a ground) after the objects and the hardware's own
+        depth test already skips the ground they hide. Measured on the matched benchmark (PCF, maps redrawn /
+        shadows off, prepass dropped against kept): N=100 (cover 0.31) 0.87-0.95x / 0.84-0.89x; N=1000 (cover
+        2.95) 1.03-1.05x / 0.88-0.92x, so the prepass stays there."""
+        if not self.draws.camera or self.occluder_cover <= EARLY_Z_MIN_COVER:
             return False
         return not self.imaging.split_data_pass or bool(self.forward_targets - {"color", "hdr"})
 
@@ -229,8 +237,11 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
                     casters = fitted
         layers = shadow.cull_view_proj if shadow is not None else ()
         draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers, *tests)
+        seen = draws.ids[:sum(d.count for d in draws.camera)]
+        seen = seen[~scene_gpu.planar[seen]]
+        cover = screen_cover(camera.view_projection, lo[seen], hi[seen])
     else:
-        draws = EMPTY_DRAWS
+        draws, cover = EMPTY_DRAWS, 0.0
     translucent = None
     idle = idle_shadow_layers(scene, camera, shadow, draws)
     if shadow is not None and shadow.depth_fit is not None:
@@ -266,6 +277,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
         shadow_stats=bool(shadow_stats) and shadow is not None,
         translucent_box=translucent,
         idle_layers=idle,
+        occluder_cover=cover,
     )
 
 

@@ -180,9 +180,15 @@ class SceneGpu:
             inst["normal_matrix"] = cols
             inst["material"] = scene.material_ids
             self._upload_instances(scene)
-            sort_key = self.material_alpha * 2 + self.material_double_sided
+            # Draw order: opaque, masked, translucent (alpha mode); within each, planar meshes (a ground) after the
+            # rest, so that a forward pass without the depth prepass (ViewPlan.early_z) shades none of the ground
+            # the objects on it hide; then by double-sidedness, material and mesh (fewer pipeline switches).
+            planar = np.array([m.plane is not None for m in scene.meshes], np.int64)[scene.mesh_ids]
+            ids = scene.material_ids
+            sort_key = (self.material_alpha[ids] * 2 + planar) * 2 + self.material_double_sided[ids]
             # A mirroring transform (glTF's negative scale) reverses the triangles' winding on screen.
-            self.groups = build_groups(scene.mesh_ids, scene.material_ids, sort_key, np.linalg.det(t[:, :3, :3]) < 0)
+            self.groups = build_groups(scene.mesh_ids, ids, sort_key, np.linalg.det(t[:, :3, :3]) < 0)
+            self.planar = planar.astype(bool)  # (K,) instances of planar meshes
             self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
             self.instance_lo, self.instance_hi = scene.instance_aabbs()  # world boxes (the depth fit's casters)
             # Planar instances (world plane point and normal), for shadow.planes_casting_nothing.
@@ -198,6 +204,7 @@ class SceneGpu:
                 self.plane_normals[row] = nw / np.linalg.norm(nw)
         else:
             self.groups = build_groups(np.zeros(0), np.zeros(0), np.zeros(0))
+            self.planar = np.zeros(0, bool)
             self.casts_shadow = np.zeros(0, bool)
             self.instance_lo = self.instance_hi = np.zeros((0, 3))
             self.plane_owners = np.zeros(0, np.int64)

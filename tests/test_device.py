@@ -11,7 +11,8 @@ from wgpu_csm.gpu import device
 
 # A child renders 10 moving frames of 400 instances (after 3 to warm up) and prints the median of their minor page
 # faults (a frame that draws a map again may build a pipeline, whose compile faults in memory of its own) and whether
-# the context kept freed memory (gpu/allocator.py).
+# the context kept freed memory (gpu/allocator.py). Seen from 3 m up, where lavapipe's per-frame buffers are large:
+# from 8 m up, with the depth prepass now left out of so sparse a view, glibc's trimming faulted only ~65 pages a frame.
 FAULTS_CHILD = """
 import resource
 import numpy as np
@@ -24,14 +25,14 @@ for i in range(400):
     t[:3, 3] = ((i % 20) * 2.0 - 19.0, 0.5, (i // 20) * 2.0 - 19.0)
     s.add(sphere if i % 2 else box, mat, t)
 r = wc.Renderer(320, 240, msaa=1, environment=None)
-cam = wc.Camera(position=(0, 8, 20), aspect=4 / 3)
+cam = wc.Camera(position=(0, 3, 12), aspect=4 / 3)
 cam.look_at((0, 0, 0))
 sun = wc.DirectionalLight(direction=(-0.4, -1, -0.3))
 for _ in range(3):
     r.render(s, cam, [sun])
 faults = []
 for k in range(10):
-    cam.position = (0.001 * k, 8, 20)
+    cam.position = (0.001 * k, 3, 12)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     r.render(s, cam, [sun])
     faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)

@@ -73,3 +73,16 @@ def test_many_objects_in_view_take_the_prepass():
     cam.look_at((0, 0, 0))
     p = _plan(r, s, cam, wc.DirectionalLight(direction=(-0.4, -1.0, -0.3)), wc.ShadowConfig())
     assert p.occluder_cover > plan_module.EARLY_Z_MIN_COVER and p.early_z and p.prepass
+
+
+@pytest.mark.parametrize("cfg", [wc.ShadowConfig(contact_shadows=True), wc.ShadowConfig(fit="depth")],
+                         ids=["contact", "depth-fit"])
+def test_a_prepass_drawn_for_its_readers_serves_early_z_too(cfg):
+    """Contact shadows and the depth fit read the prepass whatever the cover: the forward pass then tests against it
+    rather than drawing the depth a second time."""
+    r = wc.Renderer(160, 120, msaa=1)
+    s = _scene(12)
+    cam = wc.Camera(position=(0, 6, 14), aspect=160 / 120)
+    cam.look_at((0, 0, 0))
+    p = _plan(r, s, cam, wc.DirectionalLight(direction=(-0.4, -1.0, -0.3)), cfg)
+    assert p.occluder_cover < plan_module.EARLY_Z_MIN_COVER and p.prepass and p.early_z

@@ -84,16 +84,20 @@ class ViewPlan:
         depth test already skips the ground they hide. Measured on the matched benchmark (PCF, maps redrawn /
         shadows off, prepass dropped against kept): N=100 (cover 0.31) 0.87-0.95x / 0.84-0.89x; N=1000 (cover
         2.95) 1.03-1.05x / 0.88-0.92x, so the prepass stays there."""
-        if not self.draws.camera or self.occluder_cover <= EARLY_Z_MIN_COVER:
-            return False
+        if not self.draws.camera or not (self.occluder_cover > EARLY_Z_MIN_COVER or self._prepass_read):
+            return False  # (a prepass drawn for its readers anyway is free to test against)
         return not self.imaging.split_data_pass or bool(self.forward_targets - {"color", "hdr"})
+
+    @property
+    def _prepass_read(self) -> bool:
+        """Whether something reads the camera's depth prepass: contact shadows, the depth fit, the statistics."""
+        return self.contact or self.shadow_stats or (self.shadow is not None and self.shadow.depth_fit is not None)
 
     @property
     def prepass(self) -> bool:
         """Whether the camera's depth prepass runs: contact shadows, the depth fit and the statistics read it, and
         the forward pass's early-z test."""
-        return (self.contact or self.shadow_stats or self.early_z
-                or (self.shadow is not None and self.shadow.depth_fit is not None))
+        return self._prepass_read or self.early_z
 
 
 def layer_casters(scene, scene_gpu, directions, lo, hi) -> tuple[np.ndarray, list]:

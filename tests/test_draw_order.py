@@ -29,8 +29,10 @@ def test_screen_cover_of_boxes_in_closed_form():
 
 
 def _scene(n: int) -> wc.Scene:
+    """A ground, a decal on it (coplanar: the one drawn last wins, with or without the prepass) and n objects."""
     s = wc.Scene()
     s.add(wc.plane(40.0), wc.Material(base_color=(0.6, 0.6, 0.6, 1.0)))
+    s.add(wc.plane(6.0), wc.Material(base_color=(0.9, 0.1, 0.1, 1.0)))
     rng = np.random.default_rng(3)
     for k in range(n):
         x, z = rng.uniform(-8, 8, 2)
@@ -57,8 +59,11 @@ def test_a_frame_without_the_prepass_is_the_frame_with_it(monkeypatch, mode, msa
     p = _plan(r, s, cam, sun, cfg, outputs)
     assert p.occluder_cover < plan_module.EARLY_Z_MIN_COVER and not p.prepass
     groups = r._scene_gpu(s).groups
-    assert [int(groups.mesh[d.group]) for d in p.draws.camera][-1] == 0, "the ground draws last"
+    assert {int(groups.mesh[d.group]) for d in p.draws.camera[-2:]} == {0, 1}, "the ground and the decal last"
     without = r.render(s, cam, [sun], shadows=cfg, outputs=outputs, frame_index=0)
+    # The decal shows whole (it lost 195 of its 360 pixels to the ground before the forward pass's test without the
+    # prepass took equal depths: found by a second read).
+    assert np.count_nonzero(without.instance_id == 2) > 300
     monkeypatch.setattr(plan_module, "EARLY_Z_MIN_COVER", -1.0)  # every frame takes the prepass
     assert _plan(r, s, cam, sun, cfg, outputs).prepass
     with_prepass = r.render(s, cam, [sun], shadows=cfg, outputs=outputs, frame_index=0)

@@ -170,8 +170,11 @@ class ForwardPass:
                 depth_stencil={
                     "format": DEPTH_FORMAT,
                     "depth_write_enabled": not blend and not early_z,
+                    # Opaque without early z: greater-equal, so that of two surfaces at the same depth the one drawn
+                    # last wins, as the equal test against the prepass decides (a decal on the ground shows whether
+                    # or not the frame takes the prepass).
                     "depth_compare": wgpu.CompareFunction.equal if early_z and not blend
-                    else wgpu.CompareFunction.greater,
+                    else wgpu.CompareFunction.greater if blend else wgpu.CompareFunction.greater_equal,
                 },
                 multisample={"count": samples},
                 fragment={"module": self.module(targets), "entry_point": "fs_main", "targets": color_targets,

@@ -205,3 +205,22 @@ def test_view_on_a_display_that_cannot_be_reached_says_so(tmp_path):
     assert p.returncode == 2, p.stderr
     assert "could not open a window on :97" in p.stderr and "Jupyter viewer" in p.stderr, p.stderr
     assert "Traceback" not in p.stderr, p.stderr
+
+
+def test_a_refused_job_leaves_none_of_the_folders_it_made_and_names_its_own_folder(tmp_path, capsys):
+    """A nested --out made for a job that is then refused is removed to the first folder that was there; and only
+    the option a message starts with is spelled as an option, not a folder of the same name (a second read found
+    both: `nest/a` left behind, and `.../exposure_ev` reported as `.../--exposure-ev`)."""
+    cams = tmp_path / "c.json"
+    cams.write_text(json.dumps({"cameras": [{"position": [0, 3, 8]}, {"position": [0, 3, 8], "fov_deg": 30}]}))
+    nested = tmp_path / "nest" / "a" / "b"
+    rc, _, err = run_main(["render", "--size", "32x24", "--no-progress", "--cameras", str(cams), "--transforms-json",
+                           "--out", str(nested)], capsys)
+    assert rc == 2 and "--transforms-json holds one set of intrinsics" in err, err
+    assert not (tmp_path / "nest").exists()
+    folder = tmp_path / "exposure_ev"
+    assert run_main(["render", "--size", "32x24", "--no-progress", "--out", str(folder)], capsys)[0] == 0
+    rc, _, err = run_main(["render", "--size", "32x24", "--no-progress", "--exposure-ev", "2", "--out", str(folder)],
+                          capsys)
+    assert rc == 2 and f"{folder} holds the frames of another wgpu-csm job" in err, err
+    assert "'exposure_ev': None" in err and "--exposure-ev" not in err.split("holds")[0], err

@@ -130,8 +130,18 @@ _OPTION_OF = {name: "--" + name.replace("_", "-") for name in (
 
 
 def _option_names(message: str) -> str:
-    """A render_batch message in the command's terms: its parameter names as the options that set them."""
-    return re.sub(r"\b(" + "|".join(_OPTION_OF) + r")\b", lambda m: _OPTION_OF[m.group(1)], message)
+    """A render_batch message in the command's terms: the parameter it starts with as the option that sets it
+    (only there: a folder or a settings record later in the message keeps its own spelling)."""
+    return re.sub(r"^(?:image: )?(" + "|".join(_OPTION_OF) + r")\b", lambda m: _OPTION_OF[m.group(1)], message)
+
+
+def _missing_folders(path: str) -> list[str]:
+    """The folders of ``path`` (itself included) that do not exist yet, innermost first."""
+    missing, folder = [], os.path.abspath(path)
+    while not os.path.exists(folder) and os.path.dirname(folder) != folder:
+        missing.append(folder)
+        folder = os.path.dirname(folder)
+    return missing
 
 
 def _cmd_info(_args) -> int:
@@ -396,7 +406,7 @@ def _cmd_render(args) -> int:
         if args.model and not args.no_ground:
             wc.add_ground(scene)
         cams, lights = _cameras_and_lights(args, box, aspect)
-        created = not os.path.exists(args.out)
+        made = _missing_folders(args.out)  # what _prepare_dir makes, innermost first
         try:
             _prepare_dir(args.out)
         except BatchError as exc:
@@ -410,10 +420,10 @@ def _cmd_render(args) -> int:
                                     exr_multichannel=args.exr_multichannel, png_compression=args.png_compression,
                                     depth_png_scale=args.depth_png_scale, transforms_json=args.transforms_json,
                                     image=_image_settings(args), stop=stop)
-        except BatchError as exc:  # refused before any frame: a folder this call made is not left behind, empty
-            if created:
-                with contextlib.suppress(OSError):
-                    os.rmdir(args.out)
+        except BatchError as exc:  # refused before any frame: the folders this call made are not left behind
+            for folder in made:
+                with contextlib.suppress(OSError):  # (only if empty)
+                    os.rmdir(folder)
             raise UsageError(_option_names(str(exc))) from None
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)

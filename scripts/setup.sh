@@ -49,11 +49,20 @@ extra_installed() {
   .venv/bin/python - "$1" 2>/dev/null <<'PY'
 import importlib.metadata as md, sys, tomllib
 from packaging.requirements import Requirement
-for text in tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"][sys.argv[1]]:
+
+
+def met(text, extra=""):  # the requirement and, for "pkg[extra]", what that extra of pkg requires
     req = Requirement(text)
-    if req.marker is None or req.marker.evaluate():
-        if md.version(req.name) not in req.specifier:
-            sys.exit(1)
+    if req.marker is not None and not req.marker.evaluate({"extra": extra}):
+        return True
+    if md.version(req.name) not in req.specifier:
+        return False
+    return all(met(sub, e) for e in req.extras for sub in md.requires(req.name) or ()
+               if Requirement(sub).marker is not None and "extra" in str(Requirement(sub).marker))
+
+
+extras = tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]
+sys.exit(0 if all(met(text) for text in extras[sys.argv[1]]) else 1)
 PY
 }
 missing=0

@@ -941,7 +941,8 @@ def render_batch(
             refused with a BatchError naming what differs.
         overwrite: without resume, a folder holding another job's manifest is refused (BatchError naming what
             differs) unless this is True; then, as for the same job started again, the frame files that manifest
-            lists and the transforms.json it wrote are removed first (other files stay).
+            lists and the transforms.json it wrote are removed first (other files stay). Both with resume is a
+            BatchError.
         writers: threads encoding and writing files while the next frame renders (0: write each frame before
             rendering the next).
         client: a ``dask.distributed.Client``: frames are split into chunks rendered by its workers, each

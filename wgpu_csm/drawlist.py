@@ -124,10 +124,11 @@ def screen_cover(view_proj: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float
     add, for the depth prepass's choice (``ViewPlan.early_z``)."""
     if len(lo) == 0:
         return 0.0
+    m = np.asarray(view_proj, np.float64)
     corners = np.stack(np.broadcast_arrays(*[np.where(np.array(b, bool), hi, lo) for b in np.ndindex(2, 2, 2)]),
                        axis=1)  # (K, 8, 3)
-    clip = corners @ np.asarray(view_proj, np.float64)[:3, :3].T + np.asarray(view_proj, np.float64)[:3, 3]
-    w = corners @ np.asarray(view_proj, np.float64)[3, :3] + view_proj[3, 3]
+    clip = corners @ m[:3, :3].T + m[:3, 3]
+    w = corners @ m[3, :3] + m[3, 3]
     front = np.all(w > 1e-9, axis=1)
     ndc = clip[..., :2] / np.where(w > 1e-9, w, 1.0)[..., None]
     span = np.clip(ndc.max(axis=1), -1.0, 1.0) - np.clip(ndc.min(axis=1), -1.0, 1.0)  # (K, 2)

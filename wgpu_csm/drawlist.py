@@ -77,6 +77,11 @@ class ViewDraws:
     layers: list[list[Draw]]
     ids: np.ndarray  # uint32 instance ids; each Draw's instances are ids[first : first + count]
 
+    @property
+    def camera_ids(self) -> np.ndarray:
+        """The instances the camera draws (the first ids)."""
+        return self.ids[:sum(d.count for d in self.camera)]
+
 
 EMPTY_DRAWS = ViewDraws([], [], np.zeros(0, np.uint32))
 

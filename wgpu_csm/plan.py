@@ -241,7 +241,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
                     casters = fitted
         layers = shadow.cull_view_proj if shadow is not None else ()
         draws = cull_view(scene_gpu.groups, lo, hi, casters, camera.view_projection, layers, *tests)
-        seen = draws.ids[:sum(d.count for d in draws.camera)]
+        seen = draws.camera_ids
         seen = seen[~scene_gpu.planar[seen]]
         cover = screen_cover(camera.view_projection, lo[seen], hi[seen])
     else:
@@ -292,7 +292,7 @@ def idle_shadow_layers(scene, camera, shadow, draws) -> frozenset[int]:
     with the depth fit, whose slices the GPU places."""
     if shadow is None or shadow.depth_fit is not None or not draws.camera:
         return frozenset()
-    ids = draws.ids[:sum(d.count for d in draws.camera)]
+    ids = draws.camera_ids
     lo, hi = scene.instance_aabbs()
     lo, hi = lo[ids], hi[ids]
     idle = set()

@@ -183,17 +183,16 @@ class SceneGpu:
             # Draw order: opaque, masked, translucent (alpha mode); within each, planar meshes (a ground) after the
             # rest, so that a forward pass without the depth prepass (ViewPlan.early_z) shades none of the ground
             # the objects on it hide; then by double-sidedness, material and mesh (fewer pipeline switches).
-            planar = np.array([m.plane is not None for m in scene.meshes], np.int64)[scene.mesh_ids]
-            ids = scene.material_ids
-            sort_key = (self.material_alpha[ids] * 2 + planar) * 2 + self.material_double_sided[ids]
+            planes = [m.plane for m in scene.meshes]  # (point, normal) of each planar mesh, else None
+            self.planar = np.array([p is not None for p in planes], bool)[scene.mesh_ids]  # (K,) instances
+            mats = scene.material_ids
+            sort_key = (self.material_alpha[mats] * 2 + self.planar) * 2 + self.material_double_sided[mats]
             # A mirroring transform (glTF's negative scale) reverses the triangles' winding on screen.
-            self.groups = build_groups(scene.mesh_ids, ids, sort_key, np.linalg.det(t[:, :3, :3]) < 0)
-            self.planar = planar.astype(bool)  # (K,) instances of planar meshes
-            self.casts_shadow = self.material_alpha[scene.material_ids] != ALPHA_MODE_CODES["BLEND"]
+            self.groups = build_groups(scene.mesh_ids, mats, sort_key, np.linalg.det(t[:, :3, :3]) < 0)
+            self.casts_shadow = self.material_alpha[mats] != ALPHA_MODE_CODES["BLEND"]
             self.instance_lo, self.instance_hi = scene.instance_aabbs()  # world boxes (the depth fit's casters)
             # Planar instances (world plane point and normal), for shadow.planes_casting_nothing.
-            planes = [m.plane for m in scene.meshes]
-            ids = np.array([i for i, mi in enumerate(scene.mesh_ids) if planes[mi] is not None], np.int64)
+            ids = np.flatnonzero(self.planar)
             self.plane_owners = ids
             self.plane_points = np.zeros((len(ids), 3))
             self.plane_normals = np.zeros((len(ids), 3))

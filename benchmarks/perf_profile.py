@@ -50,6 +50,25 @@ CONFIGS = {  # short name -> bench_matched.ours_configs row
 FREQUENCY = 2000  # samples a second per thread (perf -F)
 
 
+def compiled_code() -> list[tuple[int, bytes]]:
+    """This process's anonymous executable mappings (llvmpipe's compiled shaders), as (start address, bytes)."""
+    regions = []
+    with open("/proc/self/maps") as maps, open("/proc/self/mem", "rb") as mem:
+        for line in maps:
+            fields = line.split()
+            if not fields[1].startswith("r-x") or len(fields) > 5:  # executable and anonymous (no backing file)
+                continue
+            lo, hi = (int(x, 16) for x in fields[0].split("-"))
+            if hi - lo > 64 << 20:
+                continue
+            try:
+                mem.seek(lo)
+                regions.append((lo, mem.read(hi - lo)))
+            except OSError:
+                continue
+    return regions
+
+
 def child(config: str, n: int, frames: int, prefix: str) -> None:
     """Render ``frames`` frames of ``config`` after warm-up; write the timed window and the JIT code by ``prefix``."""
     sys.path.insert(0, HERE)
@@ -69,23 +88,11 @@ def child(config: str, n: int, frames: int, prefix: str) -> None:
         frame()
     t1, c1 = time.monotonic(), time.process_time()
     regions = []
-    with open("/proc/self/maps") as maps, open("/proc/self/mem", "rb") as mem:
-        for line in maps:
-            fields = line.split()
-            if not fields[1].startswith("r-x") or len(fields) > 5:  # executable and anonymous (no backing file)
-                continue
-            lo, hi = (int(x, 16) for x in fields[0].split("-"))
-            if hi - lo > 64 << 20:
-                continue
-            try:
-                mem.seek(lo)
-                code = mem.read(hi - lo)
-            except OSError:
-                continue
-            path = f"{prefix}.{lo:x}.bin"
-            with open(path, "wb") as f:
-                f.write(code)
-            regions.append((lo, hi, path))
+    for lo, code in compiled_code():
+        path = f"{prefix}.{lo:x}.bin"
+        with open(path, "wb") as f:
+            f.write(code)
+        regions.append((lo, lo + len(code), path))
     with open(prefix + ".json", "w") as f:
         json.dump({"window": [t0, t1], "cpu_s": c1 - c0, "frames": frames, "regions": regions, "pid": os.getpid()},
                   f)

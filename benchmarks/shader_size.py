@@ -52,26 +52,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
+from perf_profile import compiled_code  # noqa: E402
+
 PADDING = "add    %al,(%rax)"  # how objdump reads the zero bytes after a mapping's code
-
-
-def compiled_code() -> list[tuple[int, bytes]]:
-    """This process's anonymous executable mappings (llvmpipe's compiled shaders), (start address, bytes)."""
-    regions = []
-    with open("/proc/self/maps") as maps, open("/proc/self/mem", "rb") as mem:
-        for line in maps:
-            fields = line.split()
-            if not fields[1].startswith("r-x") or len(fields) > 5:  # executable and anonymous (no backing file)
-                continue
-            lo, hi = (int(x, 16) for x in fields[0].split("-"))
-            if hi - lo > 64 << 20:
-                continue
-            try:
-                mem.seek(lo)
-                regions.append((lo, mem.read(hi - lo)))
-            except OSError:
-                continue
-    return regions
 
 
 def instruction_count(code: bytes) -> int:

@@ -89,7 +89,11 @@ def child(variants_file: str, name: str, config: str, n: int, frames: int, w: in
         frame = bm.ours_runner(scene, lib.Renderer(w, h, **bm.MATCHED), cfg, motion, w, h, lib)
         for _ in range(frames):
             frame()
-        print(json.dumps(sum(instruction_count(code) for _, code in compiled_code())))
+        total = sum(instruction_count(code) for _, code in compiled_code())
+        if total == 0:
+            raise SystemExit("no compiled shader code in this process: the count is of the code lavapipe compiles, "
+                             "and this adapter is not lavapipe")
+        print(json.dumps(total))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -117,6 +121,8 @@ def main(argv=None) -> int:
         ap.error("--frames and --n must be at least 1")
     if shutil.which("objdump") is None:
         ap.error("needs 'objdump' on PATH (Debian: binutils)")
+    if not os.path.exists("/proc/self/mem"):
+        ap.error("reads the process's code from /proc/self/mem (Linux only)")
     w, h = (int(v) for v in args.size.split("x"))
     variants = load_variants(args.variants)
     base: dict[str, int] = {}

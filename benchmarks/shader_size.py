@@ -49,7 +49,6 @@ import sys
 import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 from perf_profile import compiled_code  # noqa: E402
@@ -123,7 +122,12 @@ def main(argv=None) -> int:
         ap.error("needs 'objdump' on PATH (Debian: binutils)")
     if not os.path.exists("/proc/self/mem"):
         ap.error("reads the process's code from /proc/self/mem (Linux only)")
-    w, h = (int(v) for v in args.size.split("x"))
+    try:
+        w, h = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        ap.error(f"--size: expected WIDTHxHEIGHT, got {args.size!r}")
+    if w < 1 or h < 1:
+        ap.error(f"--size: width and height must be at least 1, got {args.size!r}")
     variants = load_variants(args.variants)
     base: dict[str, int] = {}
     print(f"instructions in lavapipe's compiled code, {args.variants}, N={args.n}, {args.frames} frames")

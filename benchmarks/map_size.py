@@ -25,7 +25,6 @@ import argparse
 import os
 import statistics
 import sys
-import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
@@ -61,14 +60,8 @@ def main(argv=None) -> int:
             frame()
     ms: dict[str, list[float]] = {k: [] for k in runners}
     for _ in range(args.rounds):  # frame by frame in turn (A B C ... A B C ...), so drift falls on all alike
-        times: dict[str, list[float]] = {k: [] for k in runners}
-        for _ in range(args.frames):
-            for name, frame in runners.items():
-                t = time.perf_counter()
-                frame()
-                times[name].append(1e3 * (time.perf_counter() - t))
-        for name, values in times.items():
-            ms[name].append(statistics.median(values))
+        for name, (wall, _cpu) in bm.measure_interleaved(list(runners.items()), args.frames).items():
+            ms[name].append(wall)
     off = ms["shadows off"]
     print(f"N={args.n}, {w}x{h}, {args.rounds} rounds x {args.frames} frames: ms, median (min-max) over rounds; "
           "ratio to the shadow-free frame of the same round (min-max)")

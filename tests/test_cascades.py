@@ -211,7 +211,19 @@ def test_planes_casting_nothing_under_a_ground_with_boxes_on_it():
     assert planes_casting_nothing(*plane, lo[:2], hi[:2], sun, 1e-6).tolist() == [True]
     assert planes_casting_nothing(*plane, lo, hi, sun, 1e-6).tolist() == [False]  # the sunk box is behind it
     assert planes_casting_nothing(*plane, lo[:2], hi[:2], (0.3, 1.0, 0.0), 1e-6).tolist() == [False]  # from below
-    assert planes_casting_nothing(*plane, lo[:2], hi[:2], (1.0, 0.0, 0.0), 1e-6).tolist() == [False]  # grazing
+    assert planes_casting_nothing(*plane, lo[:2], hi[:2], (1.0, 0.0, 0.0), 1e-6).tolist() == [False]  # along it
+    # A sun 2e-4 rad above the horizon still lights the ground (N.L > EDGE_ON_N_DOT_L), so it must not be drawn.
+    assert planes_casting_nothing(*plane, lo[:2], hi[:2], (1.0, -2e-4, 0.0), 1e-6).tolist() == [True]
+
+
+def test_edge_on_cut_matches_the_forward_shader():
+    import re
+
+    from wgpu_csm.gpu.shaders import shader_dir
+    from wgpu_csm.shadow import EDGE_ON_N_DOT_L
+
+    text = (shader_dir() / "forward.wgsl").read_text(encoding="utf-8")
+    assert float(re.search(r"const EDGE_ON_N_DOT_L: f32 = ([0-9.e-]+);", text).group(1)) == EDGE_ON_N_DOT_L
 
 
 def test_caster_planes_keep_every_caster_that_can_shadow_the_slice():

@@ -242,6 +242,24 @@ def test_up_to_four_lights_cast_shadows(renderers, ref):
     assert np.all(f.visibility[4] == 1.0) and f.cascades[4] is None, "the fifth caster has no shadow slot"
 
 
+@pytest.mark.parametrize("mode", ["hard", "pcf"])
+def test_a_ground_under_a_sun_at_the_horizon_does_not_shadow_itself(renderers, mode):
+    # Found by an outside check: with the sun 2e-4 to 1e-3 rad above the horizon the ground was drawn into the maps
+    # (shadow.planes_casting_nothing kept planes within 1e-3 of the light's rays) and striped itself with acne over
+    # ~40 % of its pixels; lighting calls a surface lit from N.L > 1e-4, so that is where a plane must stop casting.
+    # Judged by ray casting; the tolerance, 1 % of pixels, is the suite's usual allowance for shadow-edge pixels
+    # (these shadows run ~2 km, their edges cross the image).
+    r = renderers(W, H)
+    s, cam = caster_scene(), view_camera()
+    ref = RayReference(s, cam, W, H)
+    for elevation in (2e-4, 6e-4):
+        sun = (1.0, -elevation, 0.0)
+        f = r.render(s, cam, [wc.DirectionalLight(direction=sun)], outputs=("visibility",),
+                     shadows=wc.ShadowConfig(shadow_mode=mode))
+        c = compare(f.visibility[0], ref.visibility(sun))
+        assert c["wrong_rate"] < 0.01 and c["false_shadow"] < 0.005, (elevation, c)
+
+
 def test_shadow_map_layers_and_rebuild_only_on_change(renderers):
     r = renderers(W, H)
     s, cam = caster_scene(), view_camera()

@@ -60,6 +60,8 @@ __all__ = [
 MAX_CASCADES = 4
 MAX_SHADOW_LIGHTS = 4
 DEFAULT_MAX_DISTANCE = 100.0
+# forward.wgsl's EDGE_ON_N_DOT_L: a surface whose N.L is at most this is unlit (visibility 0), whatever the maps say.
+EDGE_ON_N_DOT_L = 1e-4
 
 
 class ShadowMode(str, enum.Enum):
@@ -961,8 +963,10 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
 def planes_behind(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   light_dir, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """For planar instances (as ``planes_casting_nothing``): (P,) whether each plane faces the light by more than
-    1e-3 (not along its rays), and (P, K) which other instance boxes reach behind it, away from the light, by
-    more than ``tol``: the only places its shadow can fall."""
+    EDGE_ON_N_DOT_L (lighting's own cut: a plane nearer the light's rays is unlit whatever its maps say, and one
+    farther from them must not be drawn into them when it casts nothing, or it shadows itself), and (P, K) which
+    other instance boxes reach behind it, away from the light, by more than ``tol``: the only places its shadow
+    can fall."""
     to_light = -np.asarray(light_dir, np.float64)
     to_light = to_light / np.linalg.norm(to_light)
     n = np.asarray(normals, np.float64)
@@ -972,7 +976,7 @@ def planes_behind(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, l
     low = np.where(n[:, None, :] >= 0, lo[None, :, :], hi[None, :, :])  # (P, K, 3)
     dist = np.einsum("pkj,pj->pk", low, n) - np.einsum("pj,pj->p", np.asarray(points, np.float64), n)[:, None]
     dist[np.arange(len(owners)), owners] = np.inf  # not itself
-    return np.abs(facing) > 1e-3, dist < -tol
+    return np.abs(facing) > EDGE_ON_N_DOT_L, dist < -tol
 
 
 # Corner indices (see _slice_corners: index = far * 4 + (sx > 0) * 2 + (sy > 0)) of each face of a slice.

@@ -86,6 +86,32 @@ def test_a_released_renderer_says_so():
         r.resize(32, 32)
 
 
+@pytest.mark.parametrize("fit", ["tight", "depth"])
+def test_a_frame_that_failed_before_submit_leaves_nothing_behind(fit):
+    # Found by an outside check: a first frame that failed after the environment pass had recorded its one-off
+    # prefilter (into an encoder never submitted) left every later frame without sky light. Every pass that keeps
+    # work across frames (environment, depth prepass, depth fit, shadow maps) must forget what the failed frame
+    # recorded. The failure is raised in our own forward pass's record, after all of those have recorded.
+    scene, cam, sun = offset_demo((0, 0, 0))
+    cfg = wc.ShadowConfig(fit=fit, contact_shadows=True)
+    outputs = ("color", "visibility", "cascade")
+    fresh = wc.Renderer(W, H).render(scene, cam, [sun], shadows=cfg, outputs=outputs, frame_index=0)
+    r = wc.Renderer(W, H)
+    record = r.forward_pass.record
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("injected failure")
+
+    r.forward_pass.record = failing
+    with pytest.raises(RuntimeError, match="injected"):
+        r.render(scene, cam, [sun], shadows=cfg, outputs=outputs, frame_index=0)
+    r.forward_pass.record = record
+    for _ in range(2):  # and the frame after, which may reuse what the first one kept
+        f = r.render(scene, cam, [sun], shadows=cfg, outputs=outputs, frame_index=0)
+        for name in outputs:
+            np.testing.assert_array_equal(getattr(f, name), getattr(fresh, name), err_msg=name)
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"frame_index": "abc"}, "frame_index"),
     ({"frame_index": -1}, "frame_index"),

@@ -321,7 +321,10 @@ class Renderer(RenderSettings):
             self.targets.copy_out(encoder, sorted(copies))
             self.device.queue.submit([encoder.finish()])
         except BaseException:
-            self.shadow_pass.invalidate()  # its layers may not hold what it recorded
+            # What the passes recorded was never submitted: every pass that keeps work across frames (the shadow
+            # layers, the prepass, the depth fit, the environment's prefilter) must not trust it next frame.
+            for render_pass in self.passes:
+                render_pass.invalidate()
             raise
 
     # ---- debug and lifetime -------------------------------------------------------------------------------

@@ -66,6 +66,9 @@ class AccumulatePass:
                                              BU.COPY_DST | BU.MAP_READ) for name, bpp in ACCUMULATED.items()}
         self.size = (width, height)
 
+    def invalidate(self) -> None:
+        """Nothing to forget when a frame fails before submit: this pass keeps no recorded work across frames."""
+
     def record(self, encoder, plan, _scene_gpu) -> None:
         if plan.subframe is None:
             return

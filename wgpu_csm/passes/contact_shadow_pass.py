@@ -45,6 +45,9 @@ class ContactShadowPass:
             compute={"module": create_shader_module(self.device, "contact_shadows.wgsl"), "entry_point": "main"},
         )
 
+    def invalidate(self) -> None:
+        """Nothing to forget when a frame fails before submit: this pass keeps no recorded work across frames."""
+
     def record(self, encoder, plan, _scene_gpu) -> None:
         if not plan.contact:
             return

@@ -72,6 +72,11 @@ class DepthFitPass:
             label=f"depth_fit.{name}", layout=layout, compute={"module": module, "entry_point": name})
             for name in ENTRY_POINTS}
 
+    def invalidate(self) -> None:
+        """Forget the last fit and its pending read-back (a frame failed between record and submit)."""
+        self._fitted_key = None
+        self._pending = None
+
     def record(self, encoder, plan, scene_gpu) -> None:
         self._pending = None
         self.ran = False

@@ -19,6 +19,10 @@ class DepthPrepass:
         self.targets = targets
         self._drawn_key: tuple | None = None
 
+    def invalidate(self) -> None:
+        """Forget the drawn prepass (a frame failed between record and submit)."""
+        self._drawn_key = None
+
     def record(self, encoder, plan, scene_gpu) -> None:
         if not plan.prepass:
             return

@@ -241,6 +241,12 @@ class EnvironmentPass:
 
     # ---- the frame ----
 
+    def invalidate(self) -> None:
+        """Forget the prefiltered environments and the DFG table (a frame failed between record and submit: the
+        last one built may have been recorded into its encoder, never run); the next frame builds them again."""
+        self._cache.clear()
+        self._dfg_view = self._dfg_texture = None
+
     def record(self, encoder, plan, _scene_gpu) -> None:
         imaging = getattr(plan, "imaging", None) or NO_IMAGING
         env = imaging.environment

@@ -240,6 +240,9 @@ class ForwardPass:
             ],
         ))
 
+    def invalidate(self) -> None:
+        """Nothing to forget when a frame fails before submit: this pass keeps no recorded work across frames."""
+
     def record(self, encoder, plan, sg) -> None:
         names = tuple(t for t in FORWARD_TARGETS if t in plan.forward_targets)
         imaging = plan.imaging

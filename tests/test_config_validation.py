@@ -3,6 +3,8 @@ or a value past float32 accepted)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -51,6 +53,42 @@ def test_renderer_settings_past_the_float32_shading_are_refused(kw, name):
     exposure_ev's 2**+-24."""
     with pytest.raises(ValueError, match=name):
         wc.Renderer(16, 16, environment=None, **kw)
+
+
+@pytest.mark.parametrize("value", [(math.nan,) * 3, (1e39, 0, 0), "red", (1, 2)])
+@pytest.mark.parametrize("name", ["ambient_sky", "ambient_ground"])
+def test_renderer_ambient_is_checked_when_assigned_as_when_constructed(name, value):
+    # Found by an outside check: assigning NaN after construction was accepted and made 65 % of the HDR pixels NaN
+    # (white in the colour), "red" failed at render() naming no setting.
+    r = wc.Renderer(16, 16, environment=None)
+    before = getattr(r, name)
+    with pytest.raises(ValueError, match=name):
+        setattr(r, name, value)
+    assert getattr(r, name) == before, "a refused value leaves the setting as it was"
+    setattr(r, name, np.array([0.5, 0.25, 0.0]))
+    assert getattr(r, name) == (0.5, 0.25, 0.0)
+
+
+def test_renderer_size_changes_only_through_resize():
+    # Found by an outside check: `r.width = 320` was accepted; the next render failed in wgpu (MSAA) or, with
+    # msaa=1, returned an image at the wrong aspect.
+    r = wc.Renderer(16, 12, environment=None)
+    for name in ("width", "height"):
+        with pytest.raises(AttributeError, match="resize"):
+            setattr(r, name, 32)
+    assert (r.width, r.height) == (16, 12)
+    r.resize(24, 8)
+    assert (r.width, r.height) == (24, 8)
+
+
+def test_renderer_default_shadows_are_checked_when_assigned():
+    r = wc.Renderer(16, 16, environment=None)
+    r.shadows = "default"
+    assert r.shadows == wc.ShadowConfig()
+    r.shadows = None
+    with pytest.raises(TypeError, match="shadows"):
+        r.shadows = "pcf"
+    assert r.shadows is None
 
 
 def test_renderer_exposure_keeps_its_range_and_accepts_integers():

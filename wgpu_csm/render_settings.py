@@ -65,6 +65,34 @@ class RenderSettings:
         self._show_environment = False
 
     @property
+    def ambient_sky(self) -> tuple[float, float, float]:
+        """Hemisphere ambient radiance from above (linear RGB), used when ``environment`` is None."""
+        return self._ambient_sky
+
+    @ambient_sky.setter
+    def ambient_sky(self, value) -> None:
+        self._ambient_sky = _ambient(value, "ambient_sky")
+
+    @property
+    def ambient_ground(self) -> tuple[float, float, float]:
+        """Hemisphere ambient radiance from below (linear RGB), used when ``environment`` is None."""
+        return self._ambient_ground
+
+    @ambient_ground.setter
+    def ambient_ground(self, value) -> None:
+        self._ambient_ground = _ambient(value, "ambient_ground")
+
+    @property
+    def shadows(self) -> ShadowConfig | None:
+        """The shadows a render uses when it names none: a ShadowConfig, or None (no shadows); assigning
+        "default" gives ShadowConfig()."""
+        return self._shadows
+
+    @shadows.setter
+    def shadows(self, value) -> None:
+        self._shadows = default_shadows(value)
+
+    @property
     def msaa(self) -> int:
         return self._msaa
 
@@ -152,6 +180,12 @@ def check_render_args(scene, camera, lights, config, outputs, debug_view, frame_
     if accumulate > 1 and not readback:
         raise ValueError("readback=False works on single frames; use accumulate=1")
     return lights, outputs, config
+
+
+def _ambient(value, name: str) -> tuple[float, float, float]:
+    """An ambient radiance: check_rgb's colour (a 4th value, an alpha, is dropped, as it always was)."""
+    r, g, b = (float(v) for v in check_rgb(value, name)[:3])
+    return r, g, b
 
 
 def default_shadows(shadows) -> ShadowConfig | None:

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from ._validate import MAX_SIZE, boolean, check_accumulation, check_rgb, check_size
+from ._validate import MAX_SIZE, boolean, check_accumulation, check_size
 from .camera import Camera
 from .environment import Environment
 from .frame import Frame
@@ -40,7 +40,7 @@ from .passes.environment_pass import EnvironmentPass
 from .passes.forward_pass import ForwardPass
 from .passes.shadow_pass import ShadowPass
 from .plan import ViewPlan, plan_view
-from .render_settings import RenderSettings, check_render_args, default_shadows
+from .render_settings import RenderSettings, check_render_args
 from .scene import Scene
 from .shadow import ShadowConfig
 
@@ -96,15 +96,15 @@ class Renderer(RenderSettings):
         dither: bool = True,
         adapter: str | None = None,
     ) -> None:
-        self.width, self.height = check_size(width, height)
-        self.shadows = default_shadows(shadows)
+        self._width, self._height = check_size(width, height)
+        self.shadows = shadows
         self.exposure = exposure
         if exposure_ev is not None:
             if exposure != 1.0:
                 raise ValueError("give exposure (a linear multiplier) or exposure_ev (stops), not both")
             self.exposure_ev = exposure_ev
-        self.ambient_sky = check_rgb(ambient_sky, "ambient_sky")[:3]
-        self.ambient_ground = check_rgb(ambient_ground, "ambient_ground")[:3]
+        self.ambient_sky = ambient_sky
+        self.ambient_ground = ambient_ground
         self.background = background
         self.msaa = msaa
         self.environment = environment
@@ -170,8 +170,28 @@ class Renderer(RenderSettings):
         w, h = check_size(width, height)
         with self._lock:
             self._check_alive()
-            self.width, self.height = w, h
+            self._width, self._height = w, h
             self.targets.resize(w, h)
+
+    @property
+    def width(self) -> int:
+        """The image width in pixels (``resize`` changes it)."""
+        return self._width
+
+    @width.setter
+    def width(self, value) -> None:
+        raise AttributeError(f"width cannot be assigned (got {value!r}): use resize(width, height), which also "
+                             "rebuilds the render targets")
+
+    @property
+    def height(self) -> int:
+        """The image height in pixels (``resize`` changes it)."""
+        return self._height
+
+    @height.setter
+    def height(self, value) -> None:
+        raise AttributeError(f"height cannot be assigned (got {value!r}): use resize(width, height), which also "
+                             "rebuilds the render targets")
 
     def _scene_gpu(self, scene: Scene) -> SceneGpu:
         sg = self._scenes.get(scene)

@@ -43,6 +43,35 @@ def test_add_ground_sizes_and_places_the_plane_from_the_model():
         wc.add_ground(s, size_factor=0)
 
 
+def test_the_ground_meets_a_rotated_model_at_its_lowest_vertex():
+    # Found by an outside check: the ground went under the instance boxes (each mesh's box transformed), which a
+    # rotation inflates: a sphere turned 45 degrees floated 0.2 m above its ground, the milk truck (rotated wheel
+    # nodes) 7 cm. Judged by closed form (a sphere's lowest point is its centre minus its radius, whatever the
+    # rotation; a UV sphere's ring vertices lie within 1 - cos(pi / 16) of it) and by trimesh's own bounds of the
+    # file's vertices.
+    s = wc.Scene()
+    c, sn = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    t = np.array([[c, -sn, 0, 0], [sn, c, 0, 0.5], [0, 0, 1, 0], [0, 0, 0, 1]])
+    s.add(wc.sphere(0.5), None, t)
+    assert s.aabb.min[1] < -0.2, "the conservative box (what culling uses) is inflated"
+    g = wc.add_ground(s)
+    top = s.instance_aabbs()[1][g, 1]
+    assert -0.5 * (1 - math.cos(math.pi / 16)) - 1e-3 < top <= 0.0
+    np.testing.assert_allclose(wc.model_bounds(s).min[1], top, atol=1e-3)
+    with pytest.raises(ValueError, match="exclude"):
+        wc.model_bounds(s, exclude=5)
+    with pytest.raises(ValueError, match="exclude"):
+        wc.model_bounds(s, exclude="grund")
+
+    import trimesh
+
+    truck = wc.load(asset("CesiumMilkTruck.glb"))
+    lowest = trimesh.load(asset("CesiumMilkTruck.glb"), force="scene").bounds[0, 1]
+    g = wc.add_ground(truck)
+    gap = lowest - truck.instance_aabbs()[1][g, 1]
+    assert 0.0 < gap < 1e-3, gap  # the ground's 1e-4-of-the-diagonal hair below the wheels
+
+
 def test_find_ground_knows_the_demo_scene_and_not_a_model():
     demo = wc.demo_scene()
     assert wc.find_ground(demo) == 0

@@ -166,7 +166,7 @@ def _cmd_demo(args) -> int:
         raise UsageError(f"--out {args.out}: {exc}") from None
     if args.model:
         scene = wc.load(args.model)
-        box = scene.aabb  # the model itself, before the ground goes under it
+        box = wc.model_bounds(scene, exclude=None)  # the model itself, before the ground goes under it
         wc.add_ground(scene)
         cam = model_view(box, aspect=w / h)
         sun = sun_for(cam)
@@ -402,7 +402,7 @@ def _cmd_render(args) -> int:
             scene = wc.demo_scene()
             info = {"model": "demo scene"}
         # Frame the model itself: a loaded one before its ground goes under it, the demo scene without its ground.
-        box = scene.aabb if args.model else wc.model_bounds(scene)
+        box = wc.model_bounds(scene, exclude=None if args.model else "ground")
         if args.model and not args.no_ground:
             wc.add_ground(scene)
         cams, lights = _cameras_and_lights(args, box, aspect)

@@ -46,12 +46,24 @@ def find_ground(scene: Scene) -> int | None:
 
 
 def model_bounds(scene: Scene, exclude: int | None | str = "ground") -> AABB:
-    """World box of the scene without its ground (``exclude="ground"``: the one ``find_ground`` names), without
-    instance ``exclude`` (an index), or of everything (``None``). Empty for an empty scene."""
-    skip = find_ground(scene) if isinstance(exclude, str) and exclude == "ground" else exclude
-    if skip is None:
-        return scene.aabb
-    lo, hi = scene.instance_aabbs()
+    """Tight world box (of the transformed vertices, ``Scene.instance_vertex_aabbs``) of the scene without its
+    ground (``exclude="ground"``: the one ``find_ground`` names), without instance ``exclude`` (an index), or of
+    everything (``None``). Empty for an empty scene."""
+    if isinstance(exclude, str):
+        if exclude != "ground":
+            raise ValueError(f"exclude must be 'ground', None or an instance index, got {exclude!r}")
+        skip = find_ground(scene)
+    elif exclude is None:
+        skip = None
+    elif isinstance(exclude, (bool, np.bool_)) or not isinstance(exclude, (int, np.integer)) \
+            or not 0 <= exclude < scene.instance_count:
+        raise ValueError(f"exclude must be 'ground', None or an instance index in [0, {scene.instance_count}), "
+                         f"got {exclude!r}")
+    else:
+        skip = int(exclude)
+    lo, hi = scene.instance_vertex_aabbs()
+    if len(lo) == 0:
+        return AABB.empty()
     keep = np.arange(len(lo)) != skip
     if not keep.any():
         return AABB.empty()
@@ -66,7 +78,7 @@ def add_ground(scene: Scene, size_factor: float = 4.0, material: Material | None
     never fights with a flat base. ``material`` defaults to a neutral grey, rough ``GROUND_MATERIAL``.
     """
     size_factor = real(size_factor, "size_factor", 0.0, lo_open=True)
-    box = scene.aabb
+    box = model_bounds(scene, exclude=None)  # the vertices' own box: a rotated part must not float above it
     if box.is_empty:
         raise ValueError("the scene is empty: there is no model to put a ground under")
     extent = float(max(np.max(box.size), 1e-3))

@@ -569,7 +569,7 @@ class Scene:
 
     def _touch(self) -> None:
         self._version += 1
-        for key in ("transforms", "aabb", "instance_aabbs"):
+        for key in ("transforms", "aabb", "instance_aabbs", "instance_vertex_aabbs"):
             self._cache.pop(key, None)
 
     # -- queries
@@ -595,8 +595,34 @@ class Scene:
             self._cache["transforms"] = t
         return t  # type: ignore[return-value]
 
+    def instance_vertex_aabbs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tight world-space boxes of all instances, (lo (K, 3), hi (K, 3)): of their transformed vertices.
+
+        ``instance_aabbs`` (what the renderer culls with every frame) transforms each mesh's box, which a rotated
+        instance inflates (a sphere turned 45 degrees gains 20 % of its radius below it); placing a ground under a
+        model or framing it needs the model's own extent. This transforms every vertex once (cached until an
+        instance changes)."""
+        cached = self._cache.get("instance_vertex_aabbs")
+        if cached is None:
+            k = len(self._transforms)
+            lo, hi = np.zeros((k, 3)), np.zeros((k, 3))
+            t = self.transforms
+            ids = self.mesh_ids
+            for m, mesh in enumerate(self.meshes):
+                which = np.flatnonzero(ids == m)
+                verts = mesh.positions.astype(np.float64)
+                step = max(1, (1 << 21) // max(len(verts), 1))  # instances per batch: ~2M points at a time
+                for s in range(0, len(which), step):
+                    batch = which[s:s + step]
+                    world = np.einsum("kij,vj->kvi", t[batch, :3, :3], verts) + t[batch, None, :3, 3]
+                    lo[batch], hi[batch] = world.min(axis=1), world.max(axis=1)
+            cached = (lo, hi)
+            self._cache["instance_vertex_aabbs"] = cached
+        return cached  # type: ignore[return-value]
+
     def instance_aabbs(self) -> tuple[np.ndarray, np.ndarray]:
-        """World-space boxes of all instances: (lo (K, 3), hi (K, 3)), vectorised over instances."""
+        """World-space boxes of all instances: (lo (K, 3), hi (K, 3)), vectorised over instances (each mesh's box
+        transformed: conservative; ``instance_vertex_aabbs`` gives the tight ones)."""
         cached = self._cache.get("instance_aabbs")
         if cached is None:
             if not self._transforms:

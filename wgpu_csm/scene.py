@@ -778,6 +778,129 @@ def _gltf_uri_bytes(path: str, uri: str | None, bin_chunk: bytes | None) -> byte
         return fh.read()
 
 
+def _gltf_base_color_factors(path: str) -> dict:
+    """{"names": [each glTF material's name or None], "factors": (M, 4) their baseColorFactor as written}; empty
+    where the file cannot be read."""
+    try:
+        doc, _ = _gltf_document(path)
+        mats = doc.get("materials", [])
+        factors = [(m.get("pbrMetallicRoughness") or {}).get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]) for m in mats]
+        return {"names": [m.get("name") if isinstance(m.get("name"), str) else None for m in mats],
+                "factors": np.array(factors, np.float64).reshape(len(mats), 4)}
+    except Exception:  # noqa: BLE001 - trimesh read the file; without this its 8-bit factors stay
+        return {}
+
+
+def _written_factor(factors: dict, name, eight_bit: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The file's own baseColorFactor for a material trimesh loaded with 8 bits of it (``eight_bit``, 0-255: a
+    dark 0.002 became 0.0039): the one written value, among the file's materials of that name (or unnamed ones,
+    which trimesh names itself), that rounds to those 8 bits; ``fallback`` when none or several differ."""
+    if not factors:
+        return fallback
+    names, written = factors["names"], factors["factors"]
+    same_name = np.array([n == name or n is None for n in names], bool)
+    near = np.all(np.abs(np.clip(written, 0.0, 1.0) * 255.0 - eight_bit) <= 1.0, axis=1) & same_name
+    candidates = np.unique(written[near], axis=0)
+    return candidates[0] if len(candidates) == 1 else fallback
+
+
+# glTF extensions whose effect reaches the Scene (trimesh converts specular-glossiness to metallic-roughness).
+_GLTF_EXTENSIONS_APPLIED = frozenset({"KHR_materials_pbrSpecularGlossiness"})
+_GLTF_REPEAT = 10497
+
+
+def _gltf_unsupported(doc: dict) -> dict[str, list[str]]:
+    """What a glTF document uses that changes its look and that the renderer does not draw: {feature: the
+    materials (or primitives) using it}. Animations, skins and morph targets are not listed: the file's static
+    pose is what a still renderer draws."""
+    found: dict[str, list[str]] = {}
+
+    def note(feature: str, where: str) -> None:
+        found.setdefault(feature, [])
+        if where not in found[feature]:
+            found[feature].append(where)
+
+    textures, samplers, accessors = doc.get("textures", []), doc.get("samplers", []), doc.get("accessors", [])
+    used = {prim.get("material") for mesh in doc.get("meshes", []) for prim in mesh.get("primitives", [])}
+    beyond_unit = set()  # materials drawn with UVs whose declared range leaves 0..1 (where a wrap mode shows)
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            acc = accessors[prim["attributes"]["TEXCOORD_0"]] if "TEXCOORD_0" in prim.get("attributes", {}) else {}
+            lo, hi = acc.get("min", [0.0, 0.0]), acc.get("max", [1.0, 1.0])
+            if min(lo) < 0.0 or max(hi) > 1.0:
+                beyond_unit.add(prim.get("material"))
+    for i, mat in enumerate(doc.get("materials", [])):
+        if i not in used or not isinstance(mat, dict):
+            continue
+        name = str(mat.get("name") or f"material {i}")
+        pbr = mat.get("pbrMetallicRoughness") or {}
+        for key in ("metallicRoughnessTexture",):
+            if key in pbr:
+                note(f"{key} (its factors alone)", name)
+        for key in ("normalTexture", "occlusionTexture", "emissiveTexture"):
+            if key in mat:
+                note(key, name)
+        base = pbr.get("baseColorTexture")
+        if isinstance(base, dict):
+            if base.get("texCoord", 0) != 0:
+                note("baseColorTexture.texCoord other than 0 (TEXCOORD_0 is used)", name)
+            if "KHR_texture_transform" in (base.get("extensions") or {}):
+                note("KHR_texture_transform", name)
+            try:
+                sampler = samplers[textures[base["index"]]["sampler"]]
+            except (KeyError, IndexError, TypeError):
+                sampler = {}
+            wraps = sampler.get("wrapS", _GLTF_REPEAT) != _GLTF_REPEAT or \
+                sampler.get("wrapT", _GLTF_REPEAT) != _GLTF_REPEAT
+            if wraps and i in beyond_unit:
+                note("texture wrap other than REPEAT (UVs beyond 0..1 repeat)", name)
+        for ext in mat.get("extensions") or {}:
+            if ext not in _GLTF_EXTENSIONS_APPLIED:
+                note(ext, name)
+    for m, mesh in enumerate(doc.get("meshes", [])):
+        for prim in mesh.get("primitives", []):
+            if "COLOR_0" in prim.get("attributes", {}):
+                note("vertex colours (COLOR_0)", str(mesh.get("name") or f"mesh {m}"))
+    for ext in doc.get("extensionsUsed", []):
+        if ext not in _GLTF_EXTENSIONS_APPLIED and ext not in found:
+            note(ext, "the file")
+    return found
+
+
+def _warn_unsupported_gltf(path: str) -> None:
+    """Warn, naming them, about the glTF features of a file that change its look and that are not drawn: trimesh
+    drops them in silence (a stone textured as metal by its metallicRoughnessTexture rendered as plain metal)."""
+    try:
+        doc, _ = _gltf_document(path)
+        found = _gltf_unsupported(doc)
+    except Exception:  # noqa: BLE001 - trimesh read the file; this check is only a warning
+        return
+    if found:
+        parts = [f"{feature} ({', '.join(w[:3])}{' ...' if len(w) > 3 else ''})" for feature, w in found.items()]
+        warnings.warn(f"{path}: drawn without these glTF features, which wgpu-csm does not support: "
+                      + "; ".join(parts), stacklevel=3)
+
+
+def _gltf_resolver(path: str):
+    """trimesh's file resolver for a .gltf's buffers and images, which also reads a URI's percent-encoding (glTF
+    URIs are RFC 3986: a file 'a b.bin' is written 'a%20b.bin'; trimesh looked for 'a%20b.bin' and failed, or
+    dropped the texture in silence)."""
+    from urllib.parse import unquote
+
+    from trimesh.resolvers import FilePathResolver
+
+    class _Resolver(FilePathResolver):
+        def get(self, name: str):
+            try:
+                return super().get(name)
+            except FileNotFoundError:
+                if unquote(name) == name:
+                    raise
+                return super().get(unquote(name))
+
+    return _Resolver(path)
+
+
 def _warn_lost_textures(path: str) -> None:
     """Warn, naming them, about a glTF file's materials whose base colour texture cannot be decoded (a missing or
     broken image, a bad index): trimesh drops such a texture silently, and the model would render untextured
@@ -815,13 +938,19 @@ def _warn_lost_textures(path: str) -> None:
                       "render with their base colour factor only", stacklevel=3)
 
 
+# glTF accessor component types a TEXCOORD may use: (dtype, bytes, the integer that means 1.0; None: float).
+_UV_COMPONENTS = {5126: ("<f4", 4, None), 5121: ("u1", 1, 255), 5123: ("<u2", 2, 65535)}
+
+
 def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
     """TEXCOORD_0 arrays of a glTF/GLB file exactly as stored, keyed by what trimesh makes of them.
 
     trimesh flips glTF's top-down v into its bottom-up convention in float32 (``1 - v``), which rounds for
     v < 0.5, so flipping back cannot recover the file's bits. The loader looks each trimesh UV array up here
-    and, when found, uses the file's own values (glTF's convention is already WebGPU's). Only float32 VEC2
-    accessors without sparse storage are read; anything else (or any parse problem) falls back to the flip.
+    and, when found, uses the file's own values (glTF's convention is already WebGPU's). Float32 VEC2 accessors
+    and normalized unsigned byte / short ones (core glTF 2.0, which trimesh passes on as the raw integers: the UVs
+    came out 255 or 65535 times too large) are read, without sparse storage; anything else (or any parse problem)
+    falls back to the flip.
     """
     try:
         doc, bin_chunk = _gltf_document(path)
@@ -834,20 +963,26 @@ def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
         found: dict[bytes, np.ndarray | None] = {}
         for ai in sorted(wanted):
             acc = doc["accessors"][ai]
-            if acc.get("componentType") != 5126 or acc.get("type") != "VEC2" or "sparse" in acc:
+            kind = _UV_COMPONENTS.get(acc.get("componentType"))
+            if kind is None or acc.get("type") != "VEC2" or "sparse" in acc or "bufferView" not in acc:
                 continue
-            if "bufferView" not in acc:
-                continue
+            dtype, size, full = kind
+            if full is not None and not acc.get("normalized", False):
+                continue  # integer UVs must be normalized (glTF 2.0, 3.7.2.1)
             view = doc["bufferViews"][acc["bufferView"]]
             buf = buffers[view["buffer"]]
-            count, stride = int(acc["count"]), int(view.get("byteStride") or 8)
+            count, stride = int(acc["count"]), int(view.get("byteStride") or 2 * size)
             start = int(view.get("byteOffset", 0)) + int(acc.get("byteOffset", 0))
-            if buf is None or count < 1 or start + (count - 1) * stride + 8 > len(buf):
+            if buf is None or count < 1 or start + (count - 1) * stride + 2 * size > len(buf):
                 continue
-            exact = np.ndarray((count, 2), dtype="<f4", buffer=buf, offset=start, strides=(stride, 4))
-            exact = exact.astype(np.float32)
-            as_trimesh = exact.copy()
-            as_trimesh[:, 1] = np.float32(1.0) - as_trimesh[:, 1]  # trimesh's own flip, in float32
+            raw = np.ndarray((count, 2), dtype=dtype, buffer=buf, offset=start, strides=(stride, size)).copy()
+            as_trimesh = raw.copy()
+            if full is None:
+                exact = raw.astype(np.float32)
+                as_trimesh[:, 1] = np.float32(1.0) - as_trimesh[:, 1]  # trimesh's own flip, in float32
+            else:
+                exact = (raw.astype(np.float64) / full).astype(np.float32)
+                as_trimesh[:, 1] = 1.0 - as_trimesh[:, 1]  # trimesh's flip of the raw integers, as it does it
             key = _uv_key(as_trimesh)
             if key in found and (found[key] is None or not np.array_equal(found[key], exact)):
                 found[key] = None  # two different arrays look the same after the flip: use neither
@@ -858,7 +993,10 @@ def _gltf_texcoords(path: str) -> dict[bytes, np.ndarray]:
         return {}
 
 
-def _scene_from_trimesh(obj, name: str, source: str | None, exact_uvs: dict | None) -> Scene:
+def _scene_from_trimesh(obj, name: str, source: str | None, exact_uvs: dict | None, gltf: bool = False,
+                        factors: dict | None = None) -> Scene:
+    """``gltf``: the scene is a glTF file's (its primitives without normals get flat ones, as glTF requires);
+    ``factors``: its materials' base colour factors as written (``_gltf_base_color_factors``)."""
     import trimesh
 
     where = source or name
@@ -889,10 +1027,14 @@ def _scene_from_trimesh(obj, name: str, source: str | None, exact_uvs: dict | No
         except ValueError as exc:
             raise SceneLoadError(f"{where}: node {node!r} has a bad transform: {exc}") from None
         if geom_name not in by_geometry:
-            by_geometry[geom_name] = (_mesh_from_trimesh(geom, geom_name, where, exact_uvs),
-                                      _material_from_trimesh(geom, where))
+            by_geometry[geom_name] = (_mesh_from_trimesh(geom, geom_name, where, exact_uvs, gltf),
+                                      _material_from_trimesh(geom, where, factors))
         mesh, mat = by_geometry[geom_name]
         scene.add(mesh, mat, t)
+    coloured = [] if gltf else [str(g) for g, geom in obj.geometry.items() if _varying_vertex_colours(geom)]
+    if coloured:  # (a glTF file's COLOR_0 is named by _warn_unsupported_gltf)
+        warnings.warn(f"{where}: vertex colours are not drawn (each mesh takes one colour, its main one): "
+                      f"{', '.join(coloured[:8])}{' ...' if len(coloured) > 8 else ''}", stacklevel=3)
     if scene.instance_count == 0:
         if hidden:
             raise SceneLoadError(f"{where}: every node with a mesh is hidden (zero scale; {hidden} nodes)")
@@ -900,7 +1042,20 @@ def _scene_from_trimesh(obj, name: str, source: str | None, exact_uvs: dict | No
     return scene
 
 
-def _mesh_from_trimesh(geom, name: str, where: str = "", exact_uvs: dict | None = None) -> Mesh:
+def _varying_vertex_colours(geom) -> bool:
+    import trimesh
+
+    visual = getattr(geom, "visual", None)
+    if not isinstance(visual, trimesh.visual.ColorVisuals) or visual.kind != "vertex":
+        return False
+    colours = np.asarray(visual.vertex_colors)
+    return len(colours) > 1 and bool(np.any(colours != colours[0]))
+
+
+def _mesh_from_trimesh(geom, name: str, where: str = "", exact_uvs: dict | None = None,
+                       flat_if_no_normals: bool = False) -> Mesh:
+    """``flat_if_no_normals``: a glTF primitive without normals gets flat ones (trimesh keeps a file's normals in
+    its cache, and computes smooth ones on demand otherwise)."""
     uv = getattr(geom.visual, "uv", None)
     if uv is not None:
         uv = np.asarray(uv)
@@ -911,6 +1066,16 @@ def _mesh_from_trimesh(geom, name: str, where: str = "", exact_uvs: dict | None 
             # trimesh's convention is bottom-up for every format (it flips glTF's top-down v on import; OBJ and
             # PLY already store bottom-up v, as OpenGL does), the Mesh's is top-down (WebGPU, glTF): flip back.
             uv = exact if exact is not None and len(exact) == len(uv) else _uv_from_trimesh(uv)
+    if flat_if_no_normals and "vertex_normals" not in geom._cache:
+        # glTF 2.0: "When normals are not specified, client implementations MUST calculate flat normals"
+        # (trimesh would make smooth ones). Each triangle gets vertices of its own, so its normal is its face's.
+        faces = np.asarray(geom.faces).reshape(-1)
+        vertices = np.asarray(geom.vertices)[faces]
+        uv = None if uv is None else uv[faces]
+        try:
+            return Mesh(vertices, np.arange(len(faces)), normals=None, uvs=uv, name=str(name))
+        except ValueError as exc:
+            raise SceneLoadError(f"{where}: {exc}" if where else str(exc)) from None
     try:
         # trimesh keeps normals from the file and computes them otherwise.
         normals = np.asarray(geom.vertex_normals)
@@ -928,16 +1093,16 @@ def _mesh_from_trimesh(geom, name: str, where: str = "", exact_uvs: dict | None 
         return mesh
 
 
-def _material_from_trimesh(geom, where: str = "") -> Material:
+def _material_from_trimesh(geom, where: str = "", factors: dict | None = None) -> Material:
     try:
-        return _material_from_trimesh_unchecked(geom)
+        return _material_from_trimesh_unchecked(geom, factors or {})
     except ValueError as exc:
         mat = getattr(geom.visual, "material", None)
         label = getattr(mat, "name", None) or "material"
         raise SceneLoadError(f"{where + ': ' if where else ''}material {label!r}: {exc}") from None
 
 
-def _material_from_trimesh_unchecked(geom) -> Material:
+def _material_from_trimesh_unchecked(geom, factors: dict) -> Material:
     import trimesh
 
     visual = geom.visual
@@ -947,9 +1112,12 @@ def _material_from_trimesh_unchecked(geom) -> Material:
         if factor is None:
             factor = (1.0, 1.0, 1.0, 1.0)
         else:
+            raw = np.asarray(factor)
             factor = np.asarray(factor, dtype=np.float64)
-            if factor.dtype.kind in "ui" or factor.max() > 1.0:
+            if raw.dtype.kind in "ui" or factor.max() > 1.0:
                 factor = factor / 255.0
+            if raw.dtype.kind in "ui" and raw.size == 4:
+                factor = _written_factor(factors, mat.name, raw.astype(np.float64).reshape(-1), factor)
         tex = mat.baseColorTexture
         emissive = getattr(mat, "emissiveFactor", None)
         return Material(
@@ -1015,14 +1183,15 @@ def _check_extent(scene: Scene, path: str) -> None:
                              f"within +-{MAX_COORD:.0e} m (the range of a camera's position): scale it down")
 
 
-def _obj_lines(path: str, keyword: str) -> list[tuple[str, str]]:
-    """(keyword, rest of line) for the lines of an OBJ / MTL text starting with ``keyword`` or ``newmtl``."""
+def _obj_lines(path: str, *keywords: str) -> list[tuple[str, str]]:
+    """(keyword, rest of line) for the lines of an OBJ / MTL text starting with one of ``keywords`` or ``newmtl``,
+    in file order."""
     with open(path, "rb") as fh:
         text = fh.read().decode("utf-8", errors="replace")
     out = []
     for line in text.splitlines():
         parts = line.strip().split(None, 1)
-        if parts and parts[0] in (keyword, "newmtl"):
+        if parts and (parts[0] in keywords or parts[0] == "newmtl"):
             out.append((parts[0], parts[1].strip() if len(parts) > 1 else ""))
     return out
 
@@ -1053,6 +1222,34 @@ def _warn_lost_obj_materials(path: str, scene: Scene) -> None:
     if lost:
         warnings.warn(f"{path}: cannot read {', '.join(lost[:8])}{' ...' if len(lost) > 8 else ''}: those "
                       "materials render without them", stacklevel=3)
+
+
+def _untint_placeholder_textures(path: str, ext: str, scene: Scene) -> None:
+    """A textured material that names no diffuse colour shows its texture as it is (base colour white): trimesh
+    gives it its placeholder grey (102/255, 0.133 linear), which darkened the texture to 13 %. That is every
+    textured PLY (the format has no diffuse colour), and an OBJ material with a ``map_Kd`` but no ``Kd``."""
+    if ext == "ply":
+        plain = {m.name for m in scene.materials}
+    else:
+        plain = set()
+        try:
+            for _, lib in _obj_lines(path, "mtllib"):
+                mtl = os.path.join(os.path.dirname(path), lib)
+                if not lib or not os.path.isfile(mtl):
+                    continue
+                keys: dict[str, set] = {}
+                material = None
+                for key, rest in _obj_lines(mtl, "Kd", "map_Kd"):
+                    if key == "newmtl":
+                        material = rest
+                    keys.setdefault(material, set()).add(key)
+                plain |= {name for name, seen in keys.items() if "map_Kd" in seen and "Kd" not in seen}
+        except OSError:
+            return
+    for m in scene.materials:
+        if m.name in plain and m.base_color_texture is not None and \
+                np.allclose(m.base_color[:3], _srgb_to_linear(np.full(3, 102.0 / 255.0)), atol=1e-6):
+            m.base_color = (1.0, 1.0, 1.0, m.base_color[3])
 
 
 class SceneFileNotFoundError(SceneLoadError, FileNotFoundError):
@@ -1090,17 +1287,23 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # trimesh warns on odd files it still reads; errors are raised below
-            obj = trimesh.load(p, force="scene", process=False)
+            resolver = _gltf_resolver(p) if ext == "gltf" else None
+            obj = trimesh.load(p, force="scene", process=False, resolver=resolver)
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for broken files
         raise SceneLoadError(f"could not read {p}: {type(exc).__name__}: {exc}") from None
     exact = _gltf_texcoords(p) if ext in ("glb", "gltf") else None
     try:
-        scene = _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact)
+        gltf = ext in ("glb", "gltf")
+        scene = _scene_from_trimesh(obj, name or os.path.basename(p), source=p, exact_uvs=exact, gltf=gltf,
+                                    factors=_gltf_base_color_factors(p) if gltf else None)
         _check_extent(scene, p)
         if ext in ("glb", "gltf"):
             _warn_lost_textures(p)
+            _warn_unsupported_gltf(p)
         elif ext == "obj":
             _warn_lost_obj_materials(p, scene)
+        if ext in ("obj", "ply"):
+            _untint_placeholder_textures(p, ext, scene)
         return scene
     except SceneLoadError:
         raise

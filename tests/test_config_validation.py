@@ -91,6 +91,15 @@ def test_renderer_default_shadows_are_checked_when_assigned():
     assert r.shadows is None
 
 
+def test_boxes_compare_by_value():
+    a = wc.AABB((0, 0, 0), (1, 1, 1))
+    assert a == wc.AABB([0.0, 0, 0], np.ones(3)) and a != wc.AABB.empty() and a != "box"
+    assert hash(wc.AABB((-0.0, 0, 0), (1, 1, 1))) == hash(a), "equal boxes hash alike (-0.0 == 0.0)"
+    c = wc.compute_shadow_cascades(wc.Camera(), wc.DirectionalLight(direction=(0, -1, 0)), wc.ShadowConfig(), a)
+    d = wc.compute_shadow_cascades(wc.Camera(), (0, -1, 0), wc.ShadowConfig(), a)
+    np.testing.assert_array_equal(c.view_proj, d.view_proj)  # a light stands for its direction
+
+
 def test_renderer_exposure_keeps_its_range_and_accepts_integers():
     r = wc.Renderer(16, 16, environment=None, exposure=2)
     assert r.exposure == 2.0
@@ -131,6 +140,25 @@ def test_a_camera_file_with_an_integer_past_floats_range_names_the_field(tmp_pat
     # At 90 degrees every camera of the orbit was the same one
     (lambda: __import__("wgpu_csm.cameras").cameras.orbit((0, 0, 0), 5, 3, elevation=1.5707963267948966),
      r"^elevation must be in \(-1.5708, 1.5708\) radians", ValueError),
+    # Found by an outside check: numpy's or Python's words from deep inside, or (NaN margin) a wrong answer.
+    (lambda: wc.compute_shadow_cascades(wc.Camera(), (0, 1), wc.ShadowConfig(), None), "^light_dir must be 3",
+     ValueError),
+    (lambda: wc.compute_shadow_cascades(wc.Camera(), (0, 0, 0), wc.ShadowConfig(), None), "^light_dir .*not all zero",
+     ValueError),
+    (lambda: wc.compute_shadow_cascades(None, (0, -1, 0), wc.ShadowConfig(), None), "^camera must be", TypeError),
+    (lambda: wc.compute_shadow_cascades(wc.Camera(), (0, -1, 0), None, None), "^config must be", TypeError),
+    (lambda: wc.compute_shadow_cascades(wc.Camera(), (0, -1, 0), wc.ShadowConfig(), ((0, 0, 0), (1, 1, 1))),
+     "^scene_aabb must be", TypeError),
+    (lambda: wc.AABB((0, 0), (1, 1)), "^AABB min and max must be 3 numbers", ValueError),
+    (lambda: wc.fit_box(wc.Camera(), wc.AABB((0, 0, 0), (1, 1, 1)), margin=float("nan")), "^margin", ValueError),
+    (lambda: wc.fit_box(wc.Camera(), wc.AABB((0, 0, 0), (1, 1, 1)), margin="x"), "^margin", TypeError),
+    (lambda: wc.fit_box(wc.Camera(), wc.AABB((0, 0, 0), (1, 1, 1)), (100, 100), (float("nan"), 0, 1, 1)),
+     "^region must be 4 finite", ValueError),
+    (lambda: wc.fit_box(wc.Camera(), None), "^box must be", TypeError),
+    (lambda: wc.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.array([0, 1, 2**63], np.uint64)),
+     r"indices must be in \[0, 2\*\*32 - 1\], got up to 9223372036854775808", ValueError),
+    (lambda: wc.Environment.from_equirect(np.full((8, 16, 3), 1 + 5j)), "^radiance must be a real-valued array",
+     ValueError),
 ])
 def test_helpers_name_a_bad_argument(call, name, error):
     """These raised an AttributeError or TypeError naming nothing (found by an outside robustness check)."""

@@ -10,22 +10,35 @@ import numpy as np
 __all__ = ["AABB"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AABB:
-    """An axis-aligned box in world space. ``AABB.empty()`` has min = +inf, max = -inf."""
+    """An axis-aligned box in world space. ``AABB.empty()`` has min = +inf, max = -inf. Boxes compare equal when
+    their corners are equal."""
 
     min: np.ndarray
     max: np.ndarray
 
     def __post_init__(self) -> None:
-        lo = np.array(self.min, dtype=np.float64).reshape(3)  # copies, frozen: a box is a value (a mesh's bounds)
-        hi = np.array(self.max, dtype=np.float64).reshape(3)
+        try:  # copies, frozen: a box is a value (a mesh's bounds)
+            lo = np.array(self.min, dtype=np.float64).reshape(3)
+            hi = np.array(self.max, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"AABB min and max must be 3 numbers each, got min={self.min!r:.60} "
+                             f"max={self.max!r:.60}") from None
         if np.isnan(lo).any() or np.isnan(hi).any():
             raise ValueError("AABB min/max must not contain NaN")
         lo.setflags(write=False)
         hi.setflags(write=False)
         object.__setattr__(self, "min", lo)
         object.__setattr__(self, "max", hi)
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, AABB):
+            return NotImplemented
+        return bool(np.array_equal(self.min, other.min) and np.array_equal(self.max, other.max))
+
+    def __hash__(self) -> int:
+        return hash(((self.min + 0.0).tobytes(), (self.max + 0.0).tobytes()))  # (+ 0.0: -0.0 hashes as 0.0)
 
     def __reduce__(self):  # pickled and copied through the constructor: the copy's arrays are frozen too
         return (AABB, (self.min, self.max))

@@ -240,6 +240,8 @@ class Environment:
         the background still shows. ``sun_cone`` (radians, 0.5-30 degrees) bounds the region around the peak.
         """
         a = np.asarray(radiance)
+        if a.dtype.kind not in "fiu":  # complex, bool, strings, objects: not radiance (complex lost its part)
+            raise ValueError(f"radiance must be a real-valued array (float or integer), got dtype {a.dtype}")
         if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 2 or a.shape[1] < 4:
             raise ValueError(f"radiance must be an (H, W, 3 or 4) equirectangular array with H >= 2 and W >= 4, "
                              f"got shape {a.shape}")

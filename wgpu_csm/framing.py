@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from ._validate import WrongTypeError, real, vector
 from .bounds import AABB
 from .camera import MAX_COORD, Camera
 from .light import DirectionalLight, sun_direction
@@ -47,6 +48,15 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
     region is a plane through the camera, and where a corner may lie is linear in the camera's position. An empty
     or degenerate box returns the current position.
     """
+    if not isinstance(camera, Camera):
+        raise WrongTypeError(f"camera must be a wgpu_csm.Camera, got {type(camera).__name__}")
+    if not isinstance(box, AABB):
+        raise WrongTypeError(f"box must be a wgpu_csm.AABB, got {type(box).__name__}")
+    margin = real(margin, "margin", 0.0, 0.45)
+    if viewport is not None:
+        viewport = vector(viewport, "viewport", sizes=(2,), lo=0.0, what="numbers >= 0 (width, height)")
+    if region is not None:
+        region = vector(region, "region", sizes=(4,), what="numbers (x0, y0, x1, y1)")
     if box.is_empty or float(np.linalg.norm(box.size)) < 1e-9:
         return camera.position
     tan_v = math.tan(camera.fov / 2.0)
@@ -60,7 +70,7 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
         if rx1 - rx0 > 1e-3 * w and ry1 - ry0 > 1e-3 * h:
             x0, x1 = 2.0 * rx0 / w - 1.0, 2.0 * rx1 / w - 1.0
             y0, y1 = 1.0 - 2.0 * ry1 / h, 1.0 - 2.0 * ry0 / h
-    m = min(max(float(margin), 0.0), 0.45)
+    m = margin
     x0, x1 = x0 + m * (x1 - x0), x1 - m * (x1 - x0)
     y0, y1 = y0 + m * (y1 - y0), y1 - m * (y1 - y0)
     basis = camera_basis(camera)

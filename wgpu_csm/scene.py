@@ -117,6 +117,8 @@ def _index_array(value, mesh: str) -> np.ndarray:
     except (TypeError, ValueError):
         raise WrongTypeError(f"mesh {mesh!r}: indices must be an array of integers") from None
     if arr.dtype.kind in "iu":
+        if arr.dtype == np.uint64 and arr.size and int(arr.max()) > np.iinfo(np.int64).max:
+            raise ValueError(f"mesh {mesh!r}: indices must be in [0, 2**32 - 1], got up to {int(arr.max())}")
         return arr.astype(np.int64).reshape(-1)
     if arr.dtype.kind == "f":
         flat = arr.reshape(-1).astype(np.float64)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ._validate import shown
+from ._validate import WrongTypeError, shown, vector
 from .bounds import AABB
 
 __all__ = [
@@ -437,6 +437,27 @@ def _slices_corners(camera, c_near: np.ndarray, c_far: np.ndarray, tan_half: flo
             + up * (_CORNER_SY[None, :, None] * h))
 
 
+def _check_cascade_args(camera, light_dir, config, scene_aabb) -> np.ndarray:
+    """compute_shadow_cascades' public arguments, named when wrong (they failed deep inside with numpy's words);
+    returns the light direction (a DirectionalLight stands for its own)."""
+    from .camera import Camera
+    from .light import DirectionalLight
+
+    if not isinstance(camera, Camera):
+        raise WrongTypeError(f"camera must be a wgpu_csm.Camera, got {shown(camera)} ({type(camera).__name__})")
+    if isinstance(light_dir, DirectionalLight):
+        light_dir = light_dir.direction
+    d = vector(light_dir, "light_dir", what="numbers, not all zero (the light's direction of travel)")
+    if not np.any(d):
+        raise ValueError(f"light_dir must be 3 finite numbers, not all zero, got {shown(light_dir)}")
+    if not isinstance(config, ShadowConfig):
+        raise WrongTypeError(f"config must be a wgpu_csm.ShadowConfig, got {shown(config)} ({type(config).__name__})")
+    if scene_aabb is not None and not isinstance(scene_aabb, AABB):
+        raise WrongTypeError(f"scene_aabb must be a wgpu_csm.AABB or None, got {shown(scene_aabb)} "
+                             f"({type(scene_aabb).__name__})")
+    return d
+
+
 def compute_shadow_cascades(
     camera,
     light_dir,
@@ -458,6 +479,7 @@ def compute_shadow_cascades(
     and receivers in its XY column (``column_depths``) rather than the whole scene's light-space box, so a far
     object beside the scene (not between it and the light) does not stretch the maps' depth precision.
     """
+    light_dir = _check_cascade_args(camera, light_dir, config, scene_aabb)
     n = config.cascade_count
     res = config.resolution
     near = camera.near

@@ -115,6 +115,10 @@ OTHER_JOBS = [
      "frame count was 3, this job has 4"),
     ("model file", dict(scene_info=lambda: {"model": "duck.glb", "model_sha256": "ab" * 32}),
      "different model (no model file, sha256 None; this job's duck.glb has sha256 abababab"),
+    # Found by an outside check: both were accepted; a multichannel EXR job resumed as separate files left the
+    # separate ones of the first run beside them, and a transforms.json of the first run outlived --overwrite.
+    ("exr multichannel", dict(exr_multichannel=lambda: True), "EXR multichannel was False, this job has True"),
+    ("transforms json", dict(transforms_json=lambda: True), "transforms_json was False, this job has True"),
 ]
 
 
@@ -535,3 +539,58 @@ def test_a_hand_edited_shadow_record_is_named_on_resume(done, tmp_path):
     (folder / "manifest.json").write_text(json.dumps(doc))
     with pytest.raises(batch.ResumeError, match=r"shadow config differs \(its record is 'junk'\)"):
         job(folder, resume=True)
+
+
+@pytest.mark.parametrize("manifest", [
+    b'{"app": "someone else\'s", "files": []}',  # another program's manifest.json
+    b'{"version": 1, "frames": 3}',  # an older wgpu-csm manifest, which cannot be verified
+    None,  # this job's own, cut short
+], ids=["foreign", "old version", "truncated"])
+def test_a_manifest_that_is_not_a_current_one_of_ours_is_refused_without_overwrite(done, tmp_path, manifest):
+    # Found by an outside check: each was replaced in silence by a new job (exit 0), and the truncated one's frames
+    # 2-4 stayed beside the new job's two.
+    folder = copy_of(done, tmp_path)
+    path = folder / "manifest.json"
+    path.write_bytes(manifest if manifest is not None else path.read_bytes()[:200])
+    (folder / "notes.txt").write_text("mine")
+    before = sorted(os.listdir(folder))
+    two = camsets.orbit((0, 0.5, 0), 9.0, 2, aspect=SIZE[0] / SIZE[1])
+    with pytest.raises(batch.BatchError, match=r"holds a manifest this job cannot read as its own.*--overwrite"):
+        job(folder, cams=two, outputs=("color",))
+    assert sorted(os.listdir(folder)) == before, "a refused job changes nothing"
+    m = job(folder, cams=two, outputs=("color",), overwrite=True)
+    assert m["last_run"]["previous_job_files_removed"] == 3 * 2  # the frame-named files that were there
+    assert sorted(os.listdir(folder)) == ["00000_color.png", "00001_color.png", "manifest.json", "notes.txt"]
+    assert verified(folder, m)
+
+
+def test_exr_files_are_encoded_beside_the_job_and_a_failed_exr_write_is_a_disk_error(tmp_path, monkeypatch):
+    # Found by an outside check: the EXR encoder's temporaries went to $TMPDIR, where a killed job left them (the
+    # resume cleans only its folder), and a full disk there raised OpenEXR's own error: exit 3, 'no adapter'.
+    import tempfile
+
+    from wgpu_csm import exr
+
+    elsewhere = tmp_path / "tmpdir"
+    elsewhere.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(elsewhere))
+    folder = tmp_path / "out"
+    m = job(folder, outputs=("color", "depth"), formats={"depth": "exr"})
+    assert verified(folder, m) and os.listdir(elsewhere) == []
+    z = exr.read_exr(str(folder / "00001_depth.exr"))["Z"]
+    assert z.shape == (SIZE[1], SIZE[0]) and np.isfinite(z).any()
+    real_write = exr.write_exr
+
+    def full(path, channels):
+        real_write(path, channels)  # a partial file, then the bindings' own error
+        raise RuntimeError(f'Failed to write pixel data to image file "{path}". No space left on device.')
+
+    monkeypatch.setattr(exr, "write_exr", full)
+    shutil.rmtree(folder)
+    with pytest.raises(batch.BatchWriteError, match="No space left on device writing") as err:
+        job(folder, outputs=("color", "depth"), formats={"depth": "exr"})
+    assert err.value.errno == errno.ENOSPC
+    assert not [n for n in os.listdir(folder) if n.startswith(batch.TEMP_PREFIX)], "no temporary left behind"
+    monkeypatch.setattr(exr, "write_exr", real_write)
+    m = job(folder, outputs=("color", "depth"), formats={"depth": "exr"}, resume=True)
+    assert verified(folder, m) and m["last_run"]["rendered"] == 3

@@ -136,6 +136,22 @@ CASES = [
      _manifest({"version": 2, "scene": {}, "frame_hashes": {"camera": [], "lights": []}, "frame_records": []})),
     ("manifest-no-identity", ["--resume"], ["cannot resume", "identity"],
      _manifest({"version": 2, "frame_records": []})),
+    # Found by an outside check: each was accepted (or named the camera's radians, not the option).
+    ("fov-below-the-camera", ["--fov", "0.00005"], ["--fov must be in [5.73e-05, 179.9999] degrees", "got 5e-05"],
+     None),
+    ("seed-too-large", ["--seed", str(2**40)], ["--seed must be an integer in [0, 4294967295]"], None),
+    ("seed-accumulate", ["--seed", str(2**31), "--accumulate", "4"], ["--seed must be an integer in [0, 1073741823]"],
+     None),
+    ("sun-sweep-file-lights", ["--cameras", "{d}/c.json", "--sun-sweep", "3"],
+     ["--sun-sweep has no effect", "gives the lights"],
+     _write("c.json", {**GOOD_CAMS, "lights": [{"direction": [0, -1, 0]}]})),
+    ("contact-without-contact-shadows", ["--outputs", "color,contact"],
+     ["--outputs contact needs contact shadows", "--shadow contact_shadows=true"], None),
+    ("contact-with-no-shadows", ["--outputs", "color,contact", "--no-shadows"], ["--outputs contact needs"], None),
+    ("foreign-manifest", ["--out", "{d}/o"], ["holds a manifest this job cannot read as its own", "--overwrite"],
+     _write("o/manifest.json", {"app": "another program's"})),
+    ("manifest-folder", ["--out", "{d}/o"], ["manifest.json", "cannot read as its own", "Is a directory"],
+     lambda d: (d / "o" / "manifest.json").mkdir(parents=True)),
 ]
 
 

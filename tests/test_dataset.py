@@ -194,3 +194,21 @@ def test_depth_beyond_a_16_bit_png_warns_and_a_larger_scale_holds_it(tmp_path):
         cli.main([*args[:-3], "--depth-png-scale", "0", "--out", str(tmp_path / "bad")])
     assert usage.value.code == 2
 
+
+
+def test_drawn_pixels_nearer_than_half_a_png_unit_are_not_written_as_nothing_drawn(tmp_path):
+    # Found by an outside check: at --depth-png-scale 20 every drawn pixel nearer than 10 m rounded to 0, which
+    # means 'nothing drawn', in silence (the far end already warned). Now such pixels are written as 1, the
+    # nearest value a drawn pixel can hold, counted per frame and warned about; judged against the float depth.
+    s = wc.Scene()
+    s.add(wc.plane(1000.0), wc.Material())
+    cam = wc.Camera(position=(0, 2, 0), pitch=-0.4, far=2000.0)
+    kw = dict(outputs=("depth",), formats={"depth": "png16"}, size=SIZE, progress=False, depth_png_scale=20.0)
+    with pytest.warns(UserWarning, match=r"drawn pixels of 1 frame\(s\) lie nearer than the 10 m .* written as 1"):
+        m = wc.render_batch(s, [cam], [], out_dir=str(tmp_path / "out"), **kw)
+    depth = wc.Renderer(*SIZE).render(s, cam, [], outputs=("depth",)).depth
+    near = np.isfinite(depth) & (depth < 10.0)
+    assert m["frame_records"][0]["depth_below_png_range"] == near.sum() > 0
+    stored = np.asarray(Image.open(tmp_path / "out" / "00000_depth.png"))
+    seen = np.isfinite(depth)
+    assert np.all(stored[near] == 1) and np.all(stored[seen] >= 1) and np.all(stored[~seen] == 0)

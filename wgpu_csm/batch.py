@@ -19,7 +19,6 @@ import json
 import os
 import re
 import secrets
-import tempfile
 import threading
 import time
 import warnings
@@ -131,18 +130,29 @@ def _png_bytes(array: np.ndarray, compression: int = PNG_COMPRESSION) -> bytes:
     return buf.getvalue()
 
 
-def _exr_bytes(channels: dict) -> bytes:
-    """An EXR file's bytes (the OpenEXR bindings write to a path, so through a private temporary file)."""
+def _exr_bytes(channels: dict, path: str) -> bytes:
+    """The bytes of the EXR file ``path`` will hold. The OpenEXR bindings write to a path, so through a temporary
+    file beside ``path`` (a name the resume's clean-up knows: one in $TMPDIR outlived a killed job, and filled
+    another disk than the job's). A failed write is an OSError (the bindings raise their own error, which read
+    as 'no adapter': exit 3)."""
     from .exr import write_exr
 
-    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".exr")
-    os.close(fd)
+    tmp = _temp_path(path)
     try:
-        write_exr(tmp, channels)
+        try:
+            write_exr(tmp, channels)
+        except OSError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - OpenEXR's own error for a failed write
+            full = "No space left on device" in str(exc)
+            raise OSError(errno.ENOSPC if full else errno.EIO, f"EXR write failed: {exc}", tmp) from None
         with open(tmp, "rb") as fh:
             return fh.read()
     finally:
-        os.unlink(tmp)
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
 
 
 def _npy_chunks(array: np.ndarray) -> list:
@@ -172,11 +182,18 @@ def _start_over(out_dir: str, manifest_path: str, header: dict, frames, overwrit
     delete an earlier job's frames). Starting over removes the frame files that manifest lists and, if that job
     wrote one, its transforms.json (regular files of our names, in ``out_dir`` itself), so that none is left
     beside the new frames looking like one of them (a stale transforms.json described the old cameras for the new
-    images). A manifest that cannot be read as one of ours leaves the folder as it is. Returns the files removed."""
+    images). A manifest that cannot be read as a current one of ours (another program's, an older version's, a
+    truncated one) is refused unless ``overwrite`` (it was replaced in silence, and a truncated one's frames were
+    left beside the new ones); with it, the files of our frame names are removed. Returns the files removed."""
     try:
         old = _read_manifest(manifest_path)
-    except ResumeError:
-        return 0  # not one we can read: nothing here is known to be ours
+    except ResumeError as exc:
+        if not overwrite:
+            reason = str(exc).removeprefix("cannot resume: ")
+            raise BatchError(f"{out_dir} holds a manifest this job cannot read as its own ({reason}): "
+                             "overwrite=True (--overwrite) replaces it, removing the files of wgpu-csm frame names "
+                             "there; or use another folder") from None
+        return _remove_files(out_dir, [n for n in os.listdir(out_dir) if _FRAME_FILE_RE.fullmatch(n)])
     if old is None:
         return 0
     if not overwrite:
@@ -190,6 +207,11 @@ def _start_over(out_dir: str, manifest_path: str, header: dict, frames, overwrit
             for name in (value if isinstance(value, list) else [value]):
                 if isinstance(name, str) and _FRAME_FILE_RE.fullmatch(name):
                     names.add(name)
+    return _remove_files(out_dir, names)
+
+
+def _remove_files(out_dir: str, names) -> int:
+    """Remove the regular files ``names`` of ``out_dir`` (a previous job's); returns how many."""
     removed = 0
     for name in sorted(names):
         path = os.path.join(out_dir, name)
@@ -397,18 +419,21 @@ class _Job:
                 if fmt.extension == "png":
                     yield name, _png_bytes(item, self.png_compression)
                 elif fmt.extension == "exr":
-                    yield name, _exr_bytes(item)
+                    yield name, _exr_bytes(item, os.path.join(self.out_dir, name))
                 else:
                     yield name, _npy_chunks(item)
         for name, channels in merged.items():
-            yield name, _exr_bytes(channels)
+            yield name, _exr_bytes(channels, os.path.join(self.out_dir, name))
 
-    def depth_beyond_png(self, frame) -> int:
-        """Pixels whose depth a 16-bit depth PNG cannot hold (written as 65535, 'beyond range'); 0 for other
+    def depth_outside_png(self, frame) -> tuple[int, int]:
+        """Drawn pixels whose depth a 16-bit depth PNG cannot hold: (nearer than half a unit, written as 1, the
+        nearest a drawn pixel can be; beyond 65534.5 units, written as 65535, 'beyond range'); (0, 0) for other
         formats."""
         if self.formats.get("depth") != "png16" or frame.depth is None:
-            return 0
-        return int(np.count_nonzero(np.isfinite(frame.depth) & (frame.depth / self.depth_png_scale >= 65534.5)))
+            return 0, 0
+        units = frame.depth / self.depth_png_scale
+        drawn = np.isfinite(frame.depth)
+        return int(np.count_nonzero(drawn & (units < 0.5))), int(np.count_nonzero(drawn & (units >= 65534.5)))
 
     def write(self, index: int, frame, names: dict) -> dict[str, dict]:
         """Write a frame's files; returns {file name: {"bytes", "sha256"}}. If one file fails, the frame's files
@@ -643,6 +668,7 @@ def _identity_differences(old: dict, header: dict, frames) -> list[str]:
     for key, label in (("frames", "frame count"), ("size", "size"), ("outputs", "outputs"), ("formats", "formats"),
                        ("accumulate", "accumulate"), ("seed", "seed"), ("jitter_light", "jitter_light"),
                        ("depth_png_scale_m", "depth PNG scale (m)"), ("png_compression", "PNG compression"),
+                       ("exr_multichannel", "EXR multichannel"), ("transforms_json", "transforms_json"),
                        ("image", "image settings")):
         if old.get(key) != header[key]:
             diffs.append(f"{label} was {_fmt(old.get(key))}, this job has {_fmt(header[key])}")
@@ -811,7 +837,9 @@ def _render_frames(scene: Scene, frames, indices, job: _Job, renderer, on_done, 
                      "camera_conventions": conventions.camera_record(cam, *job.size),
                      "files": names, "checksums": checksums,
                      "timings": {"render_s": t_render, "write_s": time.perf_counter() - t0, **frame.timings}}
-            beyond = job.depth_beyond_png(frame)
+            below, beyond = job.depth_outside_png(frame)
+            if below:
+                entry["depth_below_png_range"] = below
             if beyond:
                 entry["depth_beyond_png_range"] = beyond
             on_done(entry)
@@ -1112,15 +1140,24 @@ def render_batch(
                                              f"{_remedy(exc)} and resume") from None
         if transforms_json and complete:
             _write_transforms_json(out_dir, frames, job)
-        _warn_depth_beyond_png(manifest.done.values(), job)
+        _warn_depth_outside_png(manifest.done.values(), job)
         return manifest.as_dict(complete)
     finally:
         lock.close()
 
 
-def _warn_depth_beyond_png(records, job: _Job) -> None:
-    """Warn when 16-bit depth PNGs hold pixels beyond their range (65534 x depth_png_scale metres): they were
-    written as 65535, which readers of depth_unit_scale_factor (transforms.json) take for 65.5 m at the default."""
+def _warn_depth_outside_png(records, job: _Job) -> None:
+    """Warn when 16-bit depth PNGs hold drawn pixels outside their range: nearer than half a unit (written as 1:
+    0 would read as nothing drawn) or beyond 65534 x depth_png_scale metres (written as 65535, which readers of
+    depth_unit_scale_factor (transforms.json) take for 65.5 m at the default)."""
+    records = list(records)
+    near = [r.get("depth_below_png_range", 0) for r in records]
+    if any(near):
+        unit = 0.5 * job.depth_png_scale
+        warnings.warn(f"{sum(near)} drawn pixels of {sum(1 for c in near if c)} frame(s) lie nearer than the "
+                      f"{unit:.6g} m a 16-bit depth PNG resolves at depth_png_scale={job.depth_png_scale:g} and were "
+                      "written as 1 (0 means nothing drawn; counted per frame in the manifest): lower "
+                      "depth_png_scale or write depth as npy or exr", stacklevel=3)
     counts = [r.get("depth_beyond_png_range", 0) for r in records]
     frames = sum(1 for c in counts if c)
     if frames:

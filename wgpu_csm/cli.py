@@ -16,6 +16,9 @@ import sys
 import threading
 import time
 
+from ._validate import check_accumulation
+from .camera import MAX_FOV, MIN_FOV
+
 __all__ = ["main", "UsageError"]
 
 MAX_FRAMES = 100_000  # file names carry five digits: 00000 .. 99999
@@ -126,7 +129,8 @@ def _format_setting(text: str) -> tuple[str, str]:
 
 # render_batch's parameters that are render options of another spelling, for its messages.
 _OPTION_OF = {name: "--" + name.replace("_", "-") for name in (
-    "transforms_json", "exr_multichannel", "png_compression", "depth_png_scale", "jitter_light", "exposure_ev")}
+    "transforms_json", "exr_multichannel", "png_compression", "depth_png_scale", "jitter_light", "exposure_ev",
+    "seed", "accumulate")}
 
 
 def _option_names(message: str) -> str:
@@ -272,6 +276,16 @@ def _check_render_args(args) -> None:
         raise UsageError(f"choose one camera set, got --{' and --'.join(chosen)}")
     if args.fov is not None and args.cameras:
         raise UsageError("--fov has no effect with --cameras: give fov_deg per camera in the file")
+    if args.fov is not None and not MIN_FOV <= math.radians(args.fov) <= MAX_FOV:
+        raise UsageError(f"--fov must be in [{math.degrees(MIN_FOV):.3g}, {math.degrees(MAX_FOV):.7g}] degrees "
+                         f"(vertical), got {args.fov:g}")
+    try:
+        check_accumulation(args.accumulate, args.seed)
+    except ValueError as exc:
+        raise UsageError(_option_names(str(exc))) from None
+    if "contact" in args.outputs and (args.no_shadows or dict(args.shadow or []).get("contact_shadows") is not True):
+        raise UsageError("--outputs contact needs contact shadows: add --shadow contact_shadows=true (without them "
+                         "the mask is 1 everywhere)")
     if args.elevation is not None and (args.cameras or args.random):
         raise UsageError(f"--elevation only applies to --orbit / --turntable, not --{chosen[0]}")
     if args.sun is not None:
@@ -331,6 +345,8 @@ def _cameras_and_lights(args, box, aspect):
         if file_lights is not None:
             if args.sun is not None:
                 raise UsageError(f"--sun has no effect: {args.cameras} gives the lights")
+            if args.sun_sweep:
+                raise UsageError(f"--sun-sweep has no effect: {args.cameras} gives the lights (it replaced them)")
             lights = file_lights
     elif args.random:
         cams = camsets.random_views(box.center, _framing_radius(box, fov, aspect), args.random, seed=args.seed,

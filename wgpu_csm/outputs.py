@@ -105,9 +105,11 @@ def _unit_png(value: np.ndarray, _options) -> list[np.ndarray]:
 
 
 def _depth_png16(value: np.ndarray, options: dict) -> list[np.ndarray]:
-    # Linear depth in units of depth_png_scale metres; 0 = nothing drawn, 65535 = beyond range.
-    q = np.where(np.isfinite(value), np.round(value / options["depth_png_scale"]), 0)
-    return [np.clip(q, 0, 65535).astype(np.uint16)]
+    # Linear depth in units of depth_png_scale metres; 0 = nothing drawn, 65535 = beyond range. A drawn pixel
+    # nearer than half a unit is written as 1, not as 0 (which would read as nothing drawn).
+    drawn = np.isfinite(value)
+    q = np.clip(np.round(np.where(drawn, value, 0.0) / options["depth_png_scale"]), 1, 65535)
+    return [np.where(drawn, q, 0).astype(np.uint16)]
 
 
 def _id_png16(value: np.ndarray, _options) -> list[np.ndarray]:

@@ -38,6 +38,15 @@ def test_json_cameras_and_lights(tmp_path):
     assert camsets.load_camera_file(write(tmp_path, {"cameras": [{"position": [0, 1, 5]}]}), 1.0).lights is None
 
 
+def test_a_byte_order_mark_is_not_a_parse_error(tmp_path):
+    # Found by an outside check: a camera file saved by a Windows editor (UTF-8 with a BOM) was refused.
+    for name in ("c.json", "c.yaml"):
+        path = tmp_path / name
+        path.write_bytes(b"\xef\xbb\xbf" + json.dumps({"cameras": [{"position": [0, 1, 5]}]}).encode())
+        cams, _ = camsets.load_camera_file(str(path), 1.0)
+        np.testing.assert_array_equal(cams[0].position, [0, 1, 5])
+
+
 def test_yaml_per_frame_lights(tmp_path):
     pytest.importorskip("yaml", reason="PyYAML comes with the test extra")
     f = write(tmp_path, "cameras:\n  - {position: [0, 3, 8], look_at: [0, 0.5, 0]}\n"

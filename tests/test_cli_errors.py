@@ -150,6 +150,7 @@ CASES = [
     ("contact-with-no-shadows", ["--outputs", "color,contact", "--no-shadows"], ["--outputs contact needs"], None),
     ("foreign-manifest", ["--out", "{d}/o"], ["holds a manifest this job cannot read as its own", "--overwrite"],
      _write("o/manifest.json", {"app": "another program's"})),
+    ("empty-out", ["--out", ""], ["--out must name a folder"], None),
     ("manifest-folder", ["--out", "{d}/o"], ["manifest.json", "cannot read as its own", "Is a directory"],
      lambda d: (d / "o" / "manifest.json").mkdir(parents=True)),
 ]

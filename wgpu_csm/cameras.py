@@ -208,6 +208,7 @@ def _unique_keys_yaml_loader(yaml):
 
 
 def _parse_text(path: str, data: bytes):
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte-order mark (Windows editors write one)
     bad = [data.find(b"\x00")]  # the first NUL byte or invalid UTF-8 sequence
     try:
         text = data.decode("utf-8")

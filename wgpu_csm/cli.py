@@ -271,6 +271,8 @@ def _file_sha256(path: str) -> str:
 
 def _check_render_args(args) -> None:
     """Every combination of options that cannot work, or would be silently ignored, is an error (exit 2)."""
+    if not args.out.strip():
+        raise UsageError("--out must name a folder, got an empty one")
     chosen = [n for n in ("orbit", "turntable", "random", "cameras") if getattr(args, n)]
     if len(chosen) > 1:
         raise UsageError(f"choose one camera set, got --{' and --'.join(chosen)}")

@@ -55,10 +55,10 @@ def test_check_accumulation_check_rgb_check_count_messages():
 
 
 def test_the_renderer_uses_the_shared_validators():
-    from wgpu_csm import renderer
+    from wgpu_csm import render_settings, renderer
 
     assert renderer.check_size is v.check_size and renderer.check_accumulation is v.check_accumulation
-    assert renderer.check_rgb is v.check_rgb
+    assert render_settings.check_rgb is v.check_rgb  # the colour settings (background, ambient) are checked there
 
 
 @pytest.mark.parametrize("args", SIZES)

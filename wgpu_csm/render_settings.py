@@ -29,6 +29,26 @@ class RenderSettings:
     # ---- properties ---------------------------------------------------------------------------------------
 
     @property
+    def width(self) -> int:
+        """The image width in pixels (``resize`` changes it)."""
+        return self._width
+
+    @width.setter
+    def width(self, value) -> None:
+        raise AttributeError(f"width cannot be assigned (got {value!r}): use resize(width, height), which also "
+                             "rebuilds the render targets")
+
+    @property
+    def height(self) -> int:
+        """The image height in pixels (``resize`` changes it)."""
+        return self._height
+
+    @height.setter
+    def height(self, value) -> None:
+        raise AttributeError(f"height cannot be assigned (got {value!r}): use resize(width, height), which also "
+                             "rebuilds the render targets")
+
+    @property
     def exposure(self) -> float:
         return self._exposure
 

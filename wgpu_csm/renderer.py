@@ -173,26 +173,6 @@ class Renderer(RenderSettings):
             self._width, self._height = w, h
             self.targets.resize(w, h)
 
-    @property
-    def width(self) -> int:
-        """The image width in pixels (``resize`` changes it)."""
-        return self._width
-
-    @width.setter
-    def width(self, value) -> None:
-        raise AttributeError(f"width cannot be assigned (got {value!r}): use resize(width, height), which also "
-                             "rebuilds the render targets")
-
-    @property
-    def height(self) -> int:
-        """The image height in pixels (``resize`` changes it)."""
-        return self._height
-
-    @height.setter
-    def height(self, value) -> None:
-        raise AttributeError(f"height cannot be assigned (got {value!r}): use resize(width, height), which also "
-                             "rebuilds the render targets")
-
     def _scene_gpu(self, scene: Scene) -> SceneGpu:
         sg = self._scenes.get(scene)
         if sg is None or not sg.fits(scene):
@@ -341,8 +321,7 @@ class Renderer(RenderSettings):
             self.targets.copy_out(encoder, sorted(copies))
             self.device.queue.submit([encoder.finish()])
         except BaseException:
-            # What the passes recorded was never submitted: every pass that keeps work across frames (the shadow
-            # layers, the prepass, the depth fit, the environment's prefilter) must not trust it next frame.
+            # Never submitted: no pass may keep what it recorded (shadow layers, prepass, depth fit, environment).
             for render_pass in self.passes:
                 render_pass.invalidate()
             raise

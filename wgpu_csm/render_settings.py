@@ -23,30 +23,40 @@ __all__ = ["RenderSettings", "check_render_args", "DEFAULT_BACKGROUND"]
 DEFAULT_BACKGROUND = (0.32, 0.42, 0.58, 1.0)  # the flat background where no environment is shown
 
 
+def _ambient_setting(name: str, side: str) -> property:
+    """A hemisphere ambient radiance, checked on assignment as check_rgb's colour (a 4th value, an alpha, is
+    dropped, as it always was); assigning NaN was accepted and made NaN pixels."""
+    def get(self) -> tuple[float, float, float]:
+        return getattr(self, "_" + name)
+
+    def put(self, value) -> None:
+        r, g, b = (float(v) for v in check_rgb(value, name)[:3])
+        setattr(self, "_" + name, (r, g, b))
+
+    return property(get, put, doc=f"Hemisphere ambient radiance from {side} (linear RGB), used when "
+                                  "``environment`` is None.")
+
+
+def _image_size(name: str) -> property:
+    """A read-only image size: ``resize`` changes it, with the render targets (an assigned width was accepted, and
+    the next frame failed in wgpu or came out at the wrong aspect)."""
+    def get(self) -> int:
+        return getattr(self, "_" + name)
+
+    def refuse(self, value) -> None:
+        raise AttributeError(f"{name} cannot be assigned (got {value!r}): use resize(width, height), which also "
+                             "rebuilds the render targets")
+
+    return property(get, refuse, doc=f"The image {name} in pixels (``resize`` changes it).")
+
+
 class RenderSettings:
     """The image settings of a Renderer; each assignment is validated (ValueError naming the setting)."""
 
     # ---- properties ---------------------------------------------------------------------------------------
 
-    @property
-    def width(self) -> int:
-        """The image width in pixels (``resize`` changes it)."""
-        return self._width
-
-    @width.setter
-    def width(self, value) -> None:
-        raise AttributeError(f"width cannot be assigned (got {value!r}): use resize(width, height), which also "
-                             "rebuilds the render targets")
-
-    @property
-    def height(self) -> int:
-        """The image height in pixels (``resize`` changes it)."""
-        return self._height
-
-    @height.setter
-    def height(self, value) -> None:
-        raise AttributeError(f"height cannot be assigned (got {value!r}): use resize(width, height), which also "
-                             "rebuilds the render targets")
+    width = _image_size("width")
+    height = _image_size("height")
 
     @property
     def exposure(self) -> float:
@@ -84,23 +94,8 @@ class RenderSettings:
         self._background = tuple(float(v) for v in (bg if len(bg) == 4 else np.append(bg, 1.0)))
         self._show_environment = False
 
-    @property
-    def ambient_sky(self) -> tuple[float, float, float]:
-        """Hemisphere ambient radiance from above (linear RGB), used when ``environment`` is None."""
-        return self._ambient_sky
-
-    @ambient_sky.setter
-    def ambient_sky(self, value) -> None:
-        self._ambient_sky = _ambient(value, "ambient_sky")
-
-    @property
-    def ambient_ground(self) -> tuple[float, float, float]:
-        """Hemisphere ambient radiance from below (linear RGB), used when ``environment`` is None."""
-        return self._ambient_ground
-
-    @ambient_ground.setter
-    def ambient_ground(self, value) -> None:
-        self._ambient_ground = _ambient(value, "ambient_ground")
+    ambient_sky = _ambient_setting("ambient_sky", "above")
+    ambient_ground = _ambient_setting("ambient_ground", "below")
 
     @property
     def shadows(self) -> ShadowConfig | None:
@@ -200,12 +195,6 @@ def check_render_args(scene, camera, lights, config, outputs, debug_view, frame_
     if accumulate > 1 and not readback:
         raise ValueError("readback=False works on single frames; use accumulate=1")
     return lights, outputs, config
-
-
-def _ambient(value, name: str) -> tuple[float, float, float]:
-    """An ambient radiance: check_rgb's colour (a 4th value, an alpha, is dropped, as it always was)."""
-    r, g, b = (float(v) for v in check_rgb(value, name)[:3])
-    return r, g, b
 
 
 def default_shadows(shadows) -> ShadowConfig | None:

@@ -204,6 +204,16 @@ def test_demo_refuses_an_out_that_is_not_a_png_before_rendering(tmp_path, capsys
 
     assert cli.main(["demo", "--out", str(tmp_path / "demo.jpg"), "--size", "32x24"]) == 2
     assert "ending in .png" in capsys.readouterr().err and not list(tmp_path.iterdir())
+    # Found by an outside check: the folders it made for the PNG stayed when it failed (as render's do not), and a
+    # file in the way was "[Errno 17] File exists".
+    assert cli.main(["demo", "--out", str(tmp_path / "a" / "b" / "demo.jpg"), "--size", "32x24"]) == 2
+    (tmp_path / "garbage.glb").write_bytes(b"garbage")
+    assert cli.main(["demo", str(tmp_path / "garbage.glb"), "--out", str(tmp_path / "c" / "d.png"),
+                     "--size", "32x24"]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["garbage.glb"]
+    capsys.readouterr()
+    assert cli.main(["demo", "--out", str(tmp_path / "garbage.glb" / "x.png"), "--size", "32x24"]) == 2
+    assert "garbage.glb is a file, not a folder" in capsys.readouterr().err
 
 
 def test_save_keeps_long_names_symlinks_and_the_umask(tmp_path):

@@ -236,7 +236,9 @@ def test_up_to_four_lights_cast_shadows(renderers, ref):
     r = renderers(W, H)
     dirs = [wc.sun_direction(math.radians(az), math.radians(40)) for az in (0, 70, 140, 210, 280)]
     lights = [wc.DirectionalLight(direction=d, intensity=0.5) for d in dirs]
-    f = r.render(caster_scene(), view_camera(), lights, outputs=("visibility",))
+    # (the fifth was dropped in silence: an outside check)
+    with pytest.warns(UserWarning, match=r"5 lights have cast_shadows=True; the first 4 get shadows, lights \[4\]"):
+        f = r.render(caster_scene(), view_camera(), lights, outputs=("visibility",))
     for i in range(4):
         assert compare(f.visibility[i], ref.visibility(dirs[i]))["wrong_rate"] < 0.01
     assert np.all(f.visibility[4] == 1.0) and f.cascades[4] is None, "the fifth caster has no shadow slot"

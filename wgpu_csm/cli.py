@@ -163,22 +163,34 @@ def _cmd_demo(args) -> int:
     t0 = time.perf_counter()
     w, h = args.size
     out = os.path.abspath(args.out)
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    made = _missing_folders(os.path.dirname(out))  # removed again (if still empty) when the demo fails
     try:
-        check_png_path(out)  # before the render, not after it
-    except ValueError as exc:
-        raise UsageError(f"--out {args.out}: {exc}") from None
-    if args.model:
-        scene = wc.load(args.model)
-        box = wc.model_bounds(scene, exclude=None)  # the model itself, before the ground goes under it
-        wc.add_ground(scene)
-        cam = model_view(box, aspect=w / h)
-        sun = sun_for(cam)
-    else:
-        scene, cam, sun = demo_view(aspect=w / h)
-    renderer = wc.Renderer(w, h)
-    frame = renderer.render(scene, cam, [sun], shadows=wc.ShadowConfig())
-    frame.save(out)
+        try:
+            os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+        except OSError as exc:
+            where = exc.filename or os.path.dirname(out)
+            why = f"{where} is a file, not a folder" if os.path.isfile(where) else f"{exc.strerror or exc}: {where}"
+            raise UsageError(f"--out {args.out}: cannot make its folder ({why})") from None
+        try:
+            check_png_path(out)  # before the render, not after it
+        except ValueError as exc:
+            raise UsageError(f"--out {args.out}: {exc}") from None
+        if args.model:
+            scene = wc.load(args.model)
+            box = wc.model_bounds(scene, exclude=None)  # the model itself, before the ground goes under it
+            wc.add_ground(scene)
+            cam = model_view(box, aspect=w / h)
+            sun = sun_for(cam)
+        else:
+            scene, cam, sun = demo_view(aspect=w / h)
+        renderer = wc.Renderer(w, h)
+        frame = renderer.render(scene, cam, [sun], shadows=wc.ShadowConfig())
+        frame.save(out)
+    except BaseException:
+        for folder in made:
+            with contextlib.suppress(OSError):  # (only if empty)
+                os.rmdir(folder)
+        raise
     print(f"wrote {out} ({w}x{h}, {time.perf_counter() - t0:.2f} s, adapter: {renderer.adapter_summary})")
     return 0
 

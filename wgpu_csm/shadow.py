@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import enum
 import math
+import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -922,8 +923,13 @@ class ShadowFrame:
 
 
 def shadow_slots(lights) -> tuple[int, ...]:
-    """Indices of the lights that get a shadow slot: the first MAX_SHADOW_LIGHTS with cast_shadows."""
-    return tuple(i for i, light in enumerate(lights) if light.cast_shadows)[:MAX_SHADOW_LIGHTS]
+    """Indices of the lights that get a shadow slot: the first MAX_SHADOW_LIGHTS with cast_shadows. More casters
+    than that is a warning (once per calling line, Python's default): the others light without shadows."""
+    casting = tuple(i for i, light in enumerate(lights) if light.cast_shadows)
+    if len(casting) > MAX_SHADOW_LIGHTS:
+        warnings.warn(f"{len(casting)} lights have cast_shadows=True; the first {MAX_SHADOW_LIGHTS} get shadows, "
+                      f"lights {list(casting[MAX_SHADOW_LIGHTS:])} light the scene without them", stacklevel=2)
+    return casting[:MAX_SHADOW_LIGHTS]
 
 
 def plan_shadows(camera, lights, config: ShadowConfig | None, scene_aabb: AABB | None,

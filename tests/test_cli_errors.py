@@ -241,3 +241,21 @@ def test_a_refused_job_leaves_none_of_the_folders_it_made_and_names_its_own_fold
                           capsys)
     assert rc == 2 and f"{folder} holds the frames of another wgpu-csm job" in err, err
     assert "'exposure_ev': None" in err and "--exposure-ev" not in err.split("holds")[0], err
+
+
+def test_a_job_refused_by_the_lock_leaves_the_winners_new_folder(tmp_path, capsys, monkeypatch):
+    # Found by an outside check (timing forced): job B saw --out missing, job A then made and locked it, B was refused
+    # by the lock and removed A's still empty folder. The timing is forced here by B's view of what was missing.
+    from wgpu_csm import batch
+
+    out = tmp_path / "renders"
+    out.mkdir()
+    held = batch._lock_folder(str(out))  # job A
+    try:
+        monkeypatch.setattr(cli, "_missing_folders", lambda path: [str(out)])
+        rc, _, err = run_main(["render", "--size", "32x24", "--no-progress", "--out", str(out)], capsys)
+        assert rc == 2 and "being written by another wgpu-csm job" in err, err
+        assert out.is_dir(), "the folder job A holds is still there"
+    finally:
+        held.close()
+    assert not batch.folder_in_use(str(out)) and not batch.folder_in_use(str(tmp_path / "none"))

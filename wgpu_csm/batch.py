@@ -581,6 +581,18 @@ def _lock_folder(out_dir: str) -> _FolderLock:
     return _FolderLock(fd)
 
 
+def folder_in_use(out_dir: str) -> bool:
+    """Whether another job holds ``out_dir``'s lock (False where there is no such folder or no flock)."""
+    try:
+        lock = _lock_folder(out_dir)
+    except BatchError:
+        return True
+    except OSError:
+        return False
+    lock.close()
+    return False
+
+
 def _read_manifest(path: str) -> dict | None:
     """The previous manifest, checked for shape (BatchError if it is not one); None if there is none."""
     if not os.path.lexists(path):

@@ -382,8 +382,26 @@ def open_canvas(size, **options):
         return RenderCanvas(size=size, title="wgpu-csm", **options)
     except Exception as exc:  # noqa: BLE001 - backends fail in many ways; all mean no window
         where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or "this system's display"
-        raise WindowError(f"could not open a window on {where} ({type(exc).__name__}: {exc}); use the Jupyter "
+        why = _glfw_error() or f"{type(exc).__name__}: {exc}"
+        raise WindowError(f"could not open a window on {where} ({why}); use the Jupyter "
                           "viewer (wgpu_csm.viewer.Viewer(scene).show()) or render offscreen (demo, render)") from None
+
+
+def _glfw_error() -> str | None:
+    """GLFW's own account of why it could not start ('X11: Failed to open display :99'), which rendercanvas
+    turns into a ZeroDivisionError from its size code; None where GLFW is absent or starts."""
+    import warnings
+
+    try:
+        import glfw
+    except Exception:  # noqa: BLE001 - no GLFW: another backend failed
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (glfw warns the same text)
+        if glfw.init():
+            return None
+        code, text = glfw.get_error()
+    return f"GLFW: {text.decode(errors='replace')}" if code and text else None
 
 
 def _upscale(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:

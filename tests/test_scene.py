@@ -96,6 +96,28 @@ def test_instances_share_meshes_and_bounds_cover_them():
         s.add(cube, None, np.diag([1.0, 0.0, 1.0, 1.0]))
 
 
+def test_a_mesh_box_holds_the_vertices_its_triangles_use(renderers):
+    # Found by an outside check: one unused vertex 5e5 m away stretched the mesh's box, the shadow range followed it
+    # and the cube's shadow vanished (0 of 38 ground pixels). Closed form: the box is the used vertices' own; and the
+    # image with the stray vertex is the image without it, bit for bit.
+    cube = wc.box(1.0)
+    stray = wc.Mesh(np.vstack([cube.positions, [[5e5, 0, 0]]]), cube.indices)
+    np.testing.assert_array_equal(stray.aabb.min, [-0.5] * 3)
+    np.testing.assert_array_equal(stray.aabb.max, [0.5] * 3)
+    cam = wc.Camera(position=(0, 6, 8), aspect=4 / 3)
+    cam.look_at((0, 0, 0))
+    sun = wc.DirectionalLight(direction=(0.3, -1.0, 0.2))
+    frames = []
+    for mesh in (cube, stray):
+        s = wc.Scene()
+        s.add(wc.plane(20.0))
+        s.add(mesh, None, np.array([[1, 0, 0, 0], [0, 1, 0, 0.5], [0, 0, 1, 0], [0, 0, 0, 1.0]]))
+        np.testing.assert_allclose(s.instance_vertex_aabbs()[1][1], [0.5, 1.0, 0.5])
+        frames.append(renderers(80, 60).render(s, cam, [sun], outputs=("visibility",)).visibility)
+    assert (frames[0][0] < 0.5).sum() > 0
+    np.testing.assert_array_equal(frames[0], frames[1])
+
+
 def test_empty_scene_has_empty_bounds():
     s = wc.Scene()
     assert s.aabb.is_empty and s.instance_count == 0

@@ -193,7 +193,11 @@ class Mesh:
             arr = np.ascontiguousarray(arr, dtype=np.uint32 if key == "indices" else np.float32)
             arr.setflags(write=False)
             object.__setattr__(self, key, arr)
-        object.__setattr__(self, "aabb", AABB.from_points(pos))
+        # The box of the vertices the triangles use: a stray unused vertex 5e5 m away stretched the shadow range
+        # (its default follows the boxes in view) until the mesh's own shadow was under a texel.
+        used = np.zeros(len(pos), bool)
+        used[idx] = True
+        object.__setattr__(self, "aabb", AABB.from_points(pos[used]))
 
     def __setstate__(self, state: dict) -> None:  # a pickled or copied mesh (a Dask worker's) stays read-only
         for key in ("positions", "normals", "uvs", "indices"):
@@ -612,7 +616,7 @@ class Scene:
             ids = self.mesh_ids
             for m, mesh in enumerate(self.meshes):
                 which = np.flatnonzero(ids == m)
-                verts = mesh.positions.astype(np.float64)
+                verts = mesh.positions[np.unique(mesh.indices)].astype(np.float64)  # the vertices drawn
                 step = max(1, (1 << 21) // max(len(verts), 1))  # instances per batch: ~2M points at a time
                 for s in range(0, len(which), step):
                     batch = which[s:s + step]

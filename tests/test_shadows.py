@@ -262,6 +262,25 @@ def test_a_ground_under_a_sun_at_the_horizon_does_not_shadow_itself(renderers, m
         assert c["wrong_rate"] < 0.01 and c["false_shadow"] < 0.005, (elevation, c)
 
 
+def test_a_depth_range_of_a_million_metres_does_not_shadow_the_ground(renderers):
+    # Found by an outside check: one mesh (a cube with a 0.1 m triangle 1e6 m below it) keeps the ground in the maps
+    # (something lies behind it) and stretches the cascades' depth range to ~1e6 m, where a float32 depth rounds to
+    # ~0.1 m: the ground shadowed itself over 6.6 % of the image. The receiver is compared a few float32 ulps nearer
+    # the light (shadow.wgsl STORED_ONE). Judged by ray casting, with the suite's 1 % allowance for edge pixels.
+    cube = wc.box(1.0)
+    far = np.array([[0, -1e6, 0], [0.1, -1e6, 0], [0, -1e6, 0.1]])
+    mesh = wc.Mesh(np.vstack([cube.positions, far]), np.concatenate([cube.indices, [24, 26, 25]]))
+    s = wc.Scene()
+    s.add(wc.plane(20.0))
+    s.add(mesh, None, translate(0, 0.5, 0))
+    cam = wc.Camera(position=(0, 6, 8), aspect=W / H)
+    cam.look_at((0, 0, 0))
+    sun = (0.3, -1.0, 0.2)
+    f = renderers(W, H).render(s, cam, [wc.DirectionalLight(direction=sun)], outputs=("visibility",))
+    c = compare(f.visibility[0], RayReference(s, cam, W, H).visibility(sun))
+    assert c["wrong_rate"] < 0.01 and c["false_shadow"] < 0.005, c
+
+
 def test_shadow_map_layers_and_rebuild_only_on_change(renderers):
     r = renderers(W, H)
     s, cam = caster_scene(), view_camera()

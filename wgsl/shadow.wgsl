@@ -43,6 +43,11 @@ const SMALL_FILTER_TAPS: u32 = 8u;
 const MAX_RECEIVER_SLOPE: f32 = 100.0;
 // The receiver offset grows as 1 / N.L; capping it here bounds the light leak at contacts (5 texels).
 const MIN_OFFSET_N_DOT_L: f32 = 0.2;
+// The receiver is compared 4 float32 ulps of the stored 1 + d nearer the light than it is: the caster pass's
+// depths and project_to_cascade's each round to about an ulp, which over a cascade's depth range of R metres is
+// R x 1.2e-7 (0.12 m at R = 1e6: a ground kept in the maps by a mesh reaching 1e6 m below it shadowed itself, an
+// outside check). 1 + 2^-21 exactly; at R = 100 m the margin is 0.05 mm.
+const STORED_ONE: f32 = 1.000000476837158203125;
 // PCSS: the largest penumbra radius and blocker-search radius, in texels (the reference's kMaxPenumbraTexels).
 const MAX_PENUMBRA_TEXELS: f32 = 64.0;
 // ShadowData.flags (layouts.SHADOW_FLAG_*).
@@ -122,7 +127,7 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
         out.dz_duv = vec2f(0.0);
     }
     out.stored_scale = shadow.layer_depth_scale[layer].y;  // one lane: each costs (cascade_layer)
-    out.stored_depth = (out.depth + 1.0) * out.stored_scale;
+    out.stored_depth = (out.depth + STORED_ONE) * out.stored_scale;
     out.stored_dz_duv = out.dz_duv * out.stored_scale;
     return out;
 }

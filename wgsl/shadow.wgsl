@@ -140,7 +140,7 @@ fn ndc_inside(ndc: vec3f) -> bool {
 // (shadow_epochs.py), and ShadowData.layer_depth_scale[layer] is x = 2^(EPOCHS - e), y = its inverse: a texel's
 // depth is max(stored * x - 1, 0) (what a texel holds from an earlier epoch, or a clear, comes out below 0 and reads
 // 0, nothing drawn, as in a cleared map). The filters compare the raw texels with the receiver taken the other way,
-// into stored values (ShadowProj.stored_depth = (d + 1) * y, exact but for the `+ 1`, y a power of two), which
+// into stored values (ShadowProj.stored_depth = (d + STORED_ONE) * y, STORED_ONE = 1 + 4 ulps, y a power of two), which
 // spares a multiply and a max at every texel. For every receiver at or above the bottom of the cascade's depth
 // range (d >= 0; the range reaches the bottom of the scene) the outcome is the same: an earlier epoch's texel or a
 // cleared one holds at most y, below (d + 1) * y, so it reads as nothing drawn.

@@ -65,8 +65,8 @@ struct ShadowProj {
     dz_duv: vec2f,      // receiver-plane depth gradient per unit UV
     layer: i32,
     stored_scale: f32,  // the layer's depth epoch: its stored values / stored_scale - 1 are depths
-    stored_depth: f32,  // `depth` and `dz_duv` in the layer's stored values, (depth + 1) * stored_scale: what the
-    stored_dz_duv: vec2f,  // filters compare the raw texels with
+    stored_depth: f32,  // `depth` and `dz_duv` in the layer's stored values, (depth + STORED_ONE) * stored_scale: the
+    stored_dz_duv: vec2f,  // values the filters compare the raw texels with
     inside: bool,       // the receiver projects inside this cascade's map
 }
 
@@ -143,7 +143,7 @@ fn ndc_inside(ndc: vec3f) -> bool {
 // into stored values (ShadowProj.stored_depth = (d + STORED_ONE) * y, STORED_ONE = 1 + 4 ulps, y a power of two), which
 // spares a multiply and a max at every texel. For every receiver at or above the bottom of the cascade's depth
 // range (d >= 0; the range reaches the bottom of the scene) the outcome is the same: an earlier epoch's texel or a
-// cleared one holds at most y, below (d + 1) * y, so it reads as nothing drawn.
+// cleared one holds at most y, below (d + STORED_ONE) * y, so it reads as nothing drawn.
 
 // The four texels around a UV (textureGather) and the receiver plane's depth at each texel's centre.
 // Gather order: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0) texel offsets from base (u right, v down).

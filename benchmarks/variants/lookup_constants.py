@@ -173,7 +173,7 @@ fn project_to_cascade(slot: u32, c: u32, q: vec3f, n_ls: vec3f, lift: f32) -> Sh
         out.dz_duv = vec2f(0.0);
     }
     out.stored_scale = shadow.layer_depth_scale[layer].y;  // one lane: each costs (cascade_layer)
-    out.stored_depth = (out.depth + 1.0) * out.stored_scale;
+    out.stored_depth = (out.depth + STORED_ONE) * out.stored_scale;
     out.stored_dz_duv = out.dz_duv * out.stored_scale;
     return out;
 }

@@ -43,7 +43,7 @@ def test_add_ground_sizes_and_places_the_plane_from_the_model():
         wc.add_ground(s, size_factor=0)
 
 
-def test_the_ground_meets_a_rotated_model_at_its_lowest_vertex():
+def test_the_ground_meets_a_rotated_model_at_its_lowest_vertex(renderers):
     # Found by an outside check: the ground went under the instance boxes (each mesh's box transformed), which a
     # rotation inflates: a sphere turned 45 degrees floated 0.2 m above its ground, the milk truck (rotated wheel
     # nodes) 7 cm. Judged by closed form (a sphere's lowest point is its centre minus its radius, whatever the
@@ -57,7 +57,12 @@ def test_the_ground_meets_a_rotated_model_at_its_lowest_vertex():
     g = wc.add_ground(s)
     top = s.instance_aabbs()[1][g, 1]
     assert -0.5 * (1 - math.cos(math.pi / 16)) - 1e-3 < top <= 0.0
+    # The rest of the library knows that ground by the same boxes (a second read found it lost: find_ground None,
+    # model_bounds framing the ground, and the ground drawn into the maps because the sphere's inflated box reached
+    # below it).
+    assert wc.find_ground(s) == g
     np.testing.assert_allclose(wc.model_bounds(s).min[1], top, atol=1e-3)
+    assert wc.model_bounds(s).size[0] < 1.01
     with pytest.raises(ValueError, match="exclude"):
         wc.model_bounds(s, exclude=5)
     with pytest.raises(ValueError, match="exclude"):
@@ -70,6 +75,14 @@ def test_the_ground_meets_a_rotated_model_at_its_lowest_vertex():
     g = wc.add_ground(truck)
     gap = lowest - truck.instance_aabbs()[1][g, 1]
     assert 0.0 < gap < 1e-3, gap  # the ground's 1e-4-of-the-diagonal hair below the wheels
+    assert wc.find_ground(truck) == g and np.max(wc.model_bounds(truck).size) < 5.0
+
+    from wgpu_csm.plan import layer_casters
+
+    r = renderers(32, 24)
+    r.render(truck, wc.model_view(wc.model_bounds(truck), aspect=4 / 3), [wc.DirectionalLight()])
+    casters, _ = layer_casters(truck, r._scene_gpu(truck), [np.array([0.3, -1.0, 0.2])], *truck.instance_aabbs())
+    assert not casters[0, g], "a ground with the whole truck above it casts nothing: it is not drawn into the maps"
 
 
 def test_find_ground_knows_the_demo_scene_and_not_a_model():

@@ -28,7 +28,7 @@ def find_ground(scene: Scene) -> int | None:
     horizontally. None when there is no such instance (or only one instance)."""
     if scene.instance_count < 2:
         return None
-    lo, hi = scene.instance_aabbs()
+    lo, hi = scene.instance_vertex_aabbs()  # the boxes add_ground placed it by (a turned part's own extent)
     size = hi - lo
     width = np.maximum(size[:, 0], size[:, 2])
     flat = (size[:, 1] <= _FLAT * np.maximum(width, 1e-12)) & (width > 0)

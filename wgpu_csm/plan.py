@@ -19,6 +19,7 @@ from .drawlist import EMPTY_DRAWS, ViewDraws, cull_view, outside_any, screen_cov
 from .imaging import NO_IMAGING, Imaging
 from .light import DirectionalLight
 from .outputs import TARGETS, targets_for
+from .scene import axis_aligned
 from .shadow import (
     ShadowConfig,
     ShadowFrame,
@@ -114,6 +115,13 @@ def layer_casters(scene, scene_gpu, directions, lo, hi) -> tuple[np.ndarray, lis
     for slot, direction in enumerate(directions):
         facing, behind = planes_behind(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
                                        lo, hi, direction, tol)
+        turned = np.flatnonzero(np.any(behind, axis=0) & ~axis_aligned(scene.transforms[:, :3, :3]))
+        if len(turned):
+            # A turned instance's box is inflated (a truck's rotated wheels reached 7 cm under the ground that
+            # add_ground put under their vertices): its own vertices' box decides (computed once per transform).
+            tlo, thi = scene.turned_vertex_boxes(turned)
+            behind[:, turned] = planes_behind(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
+                                              tlo, thi, direction, tol, others=turned)[1]
         out[slot, scene_gpu.plane_owners[facing & ~np.any(behind, axis=1)]] = False  # planes_casting_nothing
         tests.append((facing, behind))
     return out, tests

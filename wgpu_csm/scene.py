@@ -200,7 +200,7 @@ class Mesh:
         object.__setattr__(self, "aabb", AABB.from_points(pos[used]))
 
     def __setstate__(self, state: dict) -> None:  # a pickled or copied mesh (a Dask worker's) stays read-only
-        for key in ("positions", "normals", "uvs", "indices"):
+        for key in ("positions", "normals", "uvs", "indices", "_used_positions"):
             arr = state.get(key)
             if isinstance(arr, np.ndarray):
                 arr.setflags(write=False)
@@ -220,9 +220,10 @@ class Mesh:
         cached = getattr(self, "_is_closed", None)
         if cached is None:
             scale = max(float(np.max(self.aabb.size)), 1e-12)
-            key = np.round(self.positions / (scale * 1e-6)).astype(np.int64)
+            used, local = np.unique(self.indices, return_inverse=True)  # the vertices the triangles use
+            key = np.round((self.positions[used] - self.aabb.min) / (scale * 1e-6)).astype(np.int64)
             _, remap = np.unique(key, axis=0, return_inverse=True)
-            tri = remap.reshape(-1)[self.indices].reshape(-1, 3)
+            tri = remap.reshape(-1)[local.reshape(-1)].reshape(-1, 3)
             a = tri.reshape(-1)
             b = tri[:, [1, 2, 0]].reshape(-1)
             nondegenerate = a != b
@@ -238,12 +239,12 @@ class Mesh:
 
     @property
     def plane(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """(point, unit normal) of the plane holding every vertex (within 1e-6 of the mesh size), else None.
-        A planar mesh cannot shadow itself, nor anything on the light's side of its plane."""
+        """(point, unit normal) of the plane holding every vertex the triangles use (within 1e-6 of the mesh size),
+        else None. A planar mesh cannot shadow itself, nor anything on the light's side of its plane."""
         cached = getattr(self, "_plane", False)
         if cached is False:
             cached = None
-            p = self.positions.astype(np.float64)
+            p = self.used_positions()
             centre = p.mean(axis=0)
             scale = float(np.max(self.aabb.size))
             if len(p) >= 3 and scale > 0:
@@ -253,6 +254,15 @@ class Mesh:
                     if float(np.max(np.abs((p - centre) @ normal))) <= 1e-6 * scale:
                         cached = (centre, normal / np.linalg.norm(normal))
             self._plane = cached
+        return cached
+
+    def used_positions(self) -> np.ndarray:
+        """(U, 3) float64 positions of the vertices the triangles use (cached; read-only)."""
+        cached = getattr(self, "_used_positions", None)
+        if cached is None:
+            cached = self.positions[np.unique(self.indices)].astype(np.float64)
+            cached.setflags(write=False)
+            self._used_positions = cached
         return cached
 
     @property
@@ -419,6 +429,12 @@ def _as_matrix(m, what: str) -> np.ndarray:
     if t.shape != (4, 4):
         raise ValueError(f"{what} must be a 4x4 matrix, got shape {t.shape}")
     return t
+
+
+def axis_aligned(linear: np.ndarray) -> np.ndarray:
+    """(K,) whether each (K, 3, 3) linear part maps the axes onto axes (one non-zero per row: scales, mirrors,
+    axis swaps): then a transformed box is the transformed mesh's own box."""
+    return np.all(np.count_nonzero(linear, axis=2) <= 1, axis=1)
 
 
 def _is_degenerate(linear: np.ndarray) -> bool:
@@ -610,25 +626,36 @@ class Scene:
         instance changes)."""
         cached = self._cache.get("instance_vertex_aabbs")
         if cached is None:
-            k = len(self._transforms)
-            lo, hi = np.zeros((k, 3)), np.zeros((k, 3))
-            t = self.transforms
-            ids = self.mesh_ids
-            for m, mesh in enumerate(self.meshes):
-                which = np.flatnonzero(ids == m)
-                verts = mesh.positions[np.unique(mesh.indices)].astype(np.float64)  # the vertices drawn
-                step = max(1, (1 << 21) // max(len(verts), 1))  # instances per batch: ~2M points at a time
-                for s in range(0, len(which), step):
-                    batch = which[s:s + step]
-                    world = np.einsum("kij,vj->kvi", t[batch, :3, :3], verts) + t[batch, None, :3, 3]
-                    lo[batch], hi[batch] = world.min(axis=1), world.max(axis=1)
+            lo, hi = (a.copy() for a in self.instance_aabbs())
+            turned = np.flatnonzero(~axis_aligned(self.transforms[:, :3, :3])) if len(lo) else []
+            if len(turned):
+                lo[turned], hi[turned] = self.turned_vertex_boxes(turned)
             cached = (lo, hi)
             self._cache["instance_vertex_aabbs"] = cached
         return cached  # type: ignore[return-value]
 
+    def turned_vertex_boxes(self, which) -> tuple[np.ndarray, np.ndarray]:
+        """The vertex boxes of instances ``which`` (their transformed mesh boxes are not exact), each computed once
+        per (mesh, transform) and kept while that instance keeps its transform (``add`` and ``set_transform`` of
+        other instances leave it)."""
+        boxes = self.__dict__.setdefault("_vertex_box_cache", {})
+        t, ids = self.transforms, self.mesh_ids
+        lo, hi = np.zeros((len(which), 3)), np.zeros((len(which), 3))
+        for j, i in enumerate(which):
+            key = (int(ids[i]), t[i].tobytes())
+            box = boxes.get(key)
+            if box is None:
+                world = self.meshes[int(ids[i])].used_positions() @ t[i, :3, :3].T + t[i, :3, 3]
+                box = boxes[key] = (world.min(axis=0), world.max(axis=0))
+            lo[j], hi[j] = box
+        if len(boxes) > 4 * max(len(t), 64):  # transforms that are gone (an animation): start the cache over
+            boxes.clear()
+        return lo, hi
+
     def instance_aabbs(self) -> tuple[np.ndarray, np.ndarray]:
         """World-space boxes of all instances: (lo (K, 3), hi (K, 3)), vectorised over instances (each mesh's box
-        transformed: conservative; ``instance_vertex_aabbs`` gives the tight ones)."""
+        transformed: exact where the transform keeps the axes, conservative where it turns them;
+        ``instance_vertex_aabbs`` gives the tight ones)."""
         cached = self._cache.get("instance_aabbs")
         if cached is None:
             if not self._transforms:

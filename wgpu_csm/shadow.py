@@ -989,12 +989,12 @@ def planes_casting_nothing(points: np.ndarray, normals: np.ndarray, owners: np.n
 
 
 def planes_behind(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                  light_dir, tol: float) -> tuple[np.ndarray, np.ndarray]:
+                  light_dir, tol: float, others=None) -> tuple[np.ndarray, np.ndarray]:
     """For planar instances (as ``planes_casting_nothing``): (P,) whether each plane faces the light by more than
     EDGE_ON_N_DOT_L (lighting's own cut: a plane nearer the light's rays is unlit whatever its maps say, and one
     farther from them must not be drawn into them when it casts nothing, or it shadows itself), and (P, K) which
     other instance boxes reach behind it, away from the light, by more than ``tol``: the only places its shadow
-    can fall."""
+    can fall. ``others``: the instance ids of the boxes given, where they are not all K instances in order."""
     to_light = -np.asarray(light_dir, np.float64)
     to_light = to_light / np.linalg.norm(to_light)
     n = np.asarray(normals, np.float64)
@@ -1003,7 +1003,10 @@ def planes_behind(points: np.ndarray, normals: np.ndarray, owners: np.ndarray, l
     # The corner of each box farthest behind each plane: per axis, lo where the normal is positive.
     low = np.where(n[:, None, :] >= 0, lo[None, :, :], hi[None, :, :])  # (P, K, 3)
     dist = np.einsum("pkj,pj->pk", low, n) - np.einsum("pj,pj->p", np.asarray(points, np.float64), n)[:, None]
-    dist[np.arange(len(owners)), owners] = np.inf  # not itself
+    if others is None:
+        dist[np.arange(len(owners)), owners] = np.inf  # not itself
+    else:
+        dist[np.asarray(owners)[:, None] == np.asarray(others)[None, :]] = np.inf
     return np.abs(facing) > EDGE_ON_N_DOT_L, dist < -tol
 
 

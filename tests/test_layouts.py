@@ -217,8 +217,8 @@ def test_pcss_finds_each_cascades_width_in_metres_from_two_lanes():
 
 def test_layer_depth_scale_holds_each_epoch_factor_and_its_exact_inverse():
     """layer_depth_scale[layer]: x the factor a layer's stored values are taken back with (its depth epoch), y its
-    inverse, exact (the forward pass compares raw texels with (d + STORED_ONE) * y: shadow.wgsl, stored_depth); 1 and 1 for
-    layers without a factor; a factor that is not positive and finite is refused (an inverse would be inf)."""
+    inverse, exact (the forward pass compares raw texels with (d + STORED_ONE) * y: shadow.wgsl, stored_depth); 1
+    and 1 for layers without a factor; a factor that is not positive and finite is refused (an inverse would be inf)."""
     import wgpu_csm as wc
     from wgpu_csm.shadow import plan_shadows
     from wgpu_csm.shadow_epochs import EPOCHS, depth_scale, viewport_depth_range

@@ -226,3 +226,24 @@ def test_a_wrap_mode_inside_the_unit_square_is_not_warned_about(tmp_path):
     g.doc["accessors"][g.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]].update(min=[0, 0], max=[1, 1])
     g.save_glb(tmp_path / "quad.glb")
     _load_quiet(tmp_path / "quad.glb")
+
+
+def test_normalized_uvs_inside_the_unit_square_are_not_warned_about_and_sparse_accessors_are(tmp_path):
+    # A second read found both: min/max of a normalized accessor hold the stored integers (255 means 1.0), and a
+    # sparse accessor (trimesh draws its base values) went unnamed.
+    g = Gltf()
+    g.primitive(QUAD, QUAD_FACES, TEXCOORD_0=((QUAD_UV * 255).astype(np.uint8), "VEC2", True))
+    g.textured_material()
+    g.doc.update(samplers=[{"wrapS": 33071, "wrapT": 33071}])
+    g.doc["textures"][0]["sampler"] = 0
+    g.doc["accessors"][g.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]].update(min=[0, 0],
+                                                                                               max=[255, 255])
+    g.save_glb(tmp_path / "quad.glb")
+    _load_quiet(tmp_path / "quad.glb")
+    position = g.doc["accessors"][g.doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]
+    position["sparse"] = {"count": 1,
+                          "indices": {"bufferView": g.view(np.uint16([0]).tobytes()), "componentType": 5123},
+                          "values": {"bufferView": g.view(np.float32([[0, 0, 1]]).tobytes())}}
+    g.save_glb(tmp_path / "sparse.glb")
+    with pytest.warns(UserWarning, match=r"sparse accessors \(their base values are drawn\) \(POSITION of mesh"):
+        wc.load(tmp_path / "sparse.glb")

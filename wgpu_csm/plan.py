@@ -214,7 +214,7 @@ def plan_view(scene, scene_gpu, camera: Camera, lights, config: ShadowConfig | N
     slot_casters = None  # (slots, K): what may cast a shadow under each shadow slot's light
     if scene.instance_count:
         lo, hi = scene.instance_aabbs()
-        slots = shadow_slots(lights) if config is not None else ()
+        slots = shadow_slots(lights, warn=True) if config is not None else ()
         if slots:
             directions = np.array([lights[i].direction for i in slots], np.float64)
             slot_casters, plane_tests = layer_casters(scene, scene_gpu, directions, lo, hi)

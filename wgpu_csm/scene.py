@@ -859,9 +859,14 @@ def _gltf_unsupported(doc: dict) -> dict[str, list[str]]:
     for mesh in doc.get("meshes", []):
         for prim in mesh.get("primitives", []):
             acc = accessors[prim["attributes"]["TEXCOORD_0"]] if "TEXCOORD_0" in prim.get("attributes", {}) else {}
-            lo, hi = acc.get("min", [0.0, 0.0]), acc.get("max", [1.0, 1.0])
-            if min(lo) < 0.0 or max(hi) > 1.0:
+            kind = _UV_COMPONENTS.get(acc.get("componentType"))
+            full = kind[2] if kind is not None and kind[2] is not None and acc.get("normalized") else 1.0
+            lo, hi = acc.get("min", [0.0, 0.0]), acc.get("max", [full, full])  # (as stored: integers if normalized)
+            if min(lo) / full < 0.0 or max(hi) / full > 1.0:
                 beyond_unit.add(prim.get("material"))
+            for name, index in [*prim.get("attributes", {}).items(), ("indices", prim.get("indices"))]:
+                if isinstance(index, int) and 0 <= index < len(accessors) and "sparse" in accessors[index]:
+                    note("sparse accessors (their base values are drawn)", f"{name} of mesh {mesh.get('name') or '?'}")
     for i, mat in enumerate(doc.get("materials", [])):
         if i not in used or not isinstance(mat, dict):
             continue

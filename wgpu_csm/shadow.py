@@ -922,11 +922,12 @@ class ShadowFrame:
         return self.config.shadow_mode.value
 
 
-def shadow_slots(lights) -> tuple[int, ...]:
-    """Indices of the lights that get a shadow slot: the first MAX_SHADOW_LIGHTS with cast_shadows. More casters
-    than that is a warning (once per calling line, Python's default): the others light without shadows."""
+def shadow_slots(lights, warn: bool = False) -> tuple[int, ...]:
+    """Indices of the lights that get a shadow slot: the first MAX_SHADOW_LIGHTS with cast_shadows. With ``warn``,
+    more casters than that is a warning (the frame's plan asks; Python shows it once): the others light without
+    shadows."""
     casting = tuple(i for i, light in enumerate(lights) if light.cast_shadows)
-    if len(casting) > MAX_SHADOW_LIGHTS:
+    if warn and len(casting) > MAX_SHADOW_LIGHTS:
         warnings.warn(f"{len(casting)} lights have cast_shadows=True; the first {MAX_SHADOW_LIGHTS} get shadows, "
                       f"lights {list(casting[MAX_SHADOW_LIGHTS:])} light the scene without them", stacklevel=2)
     return casting[:MAX_SHADOW_LIGHTS]

@@ -257,6 +257,8 @@ def test_a_job_refused_by_the_lock_leaves_the_winners_new_folder(tmp_path, capsy
         rc, _, err = run_main(["render", "--size", "32x24", "--no-progress", "--out", str(out)], capsys)
         assert rc == 2 and "being written by another wgpu-csm job" in err, err
         assert out.is_dir(), "the folder job A holds is still there"
+        assert batch.remove_empty_folder(str(out)) is False and out.is_dir()
     finally:
         held.close()
-    assert not batch.folder_in_use(str(out)) and not batch.folder_in_use(str(tmp_path / "none"))
+    assert batch.remove_empty_folder(str(out)) is True and not out.exists()
+    assert batch.remove_empty_folder(str(tmp_path / "none")) is True

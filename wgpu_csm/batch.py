@@ -11,6 +11,7 @@ are missing or do not match their recorded size and checksum.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import hashlib
@@ -189,7 +190,7 @@ def _start_over(out_dir: str, manifest_path: str, header: dict, frames, overwrit
         old = _read_manifest(manifest_path)
     except ResumeError as exc:
         if not overwrite:
-            reason = str(exc).removeprefix("cannot resume: ")
+            reason = str(exc).removeprefix("cannot resume: ").split(". Use another output folder")[0]
             raise BatchError(f"{out_dir} holds a manifest this job cannot read as its own ({reason}): "
                              "overwrite=True (--overwrite) replaces it, removing the files of wgpu-csm frame names "
                              "there; or use another folder") from None
@@ -581,16 +582,21 @@ def _lock_folder(out_dir: str) -> _FolderLock:
     return _FolderLock(fd)
 
 
-def folder_in_use(out_dir: str) -> bool:
-    """Whether another job holds ``out_dir``'s lock (False where there is no such folder or no flock)."""
+def remove_empty_folder(path: str) -> bool:
+    """Remove ``path`` if it is an empty folder no other job holds, holding its lock meanwhile (a job that made and
+    locked it after the caller looked keeps it); False where another job holds it."""
     try:
-        lock = _lock_folder(out_dir)
+        lock = _lock_folder(path)
     except BatchError:
-        return True
-    except OSError:
         return False
-    lock.close()
-    return False
+    except OSError:
+        return True  # gone already, or not a folder we can open: nothing of ours to remove
+    try:
+        with contextlib.suppress(OSError):  # (only if empty)
+            os.rmdir(path)
+    finally:
+        lock.close()
+    return True
 
 
 def _read_manifest(path: str) -> dict | None:

@@ -415,7 +415,7 @@ def _image_settings(args) -> dict:
 
 def _cmd_render(args) -> int:
     import wgpu_csm as wc
-    from wgpu_csm.batch import BatchError, BatchInterrupted, _prepare_dir, folder_in_use, render_batch
+    from wgpu_csm.batch import BatchError, BatchInterrupted, _prepare_dir, remove_empty_folder, render_batch
 
     _check_render_args(args)
     shadows = _shadow_config(args)
@@ -452,10 +452,8 @@ def _cmd_render(args) -> int:
                                     image=_image_settings(args), stop=stop)
         except BatchError as exc:  # refused before any frame: the folders this call made are not left behind
             for folder in made:
-                if folder_in_use(folder):
+                if not remove_empty_folder(folder):
                     break  # another job made it (and those above it) after this one looked, and holds it now
-                with contextlib.suppress(OSError):  # (only if empty)
-                    os.rmdir(folder)
             raise UsageError(_option_names(str(exc))) from None
     except BatchInterrupted as exc:
         print(f"interrupted after {exc.completed} of {exc.frames} frames; rerun with --resume", file=sys.stderr)

@@ -64,9 +64,10 @@ def test_renderer_ambient_is_checked_when_assigned_as_when_constructed(name, val
     before = getattr(r, name)
     with pytest.raises(ValueError, match=name):
         setattr(r, name, value)
-    assert getattr(r, name) == before, "a refused value leaves the setting as it was"
-    setattr(r, name, np.array([0.5, 0.25, 0.0]))
-    assert getattr(r, name) == (0.5, 0.25, 0.0)
+    np.testing.assert_array_equal(getattr(r, name), before, "a refused value leaves the setting as it was")
+    setattr(r, name, [0.5, 0.25, 0.0])
+    np.testing.assert_array_equal(getattr(r, name), [0.5, 0.25, 0.0])
+    assert isinstance(getattr(r, name), np.ndarray), "an array, as it was before it was checked"
 
 
 def test_renderer_size_changes_only_through_resize():

@@ -42,7 +42,8 @@ def fit_box(camera: Camera, box: AABB, viewport: tuple[float, float] | None = No
     kept.
 
     ``viewport`` is the view's (width, height) and ``region`` (x0, y0, x1, y1) a rectangle of it in the same
-    units, y down (default: all of it), shrunk by ``margin`` (a fraction of its size) on each side. The box's
+    units, y down (default: all of it), shrunk by ``margin`` (a fraction of its size, in [0, 0.45]: a value outside
+    raises, it was clamped before) on each side. The box's
     corners touch the region's left and right edges, or its top and bottom, whichever binds; along the other axis
     the box is centred (equal distances to the two side planes). Exact for any orientation: each side of the
     region is a plane through the camera, and where a corner may lie is linear in the camera's position. An empty

@@ -24,14 +24,16 @@ DEFAULT_BACKGROUND = (0.32, 0.42, 0.58, 1.0)  # the flat background where no env
 
 
 def _ambient_setting(name: str, side: str) -> property:
-    """A hemisphere ambient radiance, checked on assignment as check_rgb's colour (a 4th value, an alpha, is
-    dropped, as it always was); assigning NaN was accepted and made NaN pixels."""
-    def get(self) -> tuple[float, float, float]:
+    """A hemisphere ambient radiance, checked on assignment as check_rgb's colour and kept as a read-only (3,)
+    float64 array, as it always was (a 4th value, an alpha, is dropped); assigning NaN was accepted and made NaN
+    pixels."""
+    def get(self) -> np.ndarray:
         return getattr(self, "_" + name)
 
     def put(self, value) -> None:
-        r, g, b = (float(v) for v in check_rgb(value, name)[:3])
-        setattr(self, "_" + name, (r, g, b))
+        rgb = check_rgb(value, name)[:3].copy()
+        rgb.setflags(write=False)
+        setattr(self, "_" + name, rgb)
 
     return property(get, put, doc=f"Hemisphere ambient radiance from {side} (linear RGB), used when "
                                   "``environment`` is None.")

@@ -774,8 +774,15 @@ def _uv_key(trimesh_uv: np.ndarray) -> bytes:
     return hashlib.blake2b(np.ascontiguousarray(trimesh_uv, dtype=np.float32).tobytes(), digest_size=16).digest()
 
 
+_LOADING: dict[str, tuple[dict, bytes | None]] = {}  # the file ``load`` is reading, parsed once for its checks
+
+
 def _gltf_document(path: str) -> tuple[dict, bytes | None]:
-    """A glTF/GLB file's JSON document and its GLB binary chunk (None for .gltf); raises on a malformed file."""
+    """A glTF/GLB file's JSON document and its GLB binary chunk (None for .gltf); raises on a malformed file.
+    While ``load`` reads a file, its document is parsed once for all of the loader's checks (``_LOADING``)."""
+    cached = _LOADING.get(path)  # (get: another thread's load of the same file may end meanwhile)
+    if cached is not None:
+        return cached
     with open(path, "rb") as fh:
         data = fh.read()
     if data[:4] != b"glTF":
@@ -1322,6 +1329,17 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
         raise SceneLoadError(f"{p}: unsupported format {ext or '(no extension)'!r}; trimesh reads: {shown}")
     if ext in ("glb", "gltf"):
         _check_gltf_container(p)
+        _LOADING[p] = _gltf_document(p)
+    try:
+        return _load_checked(p, ext, name)
+    finally:
+        _LOADING.pop(p, None)
+
+
+def _load_checked(p: str, ext: str, name: str | None) -> Scene:
+    """``load`` once the path is known to be a readable file of a format trimesh reads."""
+    import trimesh
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # trimesh warns on odd files it still reads; errors are raised below

@@ -115,7 +115,8 @@ def layer_casters(scene, scene_gpu, directions, lo, hi) -> tuple[np.ndarray, lis
     for slot, direction in enumerate(directions):
         facing, behind = planes_behind(scene_gpu.plane_points, scene_gpu.plane_normals, scene_gpu.plane_owners,
                                        lo, hi, direction, tol)
-        turned = np.flatnonzero(np.any(behind, axis=0) & ~axis_aligned(scene.transforms[:, :3, :3]))
+        reaching = np.flatnonzero(np.any(behind, axis=0))
+        turned = reaching[~axis_aligned(scene.transforms[reaching, :3, :3])] if len(reaching) else reaching
         if len(turned):
             # A turned instance's box is inflated (a truck's rotated wheels reached 7 cm under the ground that
             # add_ground put under their vertices): its own vertices' box decides (computed once per transform).

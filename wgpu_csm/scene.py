@@ -622,8 +622,9 @@ class Scene:
 
         ``instance_aabbs`` (what the renderer culls with every frame) transforms each mesh's box, which a rotated
         instance inflates (a sphere turned 45 degrees gains 20 % of its radius below it); placing a ground under a
-        model or framing it needs the model's own extent. This transforms every vertex once (cached until an
-        instance changes)."""
+        model, finding it again or framing the model needs the model's own extent. Where a transform keeps the axes
+        the transformed mesh box is exact; the vertices of the other instances are transformed once per transform
+        (``turned_vertex_boxes``)."""
         cached = self._cache.get("instance_vertex_aabbs")
         if cached is None:
             lo, hi = (a.copy() for a in self.instance_aabbs())

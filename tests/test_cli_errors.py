@@ -222,6 +222,7 @@ def test_view_on_a_display_that_cannot_be_reached_says_so(tmp_path):
     assert p.returncode == 2, p.stderr
     assert "could not open a window on :97" in p.stderr and "Jupyter viewer" in p.stderr, p.stderr
     assert "Failed to open display :97" in p.stderr and "ZeroDivisionError" not in p.stderr, p.stderr  # GLFW's words
+    assert "GLFWError" not in p.stderr, p.stderr  # (once, in the message: not as warnings above it too)
     assert "Traceback" not in p.stderr, p.stderr
 
 

@@ -375,16 +375,27 @@ def open_canvas(size, **options):
     """A rendercanvas.auto window of ``size``, or WindowError saying why not: with a DISPLAY set but unreachable
     (a dead ssh X forward) the backend failed deep inside rendercanvas (a ZeroDivisionError from its size code)."""
     import os
+    import warnings
 
-    from rendercanvas.auto import RenderCanvas
+    with warnings.catch_warnings(record=True) as said:  # GLFW's complaints: its reason goes into the error
+        warnings.simplefilter("always")
+        try:
+            from rendercanvas.auto import RenderCanvas
 
-    try:
-        return RenderCanvas(size=size, title="wgpu-csm", **options)
-    except Exception as exc:  # noqa: BLE001 - backends fail in many ways; all mean no window
-        where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or "this system's display"
-        why = _glfw_error() or f"{type(exc).__name__}: {exc}"
-        raise WindowError(f"could not open a window on {where} ({why}); use the Jupyter "
-                          "viewer (wgpu_csm.viewer.Viewer(scene).show()) or render offscreen (demo, render)") from None
+            canvas = RenderCanvas(size=size, title="wgpu-csm", **options)
+            failure = None
+        except Exception as exc:  # noqa: BLE001 - backends fail in many ways; all mean no window
+            failure = exc
+    if failure is None:
+        for w in said:  # a window opened: what the backend said is shown as it would have been
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return canvas
+    where = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY") or "this system's display"
+    why = _glfw_error() or f"{type(failure).__name__}: {failure}"
+    # rendercanvas terminates GLFW when its canvas group is collected, which GLFW, never started, warns about.
+    warnings.filterwarnings("ignore", message=r".*The GLFW library is not initialized")
+    raise WindowError(f"could not open a window on {where} ({why}); use the Jupyter "
+                      "viewer (wgpu_csm.viewer.Viewer(scene).show()) or render offscreen (demo, render)") from None
 
 
 def _glfw_error() -> str | None:

@@ -1204,11 +1204,11 @@ def _factor_rgba(factor) -> list[float]:
     return [float(v) for v in np.clip(np.nan_to_num(f), 0.0, 1.0)]
 
 
-def _check_gltf_container(path: str) -> None:
-    """Refuse, naming the file, a .gltf that is not JSON or a .glb whose container is broken (trimesh reported such a
-    file as a FileNotFoundError for a 'model.gltf' the user never named)."""
+def _check_gltf_container(path: str) -> tuple[dict, bytes | None]:
+    """The file's ``_gltf_document``; refuse, naming the file, a .gltf that is not JSON or a .glb whose container is
+    broken (trimesh reported such a file as a FileNotFoundError for a 'model.gltf' the user never named)."""
     try:
-        _gltf_document(path)
+        return _gltf_document(path)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         with open(path, "rb") as fh:
             binary = fh.read(4) == b"glTF"
@@ -1329,8 +1329,7 @@ def load(path: str | os.PathLike, name: str | None = None) -> Scene:
         shown = ", ".join(sorted(f for f in formats if f.isalnum()))
         raise SceneLoadError(f"{p}: unsupported format {ext or '(no extension)'!r}; trimesh reads: {shown}")
     if ext in ("glb", "gltf"):
-        _check_gltf_container(p)
-        _LOADING[p] = _gltf_document(p)
+        _LOADING[p] = _check_gltf_container(p)
     try:
         return _load_checked(p, ext, name)
     finally:
